@@ -1,0 +1,177 @@
+"""The ``flycas`` command line.
+
+Exit codes: 0 success; 1 a computation ran but did not succeed (integrator or solver failure, reported on
+stdout/JSON); 2 bad input (one line on stderr naming what to change).  ``--debug`` shows tracebacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import traceback
+from typing import Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import FlycasError
+from .params import PARAM_NAMES, SPECS, FlyParams, spec
+
+__all__ = ["main", "parse_set"]
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _ArgumentError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of exiting, so that all bad input takes the same exit-2 path."""
+
+    def error(self, message):  # noqa: D401
+        raise _ArgumentError(f"{self.prog}: {message}")
+
+
+def parse_set(items: Sequence[str] | None) -> dict[str, float]:
+    """Parse ``--set name=value`` items into {user-facing name: float}; raise ValueError naming the bad item."""
+    out: dict[str, float] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r}: expected name=value, e.g. --set hinge_height_mm=2")
+        name, _, text = item.partition("=")
+        name = name.strip()
+        sp = spec(name)  # unknown names raise with a suggestion
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"--set {name}={text!r}: not a number (expected {sp.range_text()}{sp.unit_text})") from None
+        out[name] = value
+    return out
+
+
+def _params_from_args(args) -> FlyParams:
+    return FlyParams().with_values(_where="--set ", **parse_set(getattr(args, "set", None)))
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    return obj
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(_jsonable(obj), indent=2, allow_nan=False))
+
+
+# --- commands -------------------------------------------------------------------------------------------------
+def _cmd_simulate(args) -> int:
+    from .model import ModelOptions
+    from .simulate import simulate, tethered_force
+
+    params = _params_from_args(args)
+    options = ModelOptions(n_span=args.n_span) if args.n_span else ModelOptions()
+    if args.tethered:
+        res = tethered_force(params, options=options)
+        d = res.to_dict()
+        if args.json:
+            _print_json(d)
+        else:
+            fw = d["mean_force_over_weight"]
+            print(f"tethered fly, wing-beat-averaged aerodynamic force / weight (lab X, Y, Z): "
+                  f"({fw[0]:+.3e}, {fw[1]:+.3e}, {fw[2]:+.5f})")
+            print(f"weight m_t g = {d['weight_mN'] * 1e3:.4f} uN at stroke amplitude "
+                  f"{params.get('stroke_amplitude_deg'):g} deg")
+        return EXIT_OK
+    if args.beats < 1:
+        raise ValueError(f"--beats {args.beats}: expected an integer >= 1")
+    res = simulate(params, beats=args.beats, kind=args.kind, options=options)
+    d = res.to_dict()
+    if args.json:
+        _print_json(d)
+    else:
+        status = "ok" if res.success else f"FAILED ({res.message})"
+        print(f"free flight from rest, {args.kind} model, {res.beats} wing beats: {status}")
+        vz, vx = res.mean_vz_per_beat, res.mean_vx_per_beat
+        if len(vz):
+            print(f"  mean v_z, last beat: {vz[-1]:+.5f} m/s    mean v_x, last beat: {vx[-1]:+.5f} m/s")
+            print(f"  body pitch at the end: {res.pitch_deg[-1]:+.3f} deg")
+        print(f"  integration time: {res.wall_time_s:.3f} s")
+    return EXIT_OK if res.success else EXIT_FAILED
+
+
+def _cmd_params(args) -> int:
+    params = _params_from_args(args)
+    values = params.to_dict()
+    if args.json:
+        _print_json(values)
+        return EXIT_OK
+    width = max(len(n) for n in PARAM_NAMES)
+    for sp in SPECS:
+        print(f"{sp.name:<{width}}  {values[sp.name]:>12.6g}  {sp.unit:<7} {sp.range_text():<18} {sp.doc}")
+    return EXIT_OK
+
+
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                   help="override a parameter by its user-facing name (repeatable), e.g. --set hinge_height_mm=2")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="flycas", description="Flight dynamics of a model fly (Noest & Wang 2018) in CasADi.")
+    parser.add_argument("--version", action="version", version=f"flycas {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    p = sub.add_parser("simulate", help="forward simulation of free flight from rest, or the tethered fly")
+    _add_set(p)
+    p.add_argument("--beats", type=int, default=20, help="number of wing beats (default 20)")
+    p.add_argument("--kind", choices=("longitudinal", "3d"), default="longitudinal", help="model (default longitudinal)")
+    p.add_argument("--tethered", action="store_true", help="hold the body fixed; report the mean aerodynamic force")
+    p.add_argument("--n-span", type=int, default=None, help="span quadrature points per wing")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("params", help="list every parameter with its value, unit and allowed range")
+    _add_set(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_params)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return EXIT_BAD_INPUT
+        return int(args.func(args))
+    except (_ArgumentError, ValueError, FlycasError) as err:
+        if debug:
+            traceback.print_exc()
+        msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        print(f"flycas: error: {msg}" if not msg.startswith("flycas") else msg, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print("flycas: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

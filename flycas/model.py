@@ -1,0 +1,236 @@
+"""The exported model: CasADi Functions of (state, t, p), built once per model structure.
+
+:class:`FlyModel` holds the symbolic right-hand sides of the 3-D 13-state model and of the longitudinal
+6-state model (the 3-D graph restricted to symmetric flight by substitution), the joint loads from the paper's
+full linear system, the energy and the momenta.  Model *parameters* are inputs (the vector ``p`` of
+:mod:`flycas.params`), so changing h or the stroke amplitude never rebuilds anything; only structural options
+(:class:`ModelOptions`) select a different graph.
+
+State layouts
+-------------
+3-D:           x = [r_lab (3), v_body (3), q = (q0..q3) body->lab (4), w_body (3)]   (mm, m/s, -, rad/ms)
+longitudinal:  y = [x, z, theta_b, v_x, v_z, w_y]   lab-frame positions and velocities, body pitch about +y
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from . import dynamics as dyn
+from .geometry import cross, quat_pitch, rot_y
+from .params import PARAM_NAMES, FlyParams, ParamView
+
+__all__ = ["ModelOptions", "FlyModel", "STATE_NAMES", "LONG_STATE_NAMES", "long_to_full", "full_to_long", "rest_state"]
+
+STATE_NAMES = ("x", "y", "z", "u", "v", "w", "q0", "q1", "q2", "q3", "p", "q", "r")
+"""Names of the 13 states: lab position, body-frame velocity, quaternion, body-frame angular velocity."""
+
+LONG_STATE_NAMES = ("x", "z", "theta_b", "v_x", "v_z", "omega_y")
+"""Names of the 6 longitudinal states (lab-frame position and velocity, pitch and pitch rate)."""
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Structural options of the model graph (everything else is a parameter input).
+
+    aero : include quasi-steady lift and drag on the wings (section 2.1.1)
+    added_mass : include the added-mass loads (eqs 2.12-2.16); only with ``aero``
+    n_span : number of span quadrature points per wing (see :mod:`flycas.aero`)
+    speed_eps : regularisation speed [m/s] in |u| -> sqrt(u.u + eps^2) (see :mod:`flycas.aero`)
+    """
+
+    aero: bool = True
+    added_mass: bool = True
+    n_span: int = 8
+    speed_eps: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_span, (int, np.integer)) or isinstance(self.n_span, bool) or self.n_span < 1:
+            raise ValueError(f"n_span = {self.n_span!r}: expected an integer >= 1")
+        if not (np.isfinite(self.speed_eps) and self.speed_eps > 0):
+            raise ValueError(f"speed_eps = {self.speed_eps!r}: expected a positive number (m/s)")
+
+
+def _load_model(opts: ModelOptions):
+    if not opts.aero:
+        return dyn.no_loads
+    from .aero import make_load_model
+
+    return make_load_model(n_span=opts.n_span, speed_eps=opts.speed_eps, added_mass=opts.added_mass)
+
+
+def long_to_full(y):
+    """Embed a longitudinal state (x, z, theta, v_x, v_z, w_y) into the 13-state vector (SX/MX/DM/array)."""
+    if isinstance(y, (list, tuple, np.ndarray)):
+        y = ca.DM(np.asarray(y, dtype=float))
+    th = y[2]
+    R = rot_y(th)
+    v_b = R.T @ ca.vertcat(y[3], 0 * th, y[4])
+    return ca.vertcat(y[0], 0 * th, y[1], v_b, quat_pitch(th), 0 * th, y[5], 0 * th)
+
+
+def full_to_long(x):
+    """Project a symmetric 13-state vector onto (x, z, theta, v_x, v_z, w_y) (numeric, NumPy)."""
+    x = np.asarray(x, dtype=float).ravel()
+    q = x[6:10] / np.linalg.norm(x[6:10])
+    th = 2.0 * np.arctan2(q[2], q[0])
+    c, s = np.cos(th), np.sin(th)
+    u, w = x[3], x[5]
+    return np.array([x[0], x[2], th, c * u + s * w, -s * u + c * w, x[11]])
+
+
+class FlyModel:
+    """The symbolic fly, exported as CasADi Functions with the parameter vector as an input.
+
+    Use :meth:`FlyModel.build` (memoised on the structural :class:`ModelOptions`) rather than the constructor.
+
+    Attributes (all ``casadi.Function``)
+    ------------------------------------
+    rhs(x[13], t, p) -> dx[13]
+        The 3-D right-hand side (eqs 2.1-2.11 via the 6x6 body system).
+    rhs_long(y[6], t, p) -> dy[6]
+        The longitudinal right-hand side, the 3-D graph evaluated on the symmetric state.
+    accelerations(x, t, p) -> (a_b, beta_b)
+        Inertial body accelerations, body components.
+    joint_loads(x, t, p) -> (a_b, beta_b, F_c_right, tau_c_right, F_c_left, tau_c_left)
+        From the paper's full 30x30 system A x = B; loads act from body on wing, body components.
+    joint_system(x, t, p) -> (A, B)
+        The paper's linear system A x = B itself (30x30 and 30), unknowns ordered as in
+        :func:`flycas.dynamics.joint_system`.
+    joint_power(x, t, p) -> P
+        Power delivered by the joints, sum tau_c . w_r (the hinge forces do no net work) [mg mm^2/ms^3].
+    energy(x, t, p) -> (kinetic, potential)
+        Rigid-body kinetic energy of body + wings and gravitational potential energy.
+    momenta(x, t, p) -> (P_lab, L_lab)
+        Total linear momentum and angular momentum about the lab origin, lab components.
+    body_loads(x, t, p, a_b, beta_b) -> (F_aero, tau_aero, F_inertial, tau_inertial, F_wing_weight,
+                                         tau_wing_weight, F_joint, tau_joint)
+        What the two wings exert on the body through the joints, split by origin, for given body accelerations:
+        the aerodynamic loads on the wings (incl. added mass), the wings' inertial reaction (-m_w a_w, and
+        -I_w beta_w - w_w x I_w w_w), their weight; F_joint (= -sum F_c) is the sum.  Body components, torques
+        about the body COM.  ``body_loads_free(x, t, p)`` is the same with the free-flight accelerations.
+    """
+
+    def __init__(self, options: ModelOptions = ModelOptions()):
+        self.options = options
+        self.n_p = len(PARAM_NAMES)
+        x = ca.SX.sym("x", 13)
+        t = ca.SX.sym("t")
+        p = ca.SX.sym("p", self.n_p)
+        P = ParamView(p)
+        loads = _load_model(options)
+        bs = dyn.split_state(x)
+
+        a_b, beta_b, wings = dyn.body_accelerations(bs, t, P, loads)
+        dx = dyn.state_derivative(bs, a_b, beta_b)
+        xin = ["x", "t", "p"]
+        self.rhs = ca.Function("flycas_rhs", [x, t, p], [dx], xin, ["dx"])
+        self.accelerations = ca.Function("flycas_accelerations", [x, t, p], [a_b, beta_b],
+                                         xin, ["a_b", "beta_b"])
+
+        A_js, B_js = dyn.joint_system(bs, t, P, loads)
+        ws_list = [w for w, _ in wings]
+        w_r = ca.horzcat(*[w.motion.omega_r for w in ws_list])
+        self.joint_system = ca.Function("flycas_joint_system", [x, t, p], [A_js, B_js], xin, ["A", "B"])
+        # Solved as MX with LAPACK's pivoted LU (backward stable), not by SX symbolic QR.
+        xm, tm, pm = ca.MX.sym("x", 13), ca.MX.sym("t"), ca.MX.sym("p", self.n_p)
+        Am, Bm = self.joint_system(xm, tm, pm)
+        js = dyn.unpack_joint_solution(ca.solve(Am, Bm, "lapacklu"))
+        names = ["a_b", "beta_b", "F_c_right", "tau_c_right", "F_c_left", "tau_c_left"]
+        self.joint_loads = ca.Function("flycas_joint_loads", [xm, tm, pm], [js[k] for k in names], xin, names)
+        w_rm = ca.Function("w_r", [x, t, p], [w_r])(xm, tm, pm)
+        power = sum(ca.dot(js[f"tau_c_{w.motion.side}"], w_rm[:, k]) for k, w in enumerate(ws_list))
+        self.joint_power = ca.Function("flycas_joint_power", [xm, tm, pm], [power], xin, ["P"])
+
+        kin, pot, P_lab, L_lab = self._energy_momenta(bs, ws_list, P)
+        self.energy = ca.Function("flycas_energy", [x, t, p], [kin, pot],
+                                  xin, ["kinetic", "potential"])
+        self.momenta = ca.Function("flycas_momenta", [x, t, p], [P_lab, L_lab],
+                                   xin, ["P_lab", "L_lab"])
+
+        # Loads on the body, split by origin, for given body accelerations (free flight: from `accelerations`;
+        # tethered: zero).  Body components; torques about the body COM.
+        a_in, b_in = ca.SX.sym("a_b", 3), ca.SX.sym("beta_b", 3)
+        loads_out = self._body_loads(bs, t, P, loads, a_in, b_in)
+        names = list(loads_out)
+        self.body_loads = ca.Function("flycas_body_loads", [x, t, p, a_in, b_in], list(loads_out.values()),
+                                      xin + ["a_b", "beta_b"], names)
+        ab_, bb_ = self.accelerations(x, t, p)
+        self.body_loads_free = ca.Function("flycas_body_loads_free", [x, t, p],
+                                           self.body_loads(x, t, p, ab_, bb_), xin, names)
+
+        # Longitudinal model: the same graph, evaluated on the symmetric state (substitution, not a new model).
+        y = ca.SX.sym("y", 6)
+        xf = long_to_full(y)
+        dxf = self.rhs(xf, t, p)
+        ab_f, bb_f = self.accelerations(xf, t, p)
+        th = y[2]
+        a_lab = rot_y(th) @ ab_f
+        dy = ca.vertcat(y[3], y[4], y[5], a_lab[0], a_lab[2], bb_f[1])
+        self.rhs_long = ca.Function("flycas_rhs_long", [y, t, p], [dy],
+                                    ["y", "t", "p"], ["dy"])
+
+    @staticmethod
+    @functools.lru_cache(maxsize=16)
+    def build(options: ModelOptions = ModelOptions()) -> "FlyModel":
+        """The model for these structural options (memoised: each structure is built once per process)."""
+        return FlyModel(options)
+
+    @staticmethod
+    def _body_loads(bs, t, P, load_model, a_b, beta_b):
+        g = dyn.gravity_body(bs.R, P)
+        z = ca.SX.zeros(3)
+        out = {k: z for k in ("F_aero", "tau_aero", "F_inertial", "tau_inertial", "F_wing_weight",
+                              "tau_wing_weight")}
+        for ws in dyn.wing_states(bs, t, P):
+            ld = load_model(ws, P, bs.R)
+            I_w = dyn.wing_inertia_body(P, ws.motion)
+            a_w = a_b + cross(beta_b, ws.p) + ws.kappa
+            beta_w = beta_b + ws.eps
+            F_a = ld.force - ld.added_mass @ a_w
+            tau_a = ld.torque - ld.added_inertia @ beta_w
+            out["F_aero"] = out["F_aero"] + F_a
+            out["tau_aero"] = out["tau_aero"] + tau_a + cross(ws.p, F_a)
+            F_i = -P.wing_mass * a_w
+            out["F_inertial"] = out["F_inertial"] + F_i
+            out["tau_inertial"] = out["tau_inertial"] - I_w @ beta_w - cross(ws.w, I_w @ ws.w) + cross(ws.p, F_i)
+            out["F_wing_weight"] = out["F_wing_weight"] + P.wing_mass * g
+            out["tau_wing_weight"] = out["tau_wing_weight"] + cross(ws.p, P.wing_mass * g)
+        out["F_joint"] = out["F_aero"] + out["F_inertial"] + out["F_wing_weight"]
+        out["tau_joint"] = out["tau_aero"] + out["tau_inertial"] + out["tau_wing_weight"]
+        return out
+
+    @staticmethod
+    def _energy_momenta(bs, ws_list, P):
+        I_b = dyn.body_inertia(P)
+        kin = 0.5 * P.body_mass * ca.dot(bs.v, bs.v) + 0.5 * ca.dot(bs.w, I_b @ bs.w)
+        pot = P.body_mass * P.gravity * bs.r[2]
+        P_lab = bs.R @ (P.body_mass * bs.v)
+        L_lab = cross(bs.r, P_lab) + bs.R @ (I_b @ bs.w)
+        for ws in ws_list:
+            I_w = dyn.wing_inertia_body(P, ws.motion)
+            kin += 0.5 * P.wing_mass * ca.dot(ws.v, ws.v) + 0.5 * ca.dot(ws.w, I_w @ ws.w)
+            r_w = bs.r + bs.R @ ws.p
+            pot += P.wing_mass * P.gravity * r_w[2]
+            p_w = bs.R @ (P.wing_mass * ws.v)
+            P_lab += p_w
+            L_lab += cross(r_w, p_w) + bs.R @ (I_w @ ws.w)
+        return kin, pot, P_lab, L_lab
+
+    # --- numeric conveniences -------------------------------------------------------------------------------
+    def eval_rhs(self, x, t: float, params: FlyParams) -> np.ndarray:
+        """Numeric 3-D right-hand side, shape (13,)."""
+        return np.asarray(self.rhs(x, t, params.to_vector())).ravel()
+
+    def eval_rhs_long(self, y, t: float, params: FlyParams) -> np.ndarray:
+        """Numeric longitudinal right-hand side, shape (6,)."""
+        return np.asarray(self.rhs_long(y, t, params.to_vector())).ravel()
+
+
+def rest_state(theta_b: float = 0.0) -> np.ndarray:
+    """The 13-state vector of a fly at rest at the origin with body pitch ``theta_b`` [rad]."""
+    return np.asarray(long_to_full(np.array([0, 0, theta_b, 0, 0, 0.0]))).ravel()

@@ -1,0 +1,99 @@
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from flycas.params import (DESIGN_PARAMETERS, PARAM_NAMES, Aerodynamics, FlyParams, Morphology, WingKinematics,
+                           param_index, symbolic_vector)
+
+
+def test_defaults_are_the_model_fly():
+    p = FlyParams()
+    d = p.to_dict()
+    assert d["hinge_height_mm"] == 1.0 and d["stroke_amplitude_deg"] == 70.0
+    assert d["wing_pitch_phase_deg"] == 72.4 and d["frequency_hz"] == 250.0
+    assert p.kinematics.frequency == pytest.approx(0.25)  # 1/ms
+    assert p.aerodynamics.air_density == pytest.approx(1.293e-3)  # mg/mm^3
+    assert p.aerodynamics.gravity == pytest.approx(9.81e-3)  # mm/ms^2
+    assert p.total_mass == pytest.approx(1.1 + 2 * 3.6e-3)
+    assert p.kinematics.stroke_amplitude == pytest.approx(math.radians(70))
+
+
+def test_vector_round_trip_and_names():
+    p = FlyParams().with_values(hinge_height_mm=2.5, stroke_amplitude_deg=81.0, deviation_harmonic_N=2)
+    v = p.to_vector()
+    assert v.shape == (len(PARAM_NAMES),)
+    assert v[param_index("hinge_height_mm")] == 2.5
+    q = FlyParams.from_vector(v)
+    assert q == p
+    assert FlyParams.from_dict(p.to_dict()) == p
+    assert p.get("stroke_amplitude_deg") == pytest.approx(81.0)
+
+
+def test_required_design_parameters_can_be_symbolic():
+    need = ["hinge_height_mm", "stroke_amplitude_deg", "wing_pitch_amplitude_deg", "wing_pitch_phase_deg",
+            "frequency_hz", "wing_mass_mg", "body_mass_mg", "stroke_shape_K", "wing_pitch_shape_C"]
+    assert set(need) <= set(DESIGN_PARAMETERS)
+    pv, z = symbolic_vector(FlyParams(), need)
+    assert z.numel() == len(need)
+    dep = ca.jacobian(pv, z)
+    assert dep.nnz() == len(need)  # each free symbol sits in exactly its own slot
+    f = ca.Function("f", [z], [pv])
+    vals = np.arange(1, len(need) + 1, dtype=float)
+    out = np.asarray(f(vals)).ravel()
+    for k, name in enumerate(need):
+        assert out[param_index(name)] == vals[k]
+    assert out[param_index("hinge_lateral_mm")] == pytest.approx(0.36)
+
+
+BAD = [
+    ({"body_mass_mg": 0.0}, "body_mass_mg"),
+    ({"wing_mass_mg": -1e-3}, "wing_mass_mg"),
+    ({"wing_span_mm": -2.0}, "wing_span_mm"),
+    ({"body_length_mm": 0.0}, "body_length_mm"),
+    ({"stroke_shape_K": 0.0}, "stroke_shape_K"),
+    ({"stroke_shape_K": 1.0}, "stroke_shape_K"),
+    ({"wing_pitch_shape_C": 0.0}, "wing_pitch_shape_C"),
+    ({"wing_pitch_shape_C": -1.0}, "wing_pitch_shape_C"),
+    ({"deviation_harmonic_N": 3}, "deviation_harmonic_N"),
+    ({"deviation_harmonic_N": 1.5}, "deviation_harmonic_N"),
+    ({"hinge_height_mm": float("nan")}, "hinge_height_mm"),
+    ({"frequency_hz": float("inf")}, "frequency_hz"),
+    ({"stroke_amplitude_deg": 0.0}, "stroke_amplitude_deg"),
+    ({"air_density_kg_m3": -1.0}, "air_density_kg_m3"),
+    ({"hinge_height_mm": "one"}, "hinge_height_mm"),
+    ({"hinge_height_mm": True}, "hinge_height_mm"),
+    ({"wing_chord_mm": 3.0}, "wing_chord_mm"),
+    ({"drag_B": 2.0}, "drag_B"),
+    ({"hinge_heigth_mm": 1.0}, "hinge_height_mm"),  # misspelt: the suggestion names the right key
+]
+
+
+@pytest.mark.parametrize("values,needle", BAD)
+def test_bad_parameters_raise_naming_the_field(values, needle):
+    with pytest.raises(ValueError) as err:
+        FlyParams().with_values(**values)
+    assert needle in str(err.value)
+
+
+def test_range_in_message():
+    with pytest.raises(ValueError, match=r"stroke_shape_K = 1\.5 is outside the allowed range \(0, 1\)"):
+        FlyParams().with_values(stroke_shape_K=1.5)
+
+
+def test_dataclasses_validate_internal_values():
+    with pytest.raises(ValueError, match="body_mass_mg"):
+        Morphology(body_mass=-1.0)
+    with pytest.raises(ValueError, match="stroke_shape_K"):
+        WingKinematics(stroke_shape_K=2.0)
+    with pytest.raises(ValueError, match="C_T"):
+        Aerodynamics(C_T=float("nan"))
+    with pytest.raises(ValueError, match="entries"):
+        FlyParams.from_vector(np.zeros(3))
+
+
+def test_frozen():
+    p = FlyParams()
+    with pytest.raises(Exception):
+        p.morphology.hinge_height = 3.0  # type: ignore[misc]
