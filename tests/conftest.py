@@ -9,7 +9,8 @@ import pytest
 from flycas.model import FlyModel, ModelOptions
 from flycas.params import FlyParams
 
-SHARED = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "design"
+# A copy of shared/design/reference_rhs.json (an independent implementation of MODEL.md), kept with the tests.
+DATA = pathlib.Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture(scope="session")
@@ -31,10 +32,7 @@ def params():
 
 @pytest.fixture(scope="session")
 def reference_rhs():
-    path = SHARED / "reference_rhs.json"
-    if not path.exists():
-        pytest.skip(f"{path} not available")
-    return json.loads(path.read_text())
+    return json.loads((DATA / "reference_rhs.json").read_text())
 
 
 def random_state(rng, scale_v=0.3, scale_w=0.05, planar=False):

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from . import fly_numpy as fly
 
-REF_PATH = pathlib.Path("/work/shared/design/reference_rhs.json")
+REF_PATH = pathlib.Path(__file__).resolve().parents[1] / "data" / "reference_rhs.json"
 REF = json.loads(REF_PATH.read_text())
 SAMPLES = REF["samples"]
 IDS = [f"{s['case']}@{s['t_ms']}" for s in SAMPLES]
