@@ -23,7 +23,8 @@ xi = -a cos(t), t in [0, pi], the integrand becomes a smooth even periodic funct
 factor sin t), and the midpoint rule t_k = (k - 1/2) pi / n, w_k = (pi/n) a sin t_k converges spectrally.
 The rotational-lift term carries c(xi)^2 (an odd sin^3 t, which would limit the rule to n^-4); it is linear in
 the element velocity, so it is integrated exactly from the moments of c^2 instead.  The
-default number of points is chosen by the convergence study in ``benchmarks/quadrature_convergence.py``.
+default number of points is chosen by the convergence study in ``benchmarks/quadrature_convergence.py``
+(:data:`DEFAULT_N_SPAN`).
 
 Added mass
 ----------
@@ -56,8 +57,14 @@ __all__ = [
     "make_load_model",
 ]
 
-DEFAULT_N_SPAN = 8
-"""Default number of span points per wing (see the module docstring and the convergence study)."""
+DEFAULT_N_SPAN = 32
+"""Default number of span points per wing.
+
+Chosen by ``benchmarks/quadrature_convergence.py``: near stroke reversal the element velocity u(xi) passes through
+zero inside the span, where |u| u has a kink, so the convergence is algebraic (about n^-3) rather than spectral.
+Over a wing beat of the model fly the error against 200 points, relative to the beat's largest force, is 2.5e-5 at
+n = 8, 2.0e-6 at 20, 1.0e-6 at 24 and 5.0e-7 at 32 (tethered; 1.1e-7 when moving).  32 keeps a margin of 2 below
+1e-6."""
 
 _AGM_ITERATIONS = 8
 

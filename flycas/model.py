@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from . import dynamics as dyn
+from .aero import DEFAULT_N_SPAN
 from .geometry import cross, quat_pitch, rot_y
 from .params import PARAM_NAMES, FlyParams, ParamView
 
@@ -39,13 +40,13 @@ class ModelOptions:
 
     aero : include quasi-steady lift and drag on the wings (section 2.1.1)
     added_mass : include the added-mass loads (eqs 2.12-2.16); only with ``aero``
-    n_span : number of span quadrature points per wing (see :mod:`flycas.aero`)
+    n_span : number of span quadrature points per wing (default :data:`flycas.aero.DEFAULT_N_SPAN`)
     speed_eps : regularisation speed [m/s] in |u| -> sqrt(u.u + eps^2) (see :mod:`flycas.aero`)
     """
 
     aero: bool = True
     added_mass: bool = True
-    n_span: int = 8
+    n_span: int = DEFAULT_N_SPAN
     speed_eps: float = 1e-6
 
     def __post_init__(self) -> None:

@@ -26,7 +26,8 @@ _IFREQ = param_index("frequency_hz")
 
 
 @functools.lru_cache(maxsize=32)
-def _integrator(options: ModelOptions, kind: str, samples_per_beat: int, beats: int, rtol: float, atol: float):
+def _integrator(options: ModelOptions, kind: str, samples_per_beat: int, beats: int, rtol: float, atol: float,
+                max_steps: int):
     model = FlyModel.build(options)
     f = model.rhs if kind == "3d" else model.rhs_long
     nx = f.size1_in(0)
@@ -38,7 +39,7 @@ def _integrator(options: ModelOptions, kind: str, samples_per_beat: int, beats: 
     ode = T * f(x, t0 + T * tau, p)
     grid = [k / samples_per_beat for k in range(1, beats * samples_per_beat + 1)]
     dae = {"x": x, "t": tau, "p": ca.vertcat(p, t0), "ode": ode}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps}
     return ca.integrator("flycas_sim", "cvodes", dae, 0.0, grid, opts)
 
 
@@ -156,7 +157,7 @@ class SimulationResult:
 
 def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: str = "longitudinal",
              samples_per_beat: int = 40, t0: float = 0.0, rtol: float = 1e-10, atol: float = 1e-12,
-             options: ModelOptions | None = None) -> SimulationResult:
+             options: ModelOptions | None = None, max_steps: int = 100000) -> SimulationResult:
     """Integrate the free-flight model for ``beats`` wing beats.
 
     Parameters
@@ -169,6 +170,7 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
     t0 : start time [ms] (the wing phase at the start is 2 pi f t0)
     rtol, atol : CVODES tolerances
     options : structural model options
+    max_steps : CVODES step budget between two output samples
 
     Returns
     -------
@@ -190,7 +192,7 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
         raise ValueError(f"x0 has {x0.size} entries, expected {nx} for kind={kind!r}")
     if not np.all(np.isfinite(x0)):
         raise ValueError("x0 contains non-finite values")
-    F = _integrator(options, kind, int(samples_per_beat), int(beats), float(rtol), float(atol))
+    F = _integrator(options, kind, int(samples_per_beat), int(beats), float(rtol), float(atol), int(max_steps))
     T = params.period
     t = t0 + T * np.arange(0, beats * samples_per_beat + 1) / samples_per_beat
     pv = np.concatenate([params.to_vector(), [t0]])

@@ -1,0 +1,116 @@
+"""Forward simulation, the tethered fly, and the longitudinal model as a restriction of the 3-D model."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flycas.model import FlyModel, ModelOptions, full_to_long, long_to_full
+from flycas.params import FlyParams
+from flycas.simulate import simulate, tethered_force
+
+from .conftest import random_params
+
+
+def test_tethered_force_is_vertical_and_near_weight():
+    res = tethered_force(FlyParams())
+    F = res.mean_force
+    assert abs(F[0]) <= 1e-9 * np.linalg.norm(F) and abs(F[1]) <= 1e-9 * np.linalg.norm(F)
+    ratio = res.mean_force_over_weight[2]
+    assert 0.5 <= ratio <= 2.0, ratio  # the model fly roughly supports its weight at 70 deg
+    # more stroke amplitude, more lift
+    assert tethered_force(FlyParams().with_values(stroke_amplitude_deg=90)).mean_force_over_weight[2] > ratio
+
+
+def test_tethered_average_is_converged_in_time():
+    a = tethered_force(FlyParams(), n_time=1000).mean_force[2]
+    b = tethered_force(FlyParams(), n_time=4000).mean_force[2]
+    assert abs(a - b) <= 1e-6 * abs(b)
+
+
+def test_longitudinal_rhs_is_the_3d_rhs_on_symmetric_states(model):
+    rng = np.random.default_rng(20)
+    for _ in range(10):
+        prm = random_params(rng).with_values(deviation_amplitude_deg=0.0)
+        y = rng.normal(size=6) * [1, 1, 0.5, 0.3, 0.3, 0.03]
+        t = rng.uniform(0, 4)
+        dy = model.eval_rhs_long(y, t, prm)
+        x = np.asarray(long_to_full(y)).ravel()
+        dx = model.eval_rhs(x, t, prm)
+        # d/dt of the lab velocity from the 3-D model: R (v' + w x v)
+        th = y[2]
+        R = np.array([[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]])
+        a_lab = R @ (dx[3:6] + np.cross(x[10:13], x[3:6]))
+        assert np.allclose(dy[3:5], a_lab[[0, 2]], rtol=1e-13, atol=1e-16)
+        assert dy[5] == pytest.approx(dx[11], rel=1e-13, abs=1e-16)
+        assert np.allclose(dy[0:3], [y[3], y[4], y[5]])
+        assert np.allclose(full_to_long(x), y)
+
+
+def test_longitudinal_and_3d_trajectories_agree():
+    y0 = np.array([0.0, 0.0, 0.1, 0.05, -0.02, 0.01])
+    kw = dict(beats=5, samples_per_beat=10, rtol=1e-12, atol=1e-14)
+    a = simulate(FlyParams(), x0=y0, kind="longitudinal", **kw)
+    b = simulate(FlyParams(), x0=np.asarray(long_to_full(y0)).ravel(), kind="3d", **kw)
+    assert a.success and b.success
+    diff = np.max(np.abs(a.states - b.longitudinal_states))
+    assert diff <= 1e-9, diff
+
+
+def test_free_flight_from_rest_20_beats():
+    res = simulate(FlyParams(), beats=20)
+    assert res.success
+    vz = res.mean_vz_per_beat
+    assert vz.shape == (20,) and np.all(np.isfinite(vz))
+    assert res.mean_vx_per_beat.shape == (20,)
+    loads = res.body_loads()
+    assert loads["F_aero"].shape == (len(res.t), 3)
+    # at rest at t = 0 the lab-frame velocity is zero and the pitch is zero
+    assert np.allclose(res.lab_velocity[0], 0) and res.pitch_deg[0] == 0
+
+
+def test_failed_integration_is_a_result_not_an_exception():
+    # a step budget far too small for the tolerance makes CVODES give up
+    res = simulate(FlyParams(), beats=3, samples_per_beat=2, max_steps=3)
+    assert res.success is False
+    assert "integration failed" in res.message
+    assert res.states.shape == (1, 6)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "flycas", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_simulate_json():
+    r = _cli("simulate", "--beats", "3", "--json", "--set", "hinge_height_mm=2")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["success"] is True and len(d["mean_vz_per_beat"]) == 3 and len(d["mean_vx_per_beat"]) == 3
+    assert d["params"]["hinge_height_mm"] == 2.0
+
+
+def test_cli_tethered_json():
+    r = _cli("simulate", "--tethered", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert len(d["mean_force_over_weight"]) == 3
+    assert d["mean_force_over_weight"][2] == pytest.approx(tethered_force().mean_force_over_weight[2], rel=1e-12)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["simulate", "--set", "hinge_heigth_mm=2"], "hinge_height_mm"),
+    (["simulate", "--set", "stroke_shape_K=1.5"], "stroke_shape_K"),
+    (["simulate", "--set", "wing_mass_mg=abc"], "wing_mass_mg"),
+    (["simulate", "--set", "wing_mass_mg"], "wing_mass_mg"),
+    (["simulate", "--beats", "0"], "--beats"),
+    (["simulate", "--beats", "x"], "--beats"),
+    (["simulate", "--set", "deviation_harmonic_N=3"], "deviation_harmonic_N"),
+    (["simulate", "--set", "frequency_hz=nan"], "frequency_hz"),
+])
+def test_cli_bad_input_exit_2_one_line(args, needle):
+    r = _cli(*args)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], r.stderr
