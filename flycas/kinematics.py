@@ -112,6 +112,8 @@ def wing_motion(t, P: ParamView, side: str) -> WingMotion:
     sign_y = -1.0 if side == "right" else 1.0
     hinge = ca.vertcat(0 * t, sign_y * P.hinge_lateral, P.hinge_height)
     d = P.wing_com_span * s + P.wing_com_chord * c
-    d_dot = _ddt(d, t)
-    d_ddot = _ddt(d_dot, t)
+    # d is fixed in the wing: its rates follow from the AD-derived w_r by the rigid-body identities
+    # (the tests check them against AD of d itself).
+    d_dot = cross(omega_r, d)
+    d_ddot = cross(omega_r_dot, d) + cross(omega_r, d_dot)
     return WingMotion(side, phi, theta, psi, R, s, c, n, hinge, d, d_dot, d_ddot, omega_r, omega_r_dot)

@@ -129,8 +129,10 @@ class FlyModel:
         a_b, beta_b, wings = dyn.body_accelerations(bs, t, P, loads)
         dx = dyn.state_derivative(bs, a_b, beta_b)
         xin = ["x", "t", "p"]
-        self.rhs = ca.Function("flycas_rhs", [x, t, p], [dx], xin, ["dx"])
-        self.accelerations = ca.Function("flycas_accelerations", [x, t, p], [a_b, beta_b],
+        # Common-subexpression elimination: AD of the kinematics and the two mirror-image wings build many
+        # identical subgraphs; ca.cse merges them (the 3-D RHS shrinks by about a third).
+        self.rhs = ca.Function("flycas_rhs", [x, t, p], ca.cse([dx]), xin, ["dx"])
+        self.accelerations = ca.Function("flycas_accelerations", [x, t, p], ca.cse([a_b, beta_b]),
                                          xin, ["a_b", "beta_b"])
 
         A_js, B_js = dyn.joint_system(bs, t, P, loads)
@@ -172,7 +174,7 @@ class FlyModel:
         th = y[2]
         a_lab = rot_y(th) @ ab_f
         dy = ca.vertcat(y[3], y[4], y[5], a_lab[0], a_lab[2], bb_f[1])
-        self.rhs_long = ca.Function("flycas_rhs_long", [y, t, p], [dy],
+        self.rhs_long = ca.Function("flycas_rhs_long", [y, t, p], ca.cse([dy]),
                                     ["y", "t", "p"], ["dy"])
 
     @staticmethod

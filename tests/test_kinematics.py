@@ -18,7 +18,7 @@ def _motion_function(side):
     m = wing_motion(t, ParamView(p), side)
     outs = [m.phi, m.theta, m.psi, ca.jacobian(m.phi, t), ca.jacobian(ca.jacobian(m.phi, t), t),
             ca.jacobian(m.psi, t), ca.jacobian(ca.jacobian(m.psi, t), t), m.R, m.omega_r, m.omega_r_dot,
-            m.d, m.d_dot, m.d_ddot, m.hinge]
+            m.d, m.d_dot, m.d_ddot, m.hinge, ca.jacobian(m.d, t), ca.jacobian(ca.jacobian(m.d, t), t)]
     return ca.Function("mot", [t, p], outs)
 
 
@@ -107,6 +107,9 @@ def test_relative_rates_are_consistent(motion):
             R, w_r, dw_r, d, dd, ddd = out[7], out[8].ravel(), out[9].ravel(), out[10].ravel(), out[11].ravel(), out[12].ravel()
             assert np.allclose(dd, np.cross(w_r, d), atol=1e-13)
             assert np.allclose(ddd, np.cross(dw_r, d) + np.cross(w_r, np.cross(w_r, d)), atol=1e-12)
+            # and the COM rates used by the dynamics equal AD of the COM position itself
+            assert np.allclose(dd, out[14].ravel(), atol=1e-13)
+            assert np.allclose(ddd, out[15].ravel(), atol=1e-11)
             h = 1e-5
             fd = (_eval(motion[side], t + h, prm)[8].ravel() - _eval(motion[side], t - h, prm)[8].ravel()) / (2 * h)
             assert np.allclose(dw_r, fd, rtol=1e-6, atol=1e-8)
