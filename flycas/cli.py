@@ -111,6 +111,47 @@ def _cmd_simulate(args) -> int:
     return EXIT_OK if res.success else EXIT_FAILED
 
 
+def _cmd_orbit(args) -> int:
+    from .orbit import Collocation, MultipleShooting, solve_orbit
+    from .problems import load_problem
+
+    prob = load_problem(args.problem).with_overrides(parse_set(args.set))
+    tr = prob.transcription
+    if args.method or args.intervals:
+        method = args.method or ("collocation" if isinstance(tr, Collocation) else "shooting")
+        n = args.intervals or tr.intervals
+        tr = MultipleShooting(n) if method == "shooting" else Collocation(n)
+    solver = args.solver or prob.solver
+    orbit = solve_orbit(prob.periodic_problem(), tr, solver, floquet_method=prob.floquet_method)
+    d = orbit.to_dict()
+    if args.out:
+        orbit.save(args.out)
+    if args.json:
+        d.pop("t")
+        d.pop("states")
+        _print_json(d)
+    else:
+        print(_orbit_summary(prob, orbit))
+    return EXIT_OK if orbit.success else EXIT_FAILED
+
+
+def _orbit_summary(prob, orbit) -> str:
+    lines = [f"{prob.source}: {prob.description}" if prob.description else prob.source]
+    status = "converged" if orbit.success else "FAILED"
+    lines.append(f"  periodic orbit: {status} ({orbit.message}); {orbit.iterations} iterations, "
+                 f"{orbit.solve_time_s * 1e3:.0f} ms")
+    for name in orbit.free:
+        lines.append(f"  trimmed {name} = {orbit.params.get(name):.6f}")
+    lines.append(f"  mean v_x = {orbit.mean_vx:+.6f} m/s   mean v_z = {orbit.mean_vz:+.6f} m/s")
+    lines.append(f"  body oscillation A_b = {orbit.A_b_deg:.4f} deg, phase Delta Phi = {orbit.delta_phi_deg:.2f} deg")
+    mus = ", ".join(f"{m.real:.5f}{m.imag:+.5f}i" if abs(m.imag) > 0 else f"{m.real:.5f}" for m in orbit.multipliers)
+    lines.append(f"  Floquet multipliers mu: {mus}")
+    lines.append(f"  max |mu| = {orbit.max_abs_multiplier:.5f} -> {'stable' if orbit.stable else 'unstable'}; "
+                 f"paper's alpha = exp(mu - 1): max |alpha| = {max(abs(orbit.paper_alpha)):.4f}")
+    lines.append(f"  periodicity residual (independent CVODES check): {orbit.periodicity_residual:.2e}")
+    return "\n".join(lines)
+
+
 def _cmd_params(args) -> int:
     params = _params_from_args(args)
     values = params.to_dict()
@@ -142,6 +183,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-span", type=int, default=None, help="span quadrature points per wing")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("orbit", help="periodic flight of a problem file: orbit, trim, Floquet multipliers")
+    p.add_argument("problem", help="TOML problem file, e.g. problems/hover.toml")
+    _add_set(p)
+    p.add_argument("--solver", choices=("ipopt", "newton"), default=None, help="override the problem's solver")
+    p.add_argument("--method", choices=("shooting", "collocation"), default=None, help="override the transcription")
+    p.add_argument("--intervals", type=int, default=None, help="override the number of intervals")
+    p.add_argument("--out", default=None, help="write the orbit (with time series) to this JSON file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_orbit)
 
     p = sub.add_parser("params", help="list every parameter with its value, unit and allowed range")
     _add_set(p)

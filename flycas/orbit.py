@@ -50,6 +50,13 @@ __all__ = [
     "QUANTITIES",
     "STATE_SCALE",
     "POINCARE_NAMES",
+    "PeriodicODE",
+    "PeriodicSolution",
+    "solve_periodic",
+    "fly_ode",
+    "orbit_from_solution",
+    "full_model_multipliers",
+    "MINIMAL_3D_NAMES",
 ]
 
 POINCARE_NAMES = ("v_x", "v_z", "theta_b", "omega_y")
@@ -144,9 +151,10 @@ class MultipleShooting:
 @dataclass(frozen=True)
 class Collocation:
     """Direct collocation: ``intervals`` intervals, ``degree`` collocation points of ``scheme`` 'legendre' or
-    'radau' per interval.  Gauss-Legendre of degree d is superconvergent of order 2d at the interval ends."""
+    'radau' per interval.  Gauss-Legendre of degree d is superconvergent of order 2d at the interval ends; the
+    default 80 x 4 returns the model fly's orbit to 4e-11 (independent CVODES check) and its multipliers to 6e-9."""
 
-    intervals: int = 40
+    intervals: int = 80
     degree: int = 4
     scheme: str = "legendre"
 
@@ -214,203 +222,221 @@ def _solver_from(obj) -> Ipopt | Newton:
     raise FlycasError(f"solver {obj!r}: expected Ipopt(...) or Newton(...)")
 
 
-# --- the discretised periodic ODE -----------------------------------------------------------------------------
-def _poincare_ode(model: FlyModel):
-    """ds/dtau and d(x, z)/dtau in phase time tau = t/T, as an SX Function (s, tau, p) -> (ds, dq)."""
-    s = ca.SX.sym("s", 4)
-    tau = ca.SX.sym("tau")
-    p = ca.SX.sym("p", model.n_p)
-    T = 1.0 / p[_IFREQ]
+# --- the periodic ODE ---------------------------------------------------------------------------------------
+class PeriodicODE:
+    """A T-periodically forced ODE  ds/dt = f(s, t, p),  dq/dt = g(s, t, p)  for the BVP machinery.
+
+    ``s`` (ns) is the periodic state; ``q`` (nq) are cyclic quantities whose change over a period defines the
+    means ``(q(T) - q(0))/T`` (for the fly: the positions x, z, whose means are the mean speeds).
+
+    Parameters
+    ----------
+    rhs : casadi.Function (s, t, p) -> (ds/dt, dq/dt)
+    period : casadi.Function (p) -> T, the forcing period (may depend on a parameter, e.g. the frequency)
+    state_scale : (ns,) typical magnitudes of s (unknowns and residuals are scaled by them)
+    state_names, mean_names : labels
+    key : hashable identifier of the ODE structure (transcriptions are memoised on it)
+    """
+
+    def __init__(self, rhs: ca.Function, period: ca.Function, state_scale, state_names=None, mean_names=None,
+                 key=None):
+        self.rhs = rhs
+        self.period = period
+        self.ns = rhs.size1_in(0)
+        self.nq = rhs.size1_out(1)
+        self.n_p = rhs.size1_in(2)
+        self.state_scale = np.asarray(state_scale, dtype=float).ravel()
+        if self.state_scale.shape != (self.ns,) or np.any(self.state_scale <= 0):
+            raise FlycasError(f"state_scale must be {self.ns} positive numbers")
+        self.state_names = tuple(state_names or (f"s{i}" for i in range(self.ns)))
+        self.mean_names = tuple(mean_names or (f"mean_q{i}" for i in range(self.nq)))
+        self.key = key if key is not None else ("custom", id(self))
+        s, tau, p = ca.SX.sym("s", self.ns), ca.SX.sym("tau"), ca.SX.sym("p", self.n_p)
+        T = period(p)
+        ds, dq = rhs(s, T * tau, p)
+        # phase time tau = t / T in [0, 1]
+        self.phase_rhs = ca.Function("phase_rhs", [s, tau, p], [T * ds, T * dq], ["s", "tau", "p"], ["ds", "dq"])
+
+    def __hash__(self):
+        return hash(self.key)
+
+    def __eq__(self, other):
+        return isinstance(other, PeriodicODE) and other.key == self.key
+
+
+@functools.lru_cache(maxsize=16)
+def fly_ode(model_options: ModelOptions) -> PeriodicODE:
+    """The fly's longitudinal model as a periodic ODE: s = (v_x, v_z, theta_b, w_y), q = (x, z)."""
+    model = FlyModel.build(model_options)
+    s, t, p = ca.SX.sym("s", 4), ca.SX.sym("t"), ca.SX.sym("p", model.n_p)
     y = ca.vertcat(0, 0, s[2], s[0], s[1], s[3])
-    dy = model.rhs_long(y, T * tau, p)
-    ds = T * ca.vertcat(dy[3], dy[4], dy[2], dy[5])
-    dq = T * ca.vertcat(dy[0], dy[1])
-    return ca.Function("poincare_ode", [s, tau, p], [ds, dq], ["s", "tau", "p"], ["ds", "dq"])
+    dy = model.rhs_long(y, t, p)
+    rhs = ca.Function("fly_poincare", [s, t, p], [ca.vertcat(dy[3], dy[4], dy[2], dy[5]), ca.vertcat(dy[0], dy[1])])
+    period = ca.Function("fly_period", [p], [1.0 / p[_IFREQ]])
+    return PeriodicODE(rhs, period, STATE_SCALE, POINCARE_NAMES, QUANTITIES, key=("fly", model_options))
 
 
 class _Discretisation:
     """Unknowns w (scaled), residuals and derived quantities of one transcription of the periodic BVP."""
 
-    def __init__(self, model: FlyModel, tr):
+    def __init__(self, ode: PeriodicODE, tr):
         self.tr = tr
-        self.model = model
-        self.ode = _poincare_ode(model)
-        self.n_p = model.n_p
-        N = tr.intervals
-        self.N = N
+        self.ode = ode
+        self.n_p = ode.n_p
+        self.ns, self.nq = ode.ns, ode.nq
+        self.scale = ca.DM(ode.state_scale)
+        self.N = tr.intervals
         p = ca.MX.sym("p", self.n_p)
+        self.T = ode.period(p)
         if isinstance(tr, MultipleShooting):
             self._build_shooting(p)
         else:
             self._build_collocation(p)
 
+    def s0(self, w) -> np.ndarray:
+        return np.asarray(w[: self.ns]).ravel() * self.ode.state_scale
+
     # shooting ----------------------------------------------------------------------------------------------
     def _build_shooting(self, p):
-        N, M = self.tr.intervals, self.tr.steps
+        N, M, ns, nq = self.tr.intervals, self.tr.steps, self.ns, self.nq
         h = 1.0 / (N * M)
-        s, q, tau, ps = ca.SX.sym("s", 4), ca.SX.sym("q", 2), ca.SX.sym("tau"), ca.SX.sym("p", self.n_p)
-        f = self.ode
+        s, q, tau, ps = ca.SX.sym("s", ns), ca.SX.sym("q", nq), ca.SX.sym("tau"), ca.SX.sym("p", self.n_p)
+        f = self.ode.phase_rhs
         k1, l1 = f(s, tau, ps)
         k2, l2 = f(s + h / 2 * k1, tau + h / 2, ps)
         k3, l3 = f(s + h / 2 * k2, tau + h / 2, ps)
         k4, l4 = f(s + h * k3, tau + h, ps)
         s_next = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         q_next = q + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
-        step = ca.Function("rk4_step", [s, q, tau, ps], [s_next, q_next, tau + h])
-        # One interval = M steps; intervals mapped over the N start phases.
-        S = ca.MX.sym("S", 4)
-        Q = ca.MX.sym("Q", 2)
-        T0 = ca.MX.sym("tau0")
-        P = ca.MX.sym("p", self.n_p)
-        xs, qs, ts = S, ca.MX.zeros(2), T0
+        step = ca.Function("rk4_step", [s, q, tau, ps], ca.cse([s_next, q_next, tau + h]))
+        # One interval = M steps; the N intervals are evaluated by Function.map.
+        S, T0, P = ca.MX.sym("S", ns), ca.MX.sym("tau0"), ca.MX.sym("p", self.n_p)
+        xs, qs, ts = S, ca.MX.zeros(nq), T0
         samples = []
         for _ in range(M):
             samples.append(xs)
             xs, qs, ts = step(xs, qs, ts, P)
         self.interval = ca.Function("interval", [S, T0, P], [xs, qs], ["s0", "tau0", "p"], ["s1", "dq"])
-        self.interval_samples = ca.Function("interval_samples", [S, T0, P], [ca.horzcat(*samples)])
-        self.interval_jac = ca.Function("interval_jac", [S, T0, P], [ca.jacobian(xs, S)])
+        interval_samples = ca.Function("interval_samples", [S, T0, P], [ca.horzcat(*samples)])
+        interval_jac = ca.Function("interval_jac", [S, T0, P], [ca.jacobian(xs, S)])
         taus = np.arange(N) / N
         self.taus = taus
-        # unknowns: scaled s_k, k = 0..N-1
-        self.nw = 4 * N
+        self.nw = ns * N
         w = ca.MX.sym("w", self.nw)
-        Sk = ca.reshape(w, 4, N) * ca.DM(STATE_SCALE)
-        ends, dqs = self.interval.map(N)(Sk, ca.DM(taus).T, ca.repmat(p, 1, N))
+        Sk = ca.reshape(w, ns, N) * self.scale
+        args = (Sk, ca.DM(taus).T, ca.repmat(p, 1, N))
+        ends, dqs = self.interval.map(N)(*args)
         nxt = ca.horzcat(Sk[:, 1:], Sk[:, 0])
-        G = ca.reshape((ends - nxt) / ca.DM(STATE_SCALE), -1, 1)
-        dq = ca.sum2(dqs)
-        T = 1.0 / p[_IFREQ]
-        self.G = ca.Function("G", [w, p], [G])
-        self.mean_v = ca.Function("mean_v", [w, p], [dq / T])  # (mean v_x, mean v_z), mm/ms = m/s
-        self.s0 = lambda wv: np.asarray(wv[:4]).ravel() * STATE_SCALE
-        jacs = self.interval_jac.map(N)(Sk, ca.DM(taus).T, ca.repmat(p, 1, N))
-        self.jacobians = ca.Function("jacobians", [w, p], [jacs])  # 4 x 4N, [J_0 ... J_{N-1}]
-        smp = self.interval_samples.map(N)(Sk, ca.DM(taus).T, ca.repmat(p, 1, N))
-        self.dense = ca.Function("dense", [w, p], [smp])  # 4 x (N M): uniform samples on [0, 1)
+        self.G = ca.Function("G", [w, p], [ca.reshape((ends - nxt) / self.scale, -1, 1)])
+        self.means = ca.Function("means", [w, p], [ca.sum2(dqs) / self.T])
+        self.jacobians = ca.Function("jacobians", [w, p], [interval_jac.map(N)(*args)])  # ns x ns N
+        self.dense = ca.Function("dense", [w, p], [interval_samples.map(N)(*args)])  # ns x (N M) on [0, 1)
         self.dense_tau = np.arange(N * M) / (N * M)
         self.dense_weights = np.full(N * M, 1.0 / (N * M))  # periodic trapezoid
 
-    def shooting_guess(self, pv: np.ndarray, s0: np.ndarray) -> np.ndarray:
-        """Unknowns from integrating the interval maps from s0 (a forward sweep, no periodicity)."""
-        out = []
-        s = np.asarray(s0, dtype=float)
-        for k in range(self.N):
-            out.append(s)
-            s = np.asarray(self.interval(s, self.taus[k], pv)[0]).ravel()
-        return (np.array(out) / STATE_SCALE).ravel()
-
     # collocation --------------------------------------------------------------------------------------------
     def _build_collocation(self, p):
-        N, d = self.tr.intervals, self.tr.degree
+        N, d, ns, nq = self.tr.intervals, self.tr.degree, self.ns, self.nq
         h = 1.0 / N
         r = [0.0] + list(ca.collocation_points(d, self.tr.scheme))
-        C = np.zeros((d + 1, d + 1))  # C[j, r]: derivative of basis j at point r
+        C = np.zeros((d + 1, d + 1))  # C[j, k]: derivative of Lagrange basis j at point k
         D = np.zeros(d + 1)  # basis values at the interval end
         B = np.zeros(d + 1)  # quadrature weights
         for j in range(d + 1):
             coeff = np.array([1.0])
-            for rr in range(d + 1):
-                if rr != j:
-                    coeff = np.convolve(coeff, [1.0 / (r[j] - r[rr]), -r[rr] / (r[j] - r[rr])])
+            for k in range(d + 1):
+                if k != j:
+                    coeff = np.convolve(coeff, [1.0 / (r[j] - r[k]), -r[k] / (r[j] - r[k])])
             poly = np.poly1d(coeff)
             D[j] = poly(1.0)
             dpoly = np.polyder(poly)
-            for rr in range(d + 1):
-                C[j, rr] = dpoly(r[rr])
+            for k in range(d + 1):
+                C[j, k] = dpoly(r[k])
             B[j] = np.polyint(poly)(1.0)
         self.colloc = (r, C, D, B)
-        s0 = ca.SX.sym("s0", 4)
-        Sc = ca.SX.sym("Sc", 4 * d)  # [S_1; ...; S_d] stacked
+        s0 = ca.SX.sym("s0", ns)
+        Sc = ca.SX.sym("Sc", ns * d)  # [S_1; ...; S_d]
         tau0 = ca.SX.sym("tau0")
         ps = ca.SX.sym("p", self.n_p)
-        Xs = [s0] + [Sc[4 * j:4 * j + 4] for j in range(d)]
-        eqs, end, dq = [], D[0] * s0, ca.SX.zeros(2)
+        Xs = [s0] + [Sc[ns * j:ns * (j + 1)] for j in range(d)]
+        eqs, end, dq = [], D[0] * s0, ca.SX.zeros(nq)
         for j in range(1, d + 1):
-            xp = sum(C[rr, j] * Xs[rr] for rr in range(d + 1))
-            fj, qj = self.ode(Xs[j], tau0 + h * r[j], ps)
-            eqs.append((h * fj - xp) / ca.DM(STATE_SCALE))
+            xp = sum(C[k, j] * Xs[k] for k in range(d + 1))
+            fj, qj = self.ode.phase_rhs(Xs[j], tau0 + h * r[j], ps)
+            eqs.append((h * fj - xp) / self.scale)
             end = end + D[j] * Xs[j]
             dq = dq + B[j] * h * qj
         eqs = ca.vertcat(*eqs)
-        self.interval_eqs = ca.Function("colloc_interval", [s0, Sc, tau0, ps], [eqs, end, dq])
-        # condensed interval Jacobian: d end / d s0 with the collocation equations eliminated
-        dE_ds0 = ca.jacobian(end, s0)
-        dE_dSc = ca.jacobian(end, Sc)
-        dg_ds0 = ca.jacobian(eqs, s0)
-        dg_dSc = ca.jacobian(eqs, Sc)
-        Jc = dE_ds0 - dE_dSc @ ca.solve(dg_dSc, dg_ds0)
-        self.interval_jac = ca.Function("colloc_jac", [s0, Sc, tau0, ps], [Jc])
+        interval_eqs = ca.Function("colloc_interval", [s0, Sc, tau0, ps], ca.cse([eqs, end, dq]))
+        # condensed interval Jacobian d end / d s0 with the collocation equations eliminated
+        Jc = ca.jacobian(end, s0) - ca.jacobian(end, Sc) @ ca.solve(ca.jacobian(eqs, Sc), ca.jacobian(eqs, s0))
+        interval_jac = ca.Function("colloc_jac", [s0, Sc, tau0, ps], [Jc])
         taus = np.arange(N) / N
         self.taus = taus
-        nper = 4 * (d + 1)
+        nper = ns * (d + 1)
         self.nw = nper * N
         w = ca.MX.sym("w", self.nw)
         W = ca.reshape(w, nper, N)
-        S0 = W[0:4, :] * ca.DM(STATE_SCALE)
-        SC = [W[4 + 4 * j:8 + 4 * j, :] * ca.DM(STATE_SCALE) for j in range(d)]
-        ScAll = ca.vertcat(*SC)  # 4d x N, column = vec of (4 x d)
-        fm = self.interval_eqs.map(N)
-        eq_all, ends, dqs = fm(S0, ScAll, ca.DM(taus).T, ca.repmat(p, 1, N))
+        S0 = W[0:ns, :] * self.scale
+        SC = [W[ns * (j + 1):ns * (j + 2), :] * self.scale for j in range(d)]
+        args = (S0, ca.vertcat(*SC), ca.DM(taus).T, ca.repmat(p, 1, N))
+        eq_all, ends, dqs = interval_eqs.map(N)(*args)
         nxt = ca.horzcat(S0[:, 1:], S0[:, 0])
-        cont = (ends - nxt) / ca.DM(STATE_SCALE)
-        G = ca.vertcat(eq_all, cont)
+        G = ca.vertcat(eq_all, (ends - nxt) / self.scale)
         self.G = ca.Function("G", [w, p], [ca.reshape(G, -1, 1)])
-        T = 1.0 / p[_IFREQ]
-        self.mean_v = ca.Function("mean_v", [w, p], [ca.sum2(dqs) / T])
-        self.s0 = lambda wv: np.asarray(wv[:4]).ravel() * STATE_SCALE
-        jacs = self.interval_jac.map(N)(S0, ScAll, ca.DM(taus).T, ca.repmat(p, 1, N))
-        self.jacobians = ca.Function("jacobians", [w, p], [jacs])
-        # dense output: the collocation points themselves, with the Gauss quadrature weights
-        self.dense = ca.Function("dense", [w, p], [ca.horzcat(*[ca.horzcat(*[SC[j][:, k] for j in range(d)])
-                                                                for k in range(N)])])
+        self.means = ca.Function("means", [w, p], [ca.sum2(dqs) / self.T])
+        self.jacobians = ca.Function("jacobians", [w, p], [interval_jac.map(N)(*args)])
+        # dense output: the collocation points, with the Gauss weights (exact for the Fourier coefficients
+        # to the order of the method)
+        cols = [SC[j][:, k] for k in range(N) for j in range(d)]
+        self.dense = ca.Function("dense", [w, p], [ca.horzcat(*cols)])
         self.dense_tau = np.array([(k + r[j]) * h for k in range(N) for j in range(1, d + 1)])
         self.dense_weights = np.array([B[j] * h for k in range(N) for j in range(1, d + 1)])
 
-    def collocation_guess(self, pv: np.ndarray, s0: np.ndarray) -> np.ndarray:
-        """Unknowns from a forward integration (CVODES) sampled at the collocation points."""
-        from .simulate import simulate
-
+    # initial guesses ------------------------------------------------------------------------------------------
+    def guess(self, pv: np.ndarray, s_init: np.ndarray) -> np.ndarray:
+        """Unknowns from a forward sweep of the RK4 interval maps from ``s_init`` (no periodicity imposed)."""
+        sc = self.ode.state_scale
+        if isinstance(self.tr, MultipleShooting):
+            out, s = [], np.asarray(s_init, dtype=float)
+            for k in range(self.N):
+                out.append(s)
+                s = np.asarray(self.interval(s, self.taus[k], pv)[0]).ravel()
+            return (np.array(out) / sc).ravel()
+        # collocation: a fine RK4 sweep, interpolated at the collocation points
+        sweep = _discretisation(self.ode, MultipleShooting(self.N, 8).key)
+        pts = np.asarray(sweep.dense(sweep.guess(pv, s_init), pv)).T  # (8N, ns) on [0, 1)
+        tgrid = sweep.dense_tau
         r = self.colloc[0]
-        d = self.tr.degree
-        prm = FlyParams.from_vector(pv)
-        # sample finely and interpolate linearly: only an initial guess
-        res = simulate(prm, beats=1, x0=[0, 0, s0[2], s0[0], s0[1], s0[3]], samples_per_beat=20 * self.N,
-                       rtol=1e-8, atol=1e-10, options=self.model.options)
-        if not res.success:
-            Y = np.tile(np.array([0, 0, s0[2], s0[0], s0[1], s0[3]]), (20 * self.N + 1, 1))
-        else:
-            Y = res.states
-        tgrid = np.linspace(0, 1, len(Y))
-        S = np.column_stack([Y[:, 3], Y[:, 4], Y[:, 2], Y[:, 5]])
         out = []
         for k in range(self.N):
-            for j in range(d + 1):
+            for j in range(self.tr.degree + 1):
                 tk = (k + r[j]) / self.N
-                out.append([np.interp(tk, tgrid, S[:, i]) for i in range(4)] / STATE_SCALE)
+                out.append(np.array([np.interp(tk, tgrid, pts[:, i]) for i in range(self.ns)]) / sc)
         return np.array(out).ravel()
 
-    def guess(self, pv, s0):
-        if isinstance(self.tr, MultipleShooting):
-            return self.shooting_guess(pv, s0)
-        return self.collocation_guess(pv, s0)
+
+def _transcription_of_key(key):
+    return MultipleShooting(*key[1:]) if key[0] == "shooting" else Collocation(*key[1:])
 
 
 @functools.lru_cache(maxsize=32)
-def _discretisation(model_options: ModelOptions, tr_key: tuple) -> _Discretisation:
-    tr = MultipleShooting(*tr_key[1:]) if tr_key[0] == "shooting" else Collocation(*tr_key[1:])
-    return _Discretisation(FlyModel.build(model_options), tr)
+def _discretisation(ode: PeriodicODE, tr_key: tuple) -> _Discretisation:
+    return _Discretisation(ode, _transcription_of_key(tr_key))
 
 
 class _System:
-    """The square system in unknowns u = [w; z_scaled] (z = free parameters) for one problem structure."""
+    """The square system in u = [w; z] (z = free parameters scaled by ``zscale``) for one problem structure.
 
-    def __init__(self, disc: _Discretisation, free: tuple[str, ...], quantities: tuple[str, ...]):
+    Residual F(u, p_fixed, targets) = [G(w, p); means(w, p)[cond] - targets].
+    """
+
+    def __init__(self, disc: _Discretisation, free_idx: tuple[int, ...], zscale: tuple[float, ...],
+                 cond_idx: tuple[int, ...]):
         self.disc = disc
-        self.free = free
-        self.idx = [param_index(n) for n in free]
-        self.zscale = np.array([_param_scale(n) for n in free])
-        nz = len(free)
+        self.idx = list(free_idx)
+        self.zscale = np.asarray(zscale, dtype=float)
+        nz = len(free_idx)
         self.nz = nz
         w = ca.MX.sym("w", disc.nw)
         zs = ca.MX.sym("z", nz)
@@ -419,24 +445,17 @@ class _System:
         p = pfix
         for k, i in enumerate(self.idx):
             p = _set_entry(p, i, zs[k] * self.zscale[k])
-        mv = disc.mean_v(w, p)
-        conds = [mv[QUANTITIES.index(qn)] - target[k] for k, qn in enumerate(quantities)]
+        mv = disc.means(w, p)
+        conds = [mv[ci] - target[k] for k, ci in enumerate(cond_idx)]
         u = ca.vertcat(w, zs)
         G = ca.vertcat(disc.G(w, p), *conds)
         self.nu = disc.nw + nz
         self.F = ca.Function("F", [u, pfix, target], [G])
-        self.p_of = ca.Function("p_of", [u, pfix], [p])
         self.u_sym, self.pfix_sym, self.target_sym, self.G_sym = u, pfix, target, G
 
     def split(self, u: np.ndarray):
         u = np.asarray(u).ravel()
         return u[: self.disc.nw], u[self.disc.nw:] * self.zscale
-
-
-def _param_scale(name: str) -> float:
-    sp = spec(name)
-    v = abs(FlyParams().to_vector()[param_index(name)])
-    return v if v > 0 else sp.scale
 
 
 def _set_entry(p, i, value):
@@ -451,21 +470,21 @@ def _set_entry(p, i, value):
 
 
 @functools.lru_cache(maxsize=32)
-def _system(model_options: ModelOptions, tr_key: tuple, free: tuple, quantities: tuple) -> _System:
-    return _System(_discretisation(model_options, tr_key), free, quantities)
+def _system(ode: PeriodicODE, tr_key: tuple, free_idx: tuple, zscale: tuple, cond_idx: tuple) -> _System:
+    return _System(_discretisation(ode, tr_key), free_idx, zscale, cond_idx)
 
 
 @functools.lru_cache(maxsize=32)
-def _newton_solver(model_options, tr_key, free, quantities, solver_key):
-    sys_ = _system(model_options, tr_key, free, quantities)
+def _newton_solver(sys_key, solver_key):
+    sys_ = _system(*sys_key)
     _, tol, max_iter = solver_key
     return ca.rootfinder("orbit_newton", "newton", sys_.F,
                          {"abstol": tol, "abstolStep": 1e-14, "max_iter": max_iter, "error_on_fail": False})
 
 
 @functools.lru_cache(maxsize=32)
-def _ipopt_solver(model_options, tr_key, free, quantities, solver_key):
-    sys_ = _system(model_options, tr_key, free, quantities)
+def _ipopt_solver(sys_key, solver_key):
+    sys_ = _system(*sys_key)
     _, tol, max_iter, print_level, linsol = solver_key
     nlp = {"x": sys_.u_sym, "p": ca.vertcat(sys_.pfix_sym, sys_.target_sym), "f": 0, "g": sys_.G_sym}
     opts = {
@@ -475,10 +494,113 @@ def _ipopt_solver(model_options, tr_key, free, quantities, solver_key):
         "ipopt.print_level": print_level,
         "ipopt.linear_solver": linsol,
         "ipopt.hessian_approximation": "limited-memory",
+        "ipopt.sb": "yes",
         "print_time": False,
         "error_on_fail": False,
     }
     return ca.nlpsol("orbit_ipopt", "ipopt", nlp, opts)
+
+
+@dataclass
+class PeriodicSolution:
+    """Raw result of :func:`solve_periodic` for any :class:`PeriodicODE`.
+
+    converged : the solver's own convergence flag; status : its status string; residual : max |F(u)| (scaled)
+    s0 : (ns,) periodic state at t = 0; p : (n_p,) parameter vector including solved free parameters
+    means : (nq,) means of dq/dt over a period; factors : interval Jacobians [J_0 ... J_{N-1}]
+    dense_tau, dense_states, dense_weights : samples over one period (phase in [0, 1)) and quadrature weights
+    iterations, solve_time_s; u : the unknowns (for warm starts)
+    """
+
+    converged: bool
+    status: str
+    residual: float
+    s0: np.ndarray
+    p: np.ndarray
+    means: np.ndarray
+    factors: list
+    dense_tau: np.ndarray
+    dense_states: np.ndarray
+    dense_weights: np.ndarray
+    iterations: int
+    solve_time_s: float
+    u: np.ndarray
+    transcription: Any = None
+
+
+def solve_periodic(ode: PeriodicODE, p, transcription=None, solver=None, free: Sequence[int] = (),
+                   free_scale: Sequence[float] | None = None, conditions: Sequence[tuple[int, float]] = (),
+                   guess=None, bounds: Sequence[tuple[float, float]] | None = None) -> PeriodicSolution:
+    """Solve the periodic BVP of a :class:`PeriodicODE` (the engine under :func:`solve_orbit`).
+
+    Parameters
+    ----------
+    ode : PeriodicODE;  p : (n_p,) parameter values (initial guesses for free entries)
+    transcription : MultipleShooting (default) or Collocation;  solver : Ipopt (default) or Newton
+    free : indices of parameters that are unknowns;  free_scale : their typical magnitudes (default 1)
+    conditions : (index into the means, target) per free parameter
+    guess : None (sweep from s = 0), an (ns,) initial state, or a PeriodicSolution of the same structure
+    bounds : (lo, hi) per free parameter (IPOPT only)
+    """
+    tr = _transcription_from(transcription)
+    sv = _solver_from(solver)
+    free = tuple(int(i) for i in free)
+    zscale = tuple(float(v) for v in (free_scale if free_scale is not None else [1.0] * len(free)))
+    if len(conditions) != len(free):
+        raise FlycasError(f"{len(free)} free parameter(s) need as many conditions, got {len(conditions)}")
+    cond_idx = tuple(int(c[0]) for c in conditions)
+    target = np.array([float(c[1]) for c in conditions])
+    sys_key = (ode, tr.key, free, zscale, cond_idx)
+    sys_ = _system(*sys_key)
+    disc = sys_.disc
+    pfix = np.asarray(p, dtype=float).ravel().copy()
+    if isinstance(guess, PeriodicSolution) and len(guess.u) == sys_.nu and guess.transcription == tr.key:
+        u0 = guess.u.copy()
+        if sys_.nz:
+            u0[disc.nw:] = guess.p[list(free)] / np.asarray(zscale)
+    else:
+        if guess is None:
+            s_init = np.zeros(ode.ns)
+        elif isinstance(guess, PeriodicSolution):
+            s_init = guess.s0
+        else:
+            s_init = np.asarray(guess, dtype=float).ravel()
+        if s_init.shape != (ode.ns,):
+            raise FlycasError(f"guess must be a {ode.ns}-vector or a previous solution, got shape {s_init.shape}")
+        u0 = np.concatenate([disc.guess(pfix, s_init), pfix[list(free)] / np.asarray(zscale)])
+    start = time.perf_counter()
+    if isinstance(sv, Newton):
+        rf = _newton_solver(sys_key, sv.key)
+        u = np.asarray(rf(u0, pfix, target)).ravel()
+        stats = rf.stats()
+        iters = int(stats.get("iter_count", -1))
+    else:
+        lbx, ubx = -np.inf * np.ones(sys_.nu), np.inf * np.ones(sys_.nu)
+        for k, (lo, hi) in enumerate(bounds or []):
+            lbx[disc.nw + k], ubx[disc.nw + k] = lo / zscale[k], hi / zscale[k]
+        nlp = _ipopt_solver(sys_key, sv.key)
+        sol = nlp(x0=u0, p=np.concatenate([pfix, target]), lbg=0, ubg=0, lbx=lbx, ubx=ubx)
+        u = np.asarray(sol["x"]).ravel()
+        stats = nlp.stats()
+        iters = int(stats.get("iter_count", -1))
+    wall = time.perf_counter() - start
+    converged = bool(stats.get("success", False))
+    status = str(stats.get("return_status", "unknown"))
+    w, z = sys_.split(u)
+    pv = pfix.copy()
+    pv[list(free)] = z
+    finite = bool(np.all(np.isfinite(u)))
+    if finite:
+        resid = float(np.max(np.abs(np.asarray(sys_.F(u, pfix, target))))) if sys_.nu else 0.0
+        means = np.asarray(disc.means(w, pv)).ravel()
+        J = np.asarray(disc.jacobians(w, pv))
+        factors = [J[:, ode.ns * k:ode.ns * (k + 1)] for k in range(disc.N)]
+        dense = np.asarray(disc.dense(w, pv)).T
+    else:
+        resid, means, factors = float("inf"), np.full(ode.nq, np.nan), None
+        dense = np.full((len(disc.dense_tau), ode.ns), np.nan)
+    return PeriodicSolution(converged and finite, status, resid, disc.s0(w), pv, means, factors, disc.dense_tau,
+                            dense, disc.dense_weights, iters, wall, u, tr.key)
 
 
 # --- result -------------------------------------------------------------------------------------------------------
@@ -525,8 +647,13 @@ class PeriodicOrbit:
     transcription: dict = field(default_factory=dict)
     solver: dict = field(default_factory=dict)
     floquet_method: str = "schur"
-    _u: np.ndarray | None = field(default=None, repr=False)
-    _interval_jacobians: list | None = field(default=None, repr=False)
+    model: dict = field(default_factory=dict)
+    _raw: PeriodicSolution | None = field(default=None, repr=False)
+
+    @property
+    def interval_jacobians(self) -> list | None:
+        """The exact interval Jacobians [J_0 ... J_{N-1}] (None after loading from a file)."""
+        return None if self._raw is None else self._raw.factors
 
     @property
     def paper_alpha(self) -> np.ndarray:
@@ -560,6 +687,7 @@ class PeriodicOrbit:
             "transcription": self.transcription,
             "solver": self.solver,
             "floquet_method": self.floquet_method,
+            "model": self.model,
             "eigenvectors": [[[float(v.real), float(v.imag)] for v in col] for col in self.eigenvectors.T],
             "t": [float(v) for v in self.t],
             "states": [[float(v) for v in row] for row in self.states],
@@ -583,6 +711,7 @@ class PeriodicOrbit:
             periodicity_residual=d["periodicity_residual"], iterations=int(d["iterations"]),
             solve_time_s=d["solve_time_s"], params=FlyParams.from_dict(d["params"]), free=tuple(d["free"]),
             transcription=d["transcription"], solver=d["solver"], floquet_method=d.get("floquet_method", "schur"),
+            model=d.get("model", {}),
         )
 
     @classmethod
@@ -637,121 +766,171 @@ PERIODICITY_TOL = 1e-7
 
 def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solver=None, guess=None,
                 floquet_method: str = "schur", check: bool = True) -> PeriodicOrbit:
-    """Solve a periodic-orbit problem.
+    """Solve a periodic-orbit problem of the fly.
 
     Parameters
     ----------
     problem : PeriodicProblem (default: the model fly, nothing free)
     transcription : MultipleShooting (default) or Collocation
     solver : Ipopt (default), Newton, or the strings 'ipopt' / 'newton'
-    guess : initial guess: None (cold start: forward sweep from rest), a (4,) Poincare state s0, or a
-        PeriodicOrbit of the same transcription (warm start: its unknowns and free parameters)
+    guess : initial guess: None (cold start: a forward sweep of one period from rest), a (4,) Poincare state s0,
+        or a PeriodicOrbit (warm start: its unknowns when the transcription matches, else its s0)
     floquet_method : 'schur' (periodic Schur, default) or 'product'
     check : run the independent periodicity check (CVODES); ``success`` requires it to pass
 
     Returns
     -------
-    PeriodicOrbit (``success=False`` with a message when the solver fails; never raises for a solver failure)
+    PeriodicOrbit (``success=False`` with a message when the solver fails; a failure never raises)
+
+    Examples
+    --------
+    >>> hover = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
+    >>> orbit = solve_orbit(hover)                                     # doctest: +SKIP
+    >>> orbit.params.get("stroke_amplitude_deg"), orbit.max_abs_multiplier   # doctest: +SKIP
     """
     problem = PeriodicProblem() if problem is None else problem
     tr = _transcription_from(transcription)
-    sv = _solver_from(solver)
-    quantities = tuple(c.quantity for c in problem.conditions)
-    sys_ = _system(problem.model, tr.key, problem.free, quantities)
-    disc = sys_.disc
-    pfix = problem.params.to_vector()
-    target = np.array([c.value for c in problem.conditions], dtype=float)
-    z0 = pfix[sys_.idx] / sys_.zscale if sys_.nz else np.zeros(0)
-    if isinstance(guess, PeriodicOrbit) and guess._u is not None and len(guess._u) == sys_.nu \
-            and guess.transcription.get("type") == type(tr).__name__:
-        w0 = guess._u[: disc.nw]
-        z0 = guess.params.to_vector()[sys_.idx] / sys_.zscale if sys_.nz else z0
-    else:
-        s_init = np.zeros(4) if guess is None else (guess.s0 if isinstance(guess, PeriodicOrbit)
-                                                    else np.asarray(guess, dtype=float).ravel())
-        if s_init.shape != (4,):
-            raise FlycasError(f"guess must be a 4-vector (v_x, v_z, theta_b, w_y) or a PeriodicOrbit, got {guess!r}")
-        pv0 = pfix.copy()
-        w0 = disc.guess(pv0, s_init)
-    u0 = np.concatenate([w0, z0])
-
-    start = time.perf_counter()
-    if isinstance(sv, Newton):
-        rf = _newton_solver(problem.model, tr.key, problem.free, quantities, sv.key)
-        u = np.asarray(rf(u0, pfix, target)).ravel()
-        stats = rf.stats()
-        ok = bool(stats.get("success", False))
-        status = stats.get("return_status", "unknown")
-        iters = int(stats.get("iter_count", -1))
-    else:
-        lbx = -np.inf * np.ones(sys_.nu)
-        ubx = np.inf * np.ones(sys_.nu)
-        for k, name in enumerate(problem.free):
-            sp = spec(name)
-            lbx[disc.nw + k] = sp.lo * sp.scale / sys_.zscale[k]
-            ubx[disc.nw + k] = sp.hi * sp.scale / sys_.zscale[k]
-        nlp = _ipopt_solver(problem.model, tr.key, problem.free, quantities, sv.key)
-        sol = nlp(x0=u0, p=np.concatenate([pfix, target]), lbg=0, ubg=0, lbx=lbx, ubx=ubx)
-        u = np.asarray(sol["x"]).ravel()
-        stats = nlp.stats()
-        ok = bool(stats.get("success", False))
-        status = stats.get("return_status", "unknown")
-        iters = int(stats.get("iter_count", -1))
-    wall = time.perf_counter() - start
-    return _make_orbit(problem, tr, sv, sys_, u, pfix, target, ok, status, iters, wall, floquet_method, check)
+    ode = fly_ode(problem.model)
+    raw_guess = guess._raw if isinstance(guess, PeriodicOrbit) and guess._raw is not None else guess
+    if isinstance(raw_guess, PeriodicOrbit):
+        raw_guess = raw_guess.s0
+    bounds = []
+    for name in problem.free:
+        sp = spec(name)
+        bounds.append((sp.lo * sp.scale, sp.hi * sp.scale))
+    sol = solve_periodic(
+        ode, problem.params.to_vector(), tr, solver, free=problem.free_index,
+        free_scale=[_param_scale(n) for n in problem.free],
+        conditions=[(QUANTITIES.index(c.quantity), c.value) for c in problem.conditions],
+        guess=raw_guess, bounds=bounds)
+    return orbit_from_solution(problem, tr, _solver_from(solver), sol, floquet_method, check)
 
 
-def _make_orbit(problem, tr, sv, sys_, u, pfix, target, ok, status, iters, wall, floquet_method, check):
-    disc = sys_.disc
-    w, z = sys_.split(u)
-    pv = pfix.copy()
-    pv[sys_.idx] = z
-    message = status
+def _param_scale(name: str) -> float:
+    v = abs(FlyParams().to_vector()[param_index(name)])
+    return v if v > 0 else spec(name).scale
+
+
+def orbit_from_solution(problem, tr, sv, sol: PeriodicSolution, floquet_method="schur", check=True) -> PeriodicOrbit:
+    """Wrap a :class:`PeriodicSolution` of the fly's ODE into a :class:`PeriodicOrbit` (multipliers, A_b, check)."""
+    ok = sol.converged
+    message = sol.status
     try:
-        params = FlyParams.from_vector(pv)
+        params = FlyParams.from_vector(sol.p)
     except ValueError as err:  # a free parameter left its range
         params = problem.params
-        ok, message = False, f"{status}; free parameter out of range: {err}"
-    finite = bool(np.all(np.isfinite(u)))
-    resid = np.asarray(sys_.F(u, pfix, target)).ravel() if finite else np.array([np.inf])
-    resid_max = float(np.max(np.abs(resid))) if resid.size else 0.0
-    mv = np.asarray(disc.mean_v(w, pv)).ravel() if finite else np.array([np.nan, np.nan])
-    s0 = disc.s0(w)
-    # Floquet multipliers from the exact interval Jacobians
-    try:
-        J = np.asarray(disc.jacobians(w, pv))
-        factors = [J[:, 4 * k:4 * k + 4] for k in range(disc.N)]
-        fl = floquet.multipliers(factors, floquet_method)
-        mu, vecs = fl.multipliers, fl.eigenvectors
-    except (FloatingPointError, ValueError, np.linalg.LinAlgError) as err:
-        factors = None
-        mu, vecs = np.full(4, np.nan + 0j), np.full((4, 4), np.nan + 0j)
-        ok, message = False, f"{message}; multipliers not computable: {err}"
-    # dense samples for A_b, Delta Phi and the stored trajectory
-    S = np.asarray(disc.dense(w, pv)).T if finite else np.full((len(disc.dense_tau), 4), np.nan)
-    tau = disc.dense_tau
+        ok, message = False, f"{sol.status}; free parameter out of range: {err}"
+    finite = bool(np.all(np.isfinite(sol.u)))
+    mu, vecs = np.full(4, np.nan + 0j), np.full((4, 4), np.nan + 0j)
+    if sol.factors is not None:
+        try:
+            fl = floquet.multipliers(sol.factors, floquet_method)
+            mu, vecs = fl.multipliers, fl.eigenvectors
+        except (FloatingPointError, ValueError, np.linalg.LinAlgError) as err:
+            ok, message = False, f"{message}; multipliers not computable: {err}"
+    S = sol.dense_states
+    tau = sol.dense_tau
     T = params.period
-    A_b, dphi = body_oscillation(tau, S[:, 2], disc.dense_weights, params) if finite else (np.nan, np.nan)
-    # positions along the orbit from the sampled velocities (trapezoid on the non-uniform grid, for display)
+    if finite:
+        A_b, dphi = body_oscillation(tau, S[:, 2], sol.dense_weights, params)
+    else:
+        A_b, dphi = float("nan"), float("nan")
     tt = T * tau
     x = np.concatenate([[0.0], np.cumsum(np.diff(tt) * 0.5 * (S[1:, 0] + S[:-1, 0]))])
     zz = np.concatenate([[0.0], np.cumsum(np.diff(tt) * 0.5 * (S[1:, 1] + S[:-1, 1]))])
     states = np.column_stack([x, zz, S[:, 2], S[:, 0], S[:, 1], S[:, 3]])
-    residual = periodicity_check(s0, params, problem.model) if (check and finite) else float("nan")
-    success = bool(ok and finite and resid_max < 1e-6 and (not check or residual <= PERIODICITY_TOL))
+    residual = periodicity_check(sol.s0, params, problem.model) if (check and finite) else float("nan")
+    success = bool(ok and finite and sol.residual < 1e-6 and (not check or residual <= PERIODICITY_TOL))
     if ok and not success:
-        message = (f"{status}; rejected: residual {resid_max:.2e}, independent periodicity check "
+        message = (f"{sol.status}; rejected: residual {sol.residual:.2e}, independent periodicity check "
                    f"{residual:.2e} (tolerance {PERIODICITY_TOL:g})")
     elif not ok:
-        message = f"solver did not converge: {message} (max residual {resid_max:.2e})"
+        message = f"solver did not converge: {message} (max residual {sol.residual:.2e})"
     else:
-        message = f"{status}: converged, periodicity check {residual:.1e}"
+        message = f"{sol.status}: converged, periodicity check {residual:.1e}"
     max_abs = float(np.max(np.abs(mu))) if np.all(np.isfinite(mu)) else float("nan")
+    mean_vx, mean_vz = (float(v) for v in sol.means)
     return PeriodicOrbit(
-        success=success, status=status, message=message, s0=s0, t=tt, states=states,
-        mean_vx=float(mv[0]), mean_vz=float(mv[1]), A_b_deg=math.degrees(A_b), delta_phi_deg=float(dphi),
+        success=success, status=sol.status, message=message, s0=sol.s0, t=tt, states=states,
+        mean_vx=mean_vx, mean_vz=mean_vz, A_b_deg=math.degrees(A_b), delta_phi_deg=float(dphi),
         multipliers=mu, eigenvectors=vecs, max_abs_multiplier=max_abs, stable=bool(max_abs < 1.0),
-        periodicity_residual=residual, iterations=iters, solve_time_s=wall, params=params, free=problem.free,
-        transcription=_describe(tr), solver=_describe(sv), floquet_method=floquet_method, _u=u,
-        _interval_jacobians=factors,
+        periodicity_residual=residual, iterations=sol.iterations, solve_time_s=sol.solve_time_s, params=params,
+        free=problem.free, transcription=_describe(tr), solver=_describe(sv), floquet_method=floquet_method,
+        model=asdict(problem.model), _raw=sol,
     )
+
+
+# --- stability in the full 3-D model ----------------------------------------------------------------------------
+MINIMAL_3D_NAMES = ("u", "v", "w", "d_roll", "d_pitch", "d_yaw", "p", "q", "r")
+"""Minimal coordinates of the 3-D Poincare map: body-frame velocity, a body-frame rotation vector, body rates."""
+
+
+@functools.lru_cache(maxsize=8)
+def _full_interval(model_options: ModelOptions, N: int, M: int):
+    """RK4 interval map of the 10-state position-free 3-D model (v_B, q, w_B) and its exact Jacobian."""
+    model = FlyModel.build(model_options)
+    x, tau, p = ca.SX.sym("x", 10), ca.SX.sym("tau"), ca.SX.sym("p", model.n_p)
+    T = 1.0 / p[_IFREQ]
+    full = ca.vertcat(0, 0, 0, x)
+    f = ca.Function("f10", [x, tau, p], [T * model.rhs(full, T * tau, p)[3:13]])
+    h = 1.0 / (N * M)
+    k1 = f(x, tau, p)
+    k2 = f(x + h / 2 * k1, tau + h / 2, p)
+    k3 = f(x + h / 2 * k2, tau + h / 2, p)
+    k4 = f(x + h * k3, tau + h, p)
+    step = ca.Function("step10", [x, tau, p], ca.cse([x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)]))
+    X, T0, P = ca.MX.sym("x", 10), ca.MX.sym("tau0"), ca.MX.sym("p", model.n_p)
+    xs = X
+    for j in range(M):
+        xs = step(xs, T0 + j * h, P)
+    return ca.Function("interval10", [X, T0, P], [xs, ca.jacobian(xs, X)])
+
+
+def _chart(x: np.ndarray):
+    """E (10 x 9): minimal -> full perturbations at x; P (9 x 10): full -> minimal (P E = I)."""
+    q = x[3:7] / np.linalg.norm(x[3:7])
+    q0, qv = q[0], q[1:]
+
+    def qmul_right(a):  # matrix of delta -> q * (0, delta) / 2
+        L = np.zeros((4, 3))
+        L[0, :] = -qv
+        L[1:, :] = q0 * np.eye(3) + np.array([[0, -qv[2], qv[1]], [qv[2], 0, -qv[0]], [-qv[1], qv[0], 0]])
+        return 0.5 * L
+
+    E = np.zeros((10, 9))
+    E[0:3, 0:3] = np.eye(3)
+    E[3:7, 3:6] = qmul_right(q)
+    E[7:10, 6:9] = np.eye(3)
+    P = np.zeros((9, 10))
+    P[0:3, 0:3] = np.eye(3)
+    P[3:6, 3:7] = 4.0 * qmul_right(q).T  # delta = 2 vec(conj(q) * dq) = 2 L^T dq, and L^T L = I for unit q
+    P[6:9, 7:10] = np.eye(3)
+    return E, P
+
+
+def full_model_multipliers(orbit: "PeriodicOrbit", intervals: int = 20, steps: int = 10,
+                           method: str = "schur") -> floquet.FloquetResult:
+    """Floquet multipliers of the full 3-D model at a longitudinal periodic orbit (lateral and longitudinal modes).
+
+    The orbit's initial state is embedded in the 13-state model; the cyclic positions are dropped (the RHS does not
+    depend on them) and the quaternion is replaced by a body-frame rotation vector, so that the 9 minimal
+    coordinates :data:`MINIMAL_3D_NAMES` carry no spurious multiplier from |q|.  The map is the RK4 discretisation
+    with ``intervals x steps`` steps per period, its interval Jacobians J_k by AD, reduced to
+    J_k^min = P(x_{k+1}) J_k E(x_k).  Rotating the whole orbit about the vertical gives another orbit, so the heading
+    mode is neutral: exactly one multiplier is 1 (to round-off).
+    """
+    F = _full_interval(ModelOptions(**orbit.model) if orbit.model else ModelOptions(), int(intervals), int(steps))
+    pv = orbit.params.to_vector()
+    s0 = orbit.s0
+    x = np.asarray(long_to_full([0.0, 0.0, s0[2], s0[0], s0[1], s0[3]])).ravel()[3:13]
+    factors, xs = [], [x]
+    for k in range(intervals):
+        xn, J = F(xs[-1], k / intervals, pv)
+        xs.append(np.asarray(xn).ravel())
+        factors.append(np.asarray(J))
+    mins = []
+    for k in range(intervals):
+        E, _ = _chart(xs[k])
+        _, P = _chart(xs[k + 1])
+        mins.append(P @ factors[k] @ E)
+    return floquet.multipliers(mins, method)

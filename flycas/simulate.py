@@ -20,7 +20,8 @@ import numpy as np
 from .model import FlyModel, ModelOptions, full_to_long, long_to_full, rest_state
 from .params import FlyParams, param_index
 
-__all__ = ["SimulationResult", "simulate", "tethered_force", "TetheredResult"]
+__all__ = ["SimulationResult", "simulate", "tethered_force", "TetheredResult", "PerturbationResult",
+           "perturbation_experiment"]
 
 _IFREQ = param_index("frequency_hz")
 
@@ -254,3 +255,50 @@ def tethered_force(params: FlyParams | None = None, n_time: int = 2000,
     F = np.asarray(out[model.body_loads.name_out().index("F_aero")])
     weight = params.total_mass * params.aerodynamics.gravity
     return TetheredResult(F.mean(axis=1), float(weight), int(n_time), params)
+
+
+@dataclass
+class PerturbationResult:
+    """A perturbation experiment (figure 2a-c): the periodic orbit started with a pitch deviation.
+
+    ``simulation`` holds the perturbed time series; ``pitch_deviation_per_beat`` the pitch difference from the
+    periodic orbit, theta_b(kT) - theta_b*(0), sampled once per wing beat [deg]; ``multipliers`` the orbit's.
+    """
+
+    simulation: SimulationResult
+    pitch_deviation_deg: float
+    pitch_deviation_per_beat: np.ndarray
+    multipliers: np.ndarray
+
+    def fitted_rate(self, start: int = 5, stop: int | None = None, order: int = 4) -> float:
+        """Growth rate per beat of the deviation envelope, fitted from the sampled pitch alone.
+
+        A deviation that is a sum of Floquet modes obeys a linear recurrence d_{k+n} = sum_j a_j d_{k+j} whose
+        characteristic roots are the multipliers (Prony's method).  The coefficients are fitted by least squares
+        over beats ``start``..``stop``; the result is ln max|root|, which is ln max|mu| when the data are linear.
+        """
+        d = self.pitch_deviation_per_beat[start:stop]
+        n = order
+        if len(d) < 2 * n + 2:
+            raise ValueError(f"need at least {2 * n + 2} beats for an order-{n} fit, have {len(d)}")
+        A = np.column_stack([d[j:len(d) - n + j] for j in range(n)])
+        b = d[n:]
+        coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+        roots = np.roots(np.concatenate([[1.0], -coef[::-1]]))
+        return float(np.log(np.max(np.abs(roots))))
+
+
+def perturbation_experiment(orbit, pitch_deviation_deg: float, beats: int = 40, samples_per_beat: int = 20,
+                            rtol: float = 1e-11, atol: float = 1e-13) -> PerturbationResult:
+    """Start from the periodic state of ``orbit`` with body pitch changed by ``pitch_deviation_deg`` and integrate.
+
+    The paper uses 0.1 deg for hovering and ascending flight and 20 deg for descending flight (figure 2a-c).
+    """
+    s0 = np.asarray(orbit.s0, dtype=float)
+    y0 = np.array([0.0, 0.0, s0[2] + math.radians(pitch_deviation_deg), s0[0], s0[1], s0[3]])
+    options = ModelOptions(**orbit.model) if getattr(orbit, "model", None) else ModelOptions()
+    sim = simulate(orbit.params, beats=beats, x0=y0, samples_per_beat=samples_per_beat, rtol=rtol, atol=atol,
+                   options=options)
+    idx = np.arange(0, len(sim.states), samples_per_beat)
+    dev = np.degrees(sim.states[idx, 2] - s0[2])
+    return PerturbationResult(sim, float(pitch_deviation_deg), dev, np.asarray(orbit.multipliers))

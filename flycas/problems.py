@@ -1,0 +1,278 @@
+"""Problem files: TOML -> validated, typed :class:`Problem` -> solver objects.
+
+A problem file is validated completely before any computation starts.  Every key is typed and carries its unit in
+its name; unknown or misspelt keys, wrong types, out-of-range or non-finite values and missing required keys are
+rejected with a :class:`~flycas.errors.FlycasError` naming the file, the key and what was expected (with the
+nearest valid key for a typo).
+
+Layout (every section optional except where a ``kind`` needs it)::
+
+    kind = "orbit"                      # what the file describes: "orbit"
+    description = "..."
+
+    [params]                            # any parameter by its user-facing name (see `flycas params`)
+    hinge_height_mm = 1.0
+
+    [trim]                              # free parameters and as many extra conditions
+    free = ["stroke_amplitude_deg"]
+    mean_vz = 0.0                       # m/s (mean_vx likewise)
+
+    [transcription]
+    method = "shooting"                 # or "collocation"
+    intervals = 20
+    steps = 10                          # RK4 steps per interval (shooting)
+    degree = 4                          # collocation points per interval (collocation)
+    scheme = "legendre"                 # or "radau" (collocation)
+
+    [solver]
+    name = "ipopt"                      # or "newton"
+    tol = 1e-12
+    max_iter = 200
+
+    [floquet]
+    method = "schur"                    # or "product"
+
+    [model]
+    n_span = 32                         # span quadrature points per wing
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import pathlib
+import tomllib
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from .errors import FlycasError
+from .model import ModelOptions
+from .orbit import (QUANTITIES, Collocation, Condition, Ipopt, MultipleShooting, Newton, PeriodicProblem)
+from .params import DESIGN_PARAMETERS, PARAM_NAMES, FlyParams, spec
+
+__all__ = ["Problem", "load_problem", "parse_problem", "SCHEMA"]
+
+KINDS = ("orbit",)
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of the schema: a type, a check and a description."""
+
+    type: type | tuple
+    doc: str
+    check: Callable[[Any], str | None] | None = None
+    required: bool = False
+
+
+def _int_range(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"an integer in [{lo}, {hi}]"
+    return check
+
+
+def _float_range(lo, hi, open_lo=False):
+    def check(v):
+        if not math.isfinite(v):
+            return f"a finite number in {'(' if open_lo else '['}{lo:g}, {hi:g}]"
+        ok = (v > lo if open_lo else v >= lo) and v <= hi
+        return None if ok else f"a number in {'(' if open_lo else '['}{lo:g}, {hi:g}]"
+    return check
+
+
+def _one_of(*values):
+    def check(v):
+        return None if v in values else "one of " + ", ".join(repr(x) for x in values)
+    return check
+
+
+def _finite(v):
+    return None if math.isfinite(v) else "a finite number"
+
+
+def _free_list(v):
+    if not all(isinstance(x, str) for x in v):
+        return "a list of parameter names"
+    for x in v:
+        if x not in DESIGN_PARAMETERS:
+            close = difflib.get_close_matches(x, DESIGN_PARAMETERS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            return f"a list of parameter names that may be free; {x!r} is not one{hint}"
+    if len(set(v)) != len(v):
+        return "a list of distinct parameter names"
+    return None
+
+
+NUMBER = (int, float)
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "": {
+        "kind": Key(str, "what the file describes", _one_of(*KINDS), required=True),
+        "description": Key(str, "free text"),
+    },
+    "trim": {
+        "free": Key(list, "parameters that become unknowns", _free_list, required=True),
+        **{q: Key(NUMBER, f"prescribed {q} [m/s]", _finite) for q in QUANTITIES},
+    },
+    "transcription": {
+        "method": Key(str, "'shooting' or 'collocation'", _one_of("shooting", "collocation")),
+        "intervals": Key(int, "number of intervals per period", _int_range(1, 2000)),
+        "steps": Key(int, "RK4 steps per interval (shooting)", _int_range(1, 1000)),
+        "degree": Key(int, "collocation points per interval", _int_range(1, 9)),
+        "scheme": Key(str, "'legendre' or 'radau'", _one_of("legendre", "radau")),
+    },
+    "solver": {
+        "name": Key(str, "'ipopt' or 'newton'", _one_of("ipopt", "newton")),
+        "tol": Key(NUMBER, "convergence tolerance", _float_range(0.0, 1e-2, open_lo=True)),
+        "max_iter": Key(int, "iteration limit", _int_range(1, 100000)),
+        "print_level": Key(int, "IPOPT print level", _int_range(0, 12)),
+    },
+    "floquet": {
+        "method": Key(str, "'schur' or 'product'", _one_of("schur", "product")),
+    },
+    "model": {
+        "n_span": Key(int, "span quadrature points per wing", _int_range(1, 1000)),
+        "added_mass": Key(bool, "include added mass"),
+        "aero": Key(bool, "include aerodynamic loads"),
+    },
+}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated problem file."""
+
+    kind: str
+    source: str
+    description: str = ""
+    params: FlyParams = field(default_factory=FlyParams)
+    free: tuple[str, ...] = ()
+    conditions: tuple[Condition, ...] = ()
+    transcription: MultipleShooting | Collocation = field(default_factory=MultipleShooting)
+    solver: Ipopt | Newton = field(default_factory=Ipopt)
+    floquet_method: str = "schur"
+    model: ModelOptions = field(default_factory=ModelOptions)
+
+    def periodic_problem(self) -> PeriodicProblem:
+        return PeriodicProblem(self.params, self.free, self.conditions, self.model)
+
+    def with_overrides(self, overrides: Mapping[str, float]) -> "Problem":
+        """A copy with parameters replaced (``--set name=value``)."""
+        import dataclasses
+
+        return dataclasses.replace(self, params=self.params.with_values(_where=f"{self.source}: --set ",
+                                                                        **dict(overrides)))
+
+
+def _type_name(t) -> str:
+    if t is NUMBER:
+        return "a number"
+    names = {str: "a string", int: "an integer", float: "a number", bool: "true or false", list: "a list"}
+    return names.get(t, str(t))
+
+
+def _check_type(value, t) -> bool:
+    if isinstance(value, bool) and t is not bool:
+        return False
+    return isinstance(value, t)
+
+
+def _validate_section(where: str, section: str, table: Mapping[str, Any]) -> dict[str, Any]:
+    schema = SCHEMA[section]
+    out = {}
+    label = f"[{section}] " if section else ""
+    for key, value in table.items():
+        if key not in schema:
+            close = difflib.get_close_matches(key, list(schema), n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(schema)}"
+            raise FlycasError(f"{where}: {label}unknown key {key!r}{hint}")
+        k = schema[key]
+        if not _check_type(value, k.type):
+            raise FlycasError(f"{where}: {label}{key} = {value!r}: expected {_type_name(k.type)} ({k.doc})")
+        if k.check is not None:
+            problem = k.check(float(value) if k.type is NUMBER else value)
+            if problem:
+                raise FlycasError(f"{where}: {label}{key} = {value!r}: expected {problem}")
+        out[key] = value
+    for key, k in schema.items():
+        if k.required and key not in out:
+            raise FlycasError(f"{where}: {label}missing required key {key!r} ({k.doc})")
+    return out
+
+
+def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
+    """Validate a parsed TOML document and build a :class:`Problem` (raises FlycasError naming the key)."""
+    sections = set(SCHEMA) - {""} | {"params"}
+    top = {k: v for k, v in doc.items() if not isinstance(v, dict)}
+    for name, value in doc.items():
+        if isinstance(value, dict) and name not in sections:
+            close = difflib.get_close_matches(name, sorted(sections), n=1, cutoff=0.6)
+            hint = f"; did you mean [{close[0]}]?" if close else f"; valid sections: {', '.join(sorted(sections))}"
+            raise FlycasError(f"{source}: unknown section [{name}]{hint}")
+    head = _validate_section(source, "", top)
+    # parameters
+    ptab = doc.get("params", {})
+    values = {}
+    for name, value in ptab.items():
+        if name not in PARAM_NAMES:
+            close = difflib.get_close_matches(name, PARAM_NAMES, n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else "; run `flycas params` for the list"
+            raise FlycasError(f"{source}: [params] unknown parameter {name!r}{hint}")
+        try:
+            spec(name).check(value, where="")
+        except ValueError as err:
+            raise FlycasError(f"{source}: [params] {err}") from None
+        values[name] = value
+    try:
+        params = FlyParams.from_dict(values)
+    except ValueError as err:
+        raise FlycasError(f"{source}: [params] {err}") from None
+    # trim
+    free, conditions = (), ()
+    if "trim" in doc:
+        trim = _validate_section(source, "trim", doc["trim"])
+        free = tuple(trim["free"])
+        conditions = tuple(Condition(q, float(trim[q])) for q in QUANTITIES if q in trim)
+        if len(conditions) != len(free):
+            raise FlycasError(f"{source}: [trim] {len(free)} free parameter(s) need as many conditions "
+                              f"({' or '.join(QUANTITIES)}), got {len(conditions)}")
+    # transcription
+    tr = _validate_section(source, "transcription", doc.get("transcription", {}))
+    method = tr.get("method", "shooting")
+    if method == "shooting":
+        bad = {"degree", "scheme"} & set(tr)
+        if bad:
+            raise FlycasError(f"{source}: [transcription] key {sorted(bad)[0]!r} applies to method = 'collocation'")
+        transcription = MultipleShooting(**{k: tr[k] for k in ("intervals", "steps") if k in tr})
+    else:
+        if "steps" in tr:
+            raise FlycasError(f"{source}: [transcription] key 'steps' applies to method = 'shooting'")
+        transcription = Collocation(**{k: tr[k] for k in ("intervals", "degree", "scheme") if k in tr})
+    sv = _validate_section(source, "solver", doc.get("solver", {}))
+    name = sv.get("name", "ipopt")
+    if name == "newton":
+        if "print_level" in sv:
+            raise FlycasError(f"{source}: [solver] key 'print_level' applies to name = 'ipopt'")
+        solver = Newton(**{k: sv[k] for k in ("tol", "max_iter") if k in sv})
+    else:
+        solver = Ipopt(**{k: sv[k] for k in ("tol", "max_iter", "print_level") if k in sv})
+    fl = _validate_section(source, "floquet", doc.get("floquet", {}))
+    mo = _validate_section(source, "model", doc.get("model", {}))
+    model = ModelOptions(**mo)
+    return Problem(kind=head["kind"], source=source, description=head.get("description", ""), params=params,
+                   free=free, conditions=conditions, transcription=transcription, solver=solver,
+                   floquet_method=fl.get("method", "schur"), model=model)
+
+
+def load_problem(path) -> Problem:
+    """Read and validate a TOML problem file."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FlycasError(f"{path}: no such problem file")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise FlycasError(f"{path}: not valid TOML: {err}") from None
+    except UnicodeDecodeError:
+        raise FlycasError(f"{path}: not a text file") from None
+    return parse_problem(doc, source=str(path))
