@@ -1,0 +1,192 @@
+"""Periodic orbits of the model fly: periodicity, multipliers, trim, and the paper's section 3.1."""
+
+import json
+import math
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flycas.model import FlyModel, ModelOptions
+from flycas.orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, PeriodicOrbit, PeriodicProblem,
+                          fly_ode, full_model_multipliers, solve_orbit)
+from flycas.params import FlyParams
+from flycas.simulate import perturbation_experiment
+
+HOVER = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
+
+
+@pytest.fixture(scope="module")
+def hover():
+    o = solve_orbit(HOVER)  # default: shooting + IPOPT, cold start
+    assert o.success, o.message
+    return o
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    o = solve_orbit(PeriodicProblem(), solver=Newton())
+    assert o.success, o.message
+    return o
+
+
+def _poincare_map_scipy(s0, params, rtol=1e-11):
+    """Independent one-period map by SciPy's DOP853 on the exported longitudinal right-hand side."""
+    model = FlyModel.build(ModelOptions())
+    pv = params.to_vector()
+    f = model.rhs_long
+
+    def rhs(t, y):
+        return np.asarray(f(y, t, pv)).ravel()
+
+    y0 = np.array([0.0, 0.0, s0[2], s0[0], s0[1], s0[3]])
+    sol = solve_ivp(rhs, (0.0, params.period), y0, method="DOP853", rtol=rtol, atol=rtol * 1e-2)
+    yT = sol.y[:, -1]
+    return np.array([yT[3], yT[4], yT[2], yT[5]])
+
+
+def test_hover_trim_from_cold_start(hover):
+    assert abs(hover.mean_vz) <= 1e-10
+    amp = hover.params.get("stroke_amplitude_deg")
+    assert 60 < amp < 80
+    assert hover.free == ("stroke_amplitude_deg",)
+    assert hover.to_dict()["params"]["stroke_amplitude_deg"] == pytest.approx(amp)
+
+
+def test_orbit_is_periodic_under_independent_integration(hover):
+    sT = _poincare_map_scipy(hover.s0, hover.params)
+    assert np.max(np.abs(sT - hover.s0)) <= 1e-8
+    assert hover.periodicity_residual <= 1e-8
+
+
+def test_multipliers_match_finite_differences_of_independent_integration(nominal):
+    prm = nominal.params
+    s0 = nominal.s0
+    M = np.zeros((4, 4))
+    for j in range(4):
+        h = 1e-5 * [0.1, 0.1, 0.1, 0.02][j]
+        e = np.zeros(4)
+        e[j] = h
+        M[:, j] = (_poincare_map_scipy(s0 + e, prm, 1e-12) - _poincare_map_scipy(s0 - e, prm, 1e-12)) / (2 * h)
+    mu_fd = np.linalg.eigvals(M)
+    mu = nominal.multipliers
+    for m in mu:
+        assert np.min(np.abs(mu_fd - m)) <= 1e-6, (mu, mu_fd)
+
+
+def test_liouville_identity(hover):
+    """prod mu = det M = exp(int_0^T tr(df/ds) dt), the trace integrated by CVODES along the orbit."""
+    ode = fly_ode(ModelOptions())
+    s, t, p = ca.SX.sym("s", 4), ca.SX.sym("t"), ca.SX.sym("p", ode.n_p)
+    ds, _ = ode.rhs(s, t, p)
+    tr = ca.trace(ca.jacobian(ds, s))
+    F = ca.integrator("liou", "cvodes", {"x": s, "t": t, "p": p, "ode": ds, "quad": tr}, 0.0,
+                      hover.params.period, {"abstol": 1e-14, "reltol": 1e-12})
+    out = F(x0=hover.s0, p=hover.params.to_vector())
+    integral = float(out["qf"])
+    prod = np.prod(hover.multipliers).real
+    assert prod == pytest.approx(math.exp(integral), rel=1e-8)
+
+
+def test_shooting_and_collocation_agree_and_converge(nominal):
+    coll = solve_orbit(PeriodicProblem(), Collocation(), Newton(), guess=nominal.s0)
+    assert coll.success, coll.message
+    assert np.max(np.abs(coll.multipliers - nominal.multipliers)) <= 1e-6
+    ref = solve_orbit(PeriodicProblem(), MultipleShooting(40, 20), Newton(), guess=nominal.s0)
+    errs_s = [np.max(np.abs(solve_orbit(PeriodicProblem(), MultipleShooting(20, m), Newton(), guess=nominal.s0,
+                                        check=False).multipliers - ref.multipliers)) for m in (3, 5, 10)]
+    errs_c = [np.max(np.abs(solve_orbit(PeriodicProblem(), Collocation(n, 4), Newton(), guess=nominal.s0,
+                                        check=False).multipliers - ref.multipliers)) for n in (20, 40, 80)]
+    assert errs_s[0] > errs_s[1] > errs_s[2]
+    assert errs_c[0] > errs_c[1] > errs_c[2]
+
+
+def test_ipopt_and_newton_find_the_same_orbit(nominal):
+    o = solve_orbit(PeriodicProblem(), solver=Ipopt())
+    assert o.success and np.max(np.abs(o.s0 - nominal.s0)) <= 1e-10
+
+
+def test_schur_and_product_multipliers_agree(nominal):
+    o = solve_orbit(PeriodicProblem(), solver=Newton(), guess=nominal, floquet_method="product")
+    assert np.allclose(o.multipliers, nominal.multipliers, atol=1e-12)
+
+
+def test_longitudinal_multipliers_are_a_subset_of_3d(nominal):
+    full = full_model_multipliers(nominal)
+    mu3 = full.multipliers
+    assert len(mu3) == 9
+    for m in nominal.multipliers:
+        assert np.min(np.abs(mu3 - m)) <= 1e-6
+    # the neutral heading mode: exactly one multiplier equal to 1
+    assert np.sum(np.abs(mu3 - 1.0) <= 1e-9) == 1
+
+
+def test_perturbation_growth_matches_multiplier(hover):
+    exp = perturbation_experiment(hover, 0.1, beats=40)
+    assert exp.simulation.success
+    assert abs(exp.pitch_deviation_per_beat[0] - 0.1) < 1e-12
+    rate = exp.fitted_rate()
+    want = math.log(hover.max_abs_multiplier)
+    assert abs(rate - want) <= 0.05 * abs(want), (rate, want)
+    assert np.max(np.abs(exp.pitch_deviation_per_beat)) < 5  # still in the linear range
+
+
+def test_section_3_1_hover_and_ascent_unstable_descent_stable(hover):
+    asc = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=75.0)), solver=Newton())
+    des = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=55.0)), solver=Newton())
+    assert asc.success and des.success
+    assert asc.mean_vz > 0 > des.mean_vz
+    assert hover.max_abs_multiplier > 1 and asc.max_abs_multiplier > 1
+    assert des.max_abs_multiplier < 1
+    assert asc.max_abs_multiplier > hover.max_abs_multiplier  # instability grows with ascent speed
+
+
+def test_orbit_json_round_trip(tmp_path, hover):
+    path = tmp_path / "hover.json"
+    hover.save(path)
+    back = PeriodicOrbit.load(path)
+    assert np.allclose(back.multipliers, hover.multipliers) and back.params == hover.params
+    assert back.mean_vz == hover.mean_vz and back.free == hover.free
+
+
+def test_failed_solve_is_reported_not_raised():
+    o = solve_orbit(PeriodicProblem(), solver=Newton(max_iter=1), guess=[0.5, 0.5, 0.5, 0.1])
+    assert o.success is False and "did not converge" in o.message
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "flycas", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_cli_orbit_json_keys():
+    r = _cli("orbit", "problems/descend.toml", "--json", "--solver", "newton")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for key in ("success", "mean_vx", "mean_vz", "multipliers", "paper_alpha", "max_abs_multiplier", "stable",
+                "A_b_deg", "delta_phi_deg", "periodicity_residual", "solve_time_s", "iterations", "params"):
+        assert key in d
+    assert d["stable"] is True and len(d["multipliers"]) == 4 and len(d["multipliers"][0]) == 2
+    assert d["params"]["stroke_amplitude_deg"] == 55.0
+
+
+@pytest.mark.parametrize("text,needle", [
+    ('kind = "orbit"\n[params]\nhinge_heigth_mm = 1\n', "hinge_height_mm"),
+    ('kind = "orbit"\n[trim]\nfree = ["stroke_amplitude_deg"]\n', "conditions"),
+    ('kind = "orbit"\n[transcription]\nmethod = "spline"\n', "method"),
+    ('kind = "orbbit"\n', "kind"),
+    ('[params]\nhinge_height_mm = 1\n', "kind"),
+    ('kind = "orbit"\n[solver]\ntol = "small"\n', "tol"),
+    ('kind = "orbit"\n[params]\nstroke_shape_K = 2.0\n', "stroke_shape_K"),
+    ('kind = "orbit"\n[transcripton]\nmethod = "shooting"\n', "transcription"),
+    ('kind = "orbit"\nthis is not toml\n', "TOML"),
+])
+def test_cli_bad_problem_file_exit_2(tmp_path, text, needle):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    r = _cli("orbit", str(path))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "bad.toml" in lines[0], r.stderr
