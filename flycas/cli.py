@@ -96,7 +96,7 @@ def _cmd_simulate(args) -> int:
         return EXIT_OK
     if args.beats < 1:
         raise ValueError(f"--beats {args.beats}: expected an integer >= 1")
-    res = simulate(params, beats=args.beats, kind=args.kind, options=options)
+    res = simulate(params, beats=args.beats, kind=args.kind, options=options, backend=args.backend)
     d = res.to_dict()
     if args.json:
         _print_json(d)
@@ -122,7 +122,8 @@ def _cmd_orbit(args) -> int:
         n = args.intervals or tr.intervals
         tr = MultipleShooting(n) if method == "shooting" else Collocation(n)
     solver = args.solver or prob.solver
-    orbit = solve_orbit(prob.periodic_problem(), tr, solver, floquet_method=prob.floquet_method)
+    orbit = solve_orbit(prob.periodic_problem(), tr, solver, floquet_method=prob.floquet_method,
+                        backend=args.backend or prob.backend)
     d = orbit.to_dict()
     if args.out:
         orbit.save(args.out)
@@ -152,6 +153,15 @@ def _orbit_summary(prob, orbit) -> str:
     return "\n".join(lines)
 
 
+def _cmd_export_c(args) -> int:
+    from .codegen import export_c
+
+    files = export_c(args.directory, n_span=args.n_span)
+    for f in files:
+        print(f)
+    return EXIT_OK
+
+
 def _cmd_params(args) -> int:
     params = _params_from_args(args)
     values = params.to_dict()
@@ -169,6 +179,11 @@ def _add_set(p: argparse.ArgumentParser) -> None:
                    help="override a parameter by its user-facing name (repeatable), e.g. --set hinge_height_mm=2")
 
 
+def _add_backend(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("c", "vm"), default=None,
+                   help="compiled C dynamics or the CasADi virtual machine (default: c when a compiler exists)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flycas", description="Flight dynamics of a model fly (Noest & Wang 2018) in CasADi.")
     parser.add_argument("--version", action="version", version=f"flycas {__version__}")
@@ -182,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tethered", action="store_true", help="hold the body fixed; report the mean aerodynamic force")
     p.add_argument("--n-span", type=int, default=None, help="span quadrature points per wing")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_backend(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("orbit", help="periodic flight of a problem file: orbit, trim, Floquet multipliers")
@@ -192,7 +208,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--intervals", type=int, default=None, help="override the number of intervals")
     p.add_argument("--out", default=None, help="write the orbit (with time series) to this JSON file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_backend(p)
     p.set_defaults(func=_cmd_orbit)
+
+    p = sub.add_parser("export-c", help="write the generated C dynamics, a header and an example to DIRECTORY")
+    p.add_argument("directory")
+    p.add_argument("--n-span", type=int, default=None, help="span quadrature points per wing")
+    p.set_defaults(func=_cmd_export_c)
 
     p = sub.add_parser("params", help="list every parameter with its value, unit and allowed range")
     _add_set(p)

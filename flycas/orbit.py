@@ -255,7 +255,19 @@ class PeriodicODE:
         T = period(p)
         ds, dq = rhs(s, T * tau, p)
         # phase time tau = t / T in [0, 1]
-        self.phase_rhs = ca.Function("phase_rhs", [s, tau, p], [T * ds, T * dq], ["s", "tau", "p"], ["ds", "dq"])
+        self.phase_rhs = ca.Function("phase_rhs", [s, tau, p], ca.cse([T * ds, T * dq]), ["s", "tau", "p"],
+                                     ["ds", "dq"])
+        self._compiled: dict[str, ca.Function] = {}
+
+    def phase_rhs_for(self, backend: str) -> ca.Function:
+        """The phase-time right-hand side for a backend: 'vm' (SX, CasADi virtual machine) or 'c' (compiled)."""
+        if backend == "vm":
+            return self.phase_rhs
+        if backend not in self._compiled:
+            from .codegen import compile_function
+
+            self._compiled[backend] = compile_function(self.phase_rhs)
+        return self._compiled[backend]
 
     def __hash__(self):
         return hash(self.key)
@@ -279,9 +291,13 @@ def fly_ode(model_options: ModelOptions) -> PeriodicODE:
 class _Discretisation:
     """Unknowns w (scaled), residuals and derived quantities of one transcription of the periodic BVP."""
 
-    def __init__(self, ode: PeriodicODE, tr):
+    def __init__(self, ode: PeriodicODE, tr, backend: str = "vm"):
         self.tr = tr
         self.ode = ode
+        self.backend = backend
+        self.f = ode.phase_rhs_for(backend)
+        # symbolic type of the per-step graphs: SX (inlined, CSE) for the VM; MX calls of the compiled code
+        self.Sym = ca.SX if self.f.is_a("SXFunction") else ca.MX
         self.n_p = ode.n_p
         self.ns, self.nq = ode.ns, ode.nq
         self.scale = ca.DM(ode.state_scale)
@@ -300,15 +316,18 @@ class _Discretisation:
     def _build_shooting(self, p):
         N, M, ns, nq = self.tr.intervals, self.tr.steps, self.ns, self.nq
         h = 1.0 / (N * M)
-        s, q, tau, ps = ca.SX.sym("s", ns), ca.SX.sym("q", nq), ca.SX.sym("tau"), ca.SX.sym("p", self.n_p)
-        f = self.ode.phase_rhs
+        Sym = self.Sym
+        s, q, tau, ps = Sym.sym("s", ns), Sym.sym("q", nq), Sym.sym("tau"), Sym.sym("p", self.n_p)
+        f = self.f
         k1, l1 = f(s, tau, ps)
         k2, l2 = f(s + h / 2 * k1, tau + h / 2, ps)
         k3, l3 = f(s + h / 2 * k2, tau + h / 2, ps)
         k4, l4 = f(s + h * k3, tau + h, ps)
         s_next = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         q_next = q + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
-        step = ca.Function("rk4_step", [s, q, tau, ps], ca.cse([s_next, q_next, tau + h]))
+        outs = [s_next, q_next, tau + h]
+        step = ca.Function("rk4_step", [s, q, tau, ps], ca.cse(outs) if Sym is ca.SX else outs)
+        self.step = step
         # One interval = M steps; the N intervals are evaluated by Function.map.
         S, T0, P = ca.MX.sym("S", ns), ca.MX.sym("tau0"), ca.MX.sym("p", self.n_p)
         xs, qs, ts = S, ca.MX.zeros(nq), T0
@@ -354,20 +373,22 @@ class _Discretisation:
                 C[j, k] = dpoly(r[k])
             B[j] = np.polyint(poly)(1.0)
         self.colloc = (r, C, D, B)
-        s0 = ca.SX.sym("s0", ns)
-        Sc = ca.SX.sym("Sc", ns * d)  # [S_1; ...; S_d]
-        tau0 = ca.SX.sym("tau0")
-        ps = ca.SX.sym("p", self.n_p)
+        Sym = self.Sym
+        s0 = Sym.sym("s0", ns)
+        Sc = Sym.sym("Sc", ns * d)  # [S_1; ...; S_d]
+        tau0 = Sym.sym("tau0")
+        ps = Sym.sym("p", self.n_p)
         Xs = [s0] + [Sc[ns * j:ns * (j + 1)] for j in range(d)]
-        eqs, end, dq = [], D[0] * s0, ca.SX.zeros(nq)
+        eqs, end, dq = [], D[0] * s0, Sym.zeros(nq)
         for j in range(1, d + 1):
             xp = sum(C[k, j] * Xs[k] for k in range(d + 1))
-            fj, qj = self.ode.phase_rhs(Xs[j], tau0 + h * r[j], ps)
+            fj, qj = self.f(Xs[j], tau0 + h * r[j], ps)
             eqs.append((h * fj - xp) / self.scale)
             end = end + D[j] * Xs[j]
             dq = dq + B[j] * h * qj
         eqs = ca.vertcat(*eqs)
-        interval_eqs = ca.Function("colloc_interval", [s0, Sc, tau0, ps], ca.cse([eqs, end, dq]))
+        outs = [eqs, end, dq]
+        interval_eqs = ca.Function("colloc_interval", [s0, Sc, tau0, ps], ca.cse(outs) if Sym is ca.SX else outs)
         # condensed interval Jacobian d end / d s0 with the collocation equations eliminated
         Jc = ca.jacobian(end, s0) - ca.jacobian(end, Sc) @ ca.solve(ca.jacobian(eqs, Sc), ca.jacobian(eqs, s0))
         interval_jac = ca.Function("colloc_jac", [s0, Sc, tau0, ps], [Jc])
@@ -404,7 +425,7 @@ class _Discretisation:
                 s = np.asarray(self.interval(s, self.taus[k], pv)[0]).ravel()
             return (np.array(out) / sc).ravel()
         # collocation: a fine RK4 sweep, interpolated at the collocation points
-        sweep = _discretisation(self.ode, MultipleShooting(self.N, 8).key)
+        sweep = _discretisation(self.ode, MultipleShooting(self.N, 8).key, self.backend)
         pts = np.asarray(sweep.dense(sweep.guess(pv, s_init), pv)).T  # (8N, ns) on [0, 1)
         tgrid = sweep.dense_tau
         r = self.colloc[0]
@@ -421,8 +442,8 @@ def _transcription_of_key(key):
 
 
 @functools.lru_cache(maxsize=32)
-def _discretisation(ode: PeriodicODE, tr_key: tuple) -> _Discretisation:
-    return _Discretisation(ode, _transcription_of_key(tr_key))
+def _discretisation(ode: PeriodicODE, tr_key: tuple, backend: str = "vm") -> _Discretisation:
+    return _Discretisation(ode, _transcription_of_key(tr_key), backend)
 
 
 class _System:
@@ -470,8 +491,9 @@ def _set_entry(p, i, value):
 
 
 @functools.lru_cache(maxsize=32)
-def _system(ode: PeriodicODE, tr_key: tuple, free_idx: tuple, zscale: tuple, cond_idx: tuple) -> _System:
-    return _System(_discretisation(ode, tr_key), free_idx, zscale, cond_idx)
+def _system(ode: PeriodicODE, tr_key: tuple, free_idx: tuple, zscale: tuple, cond_idx: tuple,
+            backend: str = "vm") -> _System:
+    return _System(_discretisation(ode, tr_key, backend), free_idx, zscale, cond_idx)
 
 
 @functools.lru_cache(maxsize=32)
@@ -526,11 +548,13 @@ class PeriodicSolution:
     solve_time_s: float
     u: np.ndarray
     transcription: Any = None
+    backend: str = "vm"
 
 
 def solve_periodic(ode: PeriodicODE, p, transcription=None, solver=None, free: Sequence[int] = (),
                    free_scale: Sequence[float] | None = None, conditions: Sequence[tuple[int, float]] = (),
-                   guess=None, bounds: Sequence[tuple[float, float]] | None = None) -> PeriodicSolution:
+                   guess=None, bounds: Sequence[tuple[float, float]] | None = None,
+                   backend: str | None = None) -> PeriodicSolution:
     """Solve the periodic BVP of a :class:`PeriodicODE` (the engine under :func:`solve_orbit`).
 
     Parameters
@@ -541,7 +565,11 @@ def solve_periodic(ode: PeriodicODE, p, transcription=None, solver=None, free: S
     conditions : (index into the means, target) per free parameter
     guess : None (sweep from s = 0), an (ns,) initial state, or a PeriodicSolution of the same structure
     bounds : (lo, hi) per free parameter (IPOPT only)
+    backend : 'c' (compiled right-hand side, default when a C compiler exists) or 'vm'
     """
+    from .codegen import resolve_backend
+
+    backend = resolve_backend(backend)
     tr = _transcription_from(transcription)
     sv = _solver_from(solver)
     free = tuple(int(i) for i in free)
@@ -550,7 +578,7 @@ def solve_periodic(ode: PeriodicODE, p, transcription=None, solver=None, free: S
         raise FlycasError(f"{len(free)} free parameter(s) need as many conditions, got {len(conditions)}")
     cond_idx = tuple(int(c[0]) for c in conditions)
     target = np.array([float(c[1]) for c in conditions])
-    sys_key = (ode, tr.key, free, zscale, cond_idx)
+    sys_key = (ode, tr.key, free, zscale, cond_idx, backend)
     sys_ = _system(*sys_key)
     disc = sys_.disc
     pfix = np.asarray(p, dtype=float).ravel().copy()
@@ -600,7 +628,7 @@ def solve_periodic(ode: PeriodicODE, p, transcription=None, solver=None, free: S
         resid, means, factors = float("inf"), np.full(ode.nq, np.nan), None
         dense = np.full((len(disc.dense_tau), ode.ns), np.nan)
     return PeriodicSolution(converged and finite, status, resid, disc.s0(w), pv, means, factors, disc.dense_tau,
-                            dense, disc.dense_weights, iters, wall, u, tr.key)
+                            dense, disc.dense_weights, iters, wall, u, tr.key, backend)
 
 
 # --- result -------------------------------------------------------------------------------------------------------
@@ -648,6 +676,7 @@ class PeriodicOrbit:
     solver: dict = field(default_factory=dict)
     floquet_method: str = "schur"
     model: dict = field(default_factory=dict)
+    backend: str = "vm"
     _raw: PeriodicSolution | None = field(default=None, repr=False)
 
     @property
@@ -688,6 +717,7 @@ class PeriodicOrbit:
             "solver": self.solver,
             "floquet_method": self.floquet_method,
             "model": self.model,
+            "backend": self.backend,
             "eigenvectors": [[[float(v.real), float(v.imag)] for v in col] for col in self.eigenvectors.T],
             "t": [float(v) for v in self.t],
             "states": [[float(v) for v in row] for row in self.states],
@@ -711,7 +741,7 @@ class PeriodicOrbit:
             periodicity_residual=d["periodicity_residual"], iterations=int(d["iterations"]),
             solve_time_s=d["solve_time_s"], params=FlyParams.from_dict(d["params"]), free=tuple(d["free"]),
             transcription=d["transcription"], solver=d["solver"], floquet_method=d.get("floquet_method", "schur"),
-            model=d.get("model", {}),
+            model=d.get("model", {}), backend=d.get("backend", "vm"),
         )
 
     @classmethod
@@ -747,12 +777,13 @@ def body_oscillation(tau: np.ndarray, theta: np.ndarray, weights: np.ndarray, pa
     return 2.0 * abs(Th), dphi
 
 
-def periodicity_check(s0: np.ndarray, params: FlyParams, options: ModelOptions) -> float:
+def periodicity_check(s0: np.ndarray, params: FlyParams, options: ModelOptions, backend: str = "vm") -> float:
     """max |s(T) - s(0)| from an independent CVODES integration (rtol 1e-12, atol 1e-14) of one period."""
     from .simulate import simulate
 
     y0 = np.array([0.0, 0.0, s0[2], s0[0], s0[1], s0[3]])
-    res = simulate(params, beats=1, x0=y0, samples_per_beat=1, rtol=1e-12, atol=1e-14, options=options)
+    res = simulate(params, beats=1, x0=y0, samples_per_beat=1, rtol=1e-12, atol=1e-14, options=options,
+                   backend=backend)
     if not res.success:
         return float("inf")
     yT = res.states[-1]
@@ -765,7 +796,7 @@ PERIODICITY_TOL = 1e-7
 
 
 def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solver=None, guess=None,
-                floquet_method: str = "schur", check: bool = True) -> PeriodicOrbit:
+                floquet_method: str = "schur", check: bool = True, backend: str | None = None) -> PeriodicOrbit:
     """Solve a periodic-orbit problem of the fly.
 
     Parameters
@@ -777,6 +808,7 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
         or a PeriodicOrbit (warm start: its unknowns when the transcription matches, else its s0)
     floquet_method : 'schur' (periodic Schur, default) or 'product'
     check : run the independent periodicity check (CVODES); ``success`` requires it to pass
+    backend : 'c' (compiled dynamics; default when a C compiler exists) or 'vm' (CasADi virtual machine)
 
     Returns
     -------
@@ -802,7 +834,7 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
         ode, problem.params.to_vector(), tr, solver, free=problem.free_index,
         free_scale=[_param_scale(n) for n in problem.free],
         conditions=[(QUANTITIES.index(c.quantity), c.value) for c in problem.conditions],
-        guess=raw_guess, bounds=bounds)
+        guess=raw_guess, bounds=bounds, backend=backend)
     return orbit_from_solution(problem, tr, _solver_from(solver), sol, floquet_method, check)
 
 
@@ -839,7 +871,7 @@ def orbit_from_solution(problem, tr, sv, sol: PeriodicSolution, floquet_method="
     x = np.concatenate([[0.0], np.cumsum(np.diff(tt) * 0.5 * (S[1:, 0] + S[:-1, 0]))])
     zz = np.concatenate([[0.0], np.cumsum(np.diff(tt) * 0.5 * (S[1:, 1] + S[:-1, 1]))])
     states = np.column_stack([x, zz, S[:, 2], S[:, 0], S[:, 1], S[:, 3]])
-    residual = periodicity_check(sol.s0, params, problem.model) if (check and finite) else float("nan")
+    residual = periodicity_check(sol.s0, params, problem.model, sol.backend) if (check and finite) else float("nan")
     success = bool(ok and finite and sol.residual < 1e-6 and (not check or residual <= PERIODICITY_TOL))
     if ok and not success:
         message = (f"{sol.status}; rejected: residual {sol.residual:.2e}, independent periodicity check "
@@ -856,7 +888,7 @@ def orbit_from_solution(problem, tr, sv, sol: PeriodicSolution, floquet_method="
         multipliers=mu, eigenvectors=vecs, max_abs_multiplier=max_abs, stable=bool(max_abs < 1.0),
         periodicity_residual=residual, iterations=sol.iterations, solve_time_s=sol.solve_time_s, params=params,
         free=problem.free, transcription=_describe(tr), solver=_describe(sv), floquet_method=floquet_method,
-        model=asdict(problem.model), _raw=sol,
+        model=asdict(problem.model), backend=sol.backend, _raw=sol,
     )
 
 
@@ -866,20 +898,32 @@ MINIMAL_3D_NAMES = ("u", "v", "w", "d_roll", "d_pitch", "d_yaw", "p", "q", "r")
 
 
 @functools.lru_cache(maxsize=8)
-def _full_interval(model_options: ModelOptions, N: int, M: int):
+def _full_rhs10(model_options: ModelOptions, backend: str):
+    """The position-free 3-D right-hand side (v_B, q, w_B) in phase time, from the simulation's (compiled) RHS."""
+    from .simulate import _phase_rhs
+
+    g = _phase_rhs(model_options, "3d", backend)
+    Sym = ca.SX if g.is_a("SXFunction") else ca.MX
+    n_p = g.size1_in(2) - 1
+    x, tau, p = Sym.sym("x", 10), Sym.sym("tau"), Sym.sym("p", n_p)
+    dx = g(ca.vertcat(0, 0, 0, x), tau, ca.vertcat(p, 0))[3:13]
+    return ca.Function("flycas_rhs10", [x, tau, p], [dx])
+
+
+@functools.lru_cache(maxsize=8)
+def _full_interval(model_options: ModelOptions, N: int, M: int, backend: str = "vm"):
     """RK4 interval map of the 10-state position-free 3-D model (v_B, q, w_B) and its exact Jacobian."""
-    model = FlyModel.build(model_options)
-    x, tau, p = ca.SX.sym("x", 10), ca.SX.sym("tau"), ca.SX.sym("p", model.n_p)
-    T = 1.0 / p[_IFREQ]
-    full = ca.vertcat(0, 0, 0, x)
-    f = ca.Function("f10", [x, tau, p], [T * model.rhs(full, T * tau, p)[3:13]])
+    f = _full_rhs10(model_options, backend)
+    Sym = ca.SX if f.is_a("SXFunction") else ca.MX
+    x, tau, p = Sym.sym("x", 10), Sym.sym("tau"), Sym.sym("p", f.size1_in(2))
     h = 1.0 / (N * M)
     k1 = f(x, tau, p)
     k2 = f(x + h / 2 * k1, tau + h / 2, p)
     k3 = f(x + h / 2 * k2, tau + h / 2, p)
     k4 = f(x + h * k3, tau + h, p)
-    step = ca.Function("step10", [x, tau, p], ca.cse([x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)]))
-    X, T0, P = ca.MX.sym("x", 10), ca.MX.sym("tau0"), ca.MX.sym("p", model.n_p)
+    out = [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)]
+    step = ca.Function("step10", [x, tau, p], ca.cse(out) if Sym is ca.SX else out)
+    X, T0, P = ca.MX.sym("x", 10), ca.MX.sym("tau0"), ca.MX.sym("p", f.size1_in(2))
     xs = X
     for j in range(M):
         xs = step(xs, T0 + j * h, P)
@@ -909,7 +953,7 @@ def _chart(x: np.ndarray):
 
 
 def full_model_multipliers(orbit: "PeriodicOrbit", intervals: int = 20, steps: int = 10,
-                           method: str = "schur") -> floquet.FloquetResult:
+                           method: str = "schur", backend: str | None = None) -> floquet.FloquetResult:
     """Floquet multipliers of the full 3-D model at a longitudinal periodic orbit (lateral and longitudinal modes).
 
     The orbit's initial state is embedded in the 13-state model; the cyclic positions are dropped (the RHS does not
@@ -919,7 +963,10 @@ def full_model_multipliers(orbit: "PeriodicOrbit", intervals: int = 20, steps: i
     J_k^min = P(x_{k+1}) J_k E(x_k).  Rotating the whole orbit about the vertical gives another orbit, so the heading
     mode is neutral: exactly one multiplier is 1 (to round-off).
     """
-    F = _full_interval(ModelOptions(**orbit.model) if orbit.model else ModelOptions(), int(intervals), int(steps))
+    from .codegen import resolve_backend
+
+    F = _full_interval(ModelOptions(**orbit.model) if orbit.model else ModelOptions(), int(intervals), int(steps),
+                       resolve_backend(backend))
     pv = orbit.params.to_vector()
     s0 = orbit.s0
     x = np.asarray(long_to_full([0.0, 0.0, s0[2], s0[0], s0[1], s0[3]])).ravel()[3:13]

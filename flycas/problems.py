@@ -28,6 +28,7 @@ Layout (every section optional except where a ``kind`` needs it)::
     name = "ipopt"                      # or "newton"
     tol = 1e-12
     max_iter = 200
+    backend = "c"                       # or "vm"; default: "c" when a C compiler is available
 
     [floquet]
     method = "schur"                    # or "product"
@@ -126,6 +127,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "tol": Key(NUMBER, "convergence tolerance", _float_range(0.0, 1e-2, open_lo=True)),
         "max_iter": Key(int, "iteration limit", _int_range(1, 100000)),
         "print_level": Key(int, "IPOPT print level", _int_range(0, 12)),
+        "backend": Key(str, "'c' (compiled dynamics) or 'vm' (CasADi virtual machine)", _one_of("c", "vm")),
     },
     "floquet": {
         "method": Key(str, "'schur' or 'product'", _one_of("schur", "product")),
@@ -152,6 +154,7 @@ class Problem:
     solver: Ipopt | Newton = field(default_factory=Ipopt)
     floquet_method: str = "schur"
     model: ModelOptions = field(default_factory=ModelOptions)
+    backend: str | None = None
 
     def periodic_problem(self) -> PeriodicProblem:
         return PeriodicProblem(self.params, self.free, self.conditions, self.model)
@@ -250,6 +253,7 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
         transcription = Collocation(**{k: tr[k] for k in ("intervals", "degree", "scheme") if k in tr})
     sv = _validate_section(source, "solver", doc.get("solver", {}))
     name = sv.get("name", "ipopt")
+    backend = sv.pop("backend", None)
     if name == "newton":
         if "print_level" in sv:
             raise FlycasError(f"{source}: [solver] key 'print_level' applies to name = 'ipopt'")
@@ -261,7 +265,7 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
     model = ModelOptions(**mo)
     return Problem(kind=head["kind"], source=source, description=head.get("description", ""), params=params,
                    free=free, conditions=conditions, transcription=transcription, solver=solver,
-                   floquet_method=fl.get("method", "schur"), model=model)
+                   floquet_method=fl.get("method", "schur"), model=model, backend=backend)
 
 
 def load_problem(path) -> Problem:

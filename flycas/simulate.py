@@ -26,20 +26,43 @@ __all__ = ["SimulationResult", "simulate", "tethered_force", "TetheredResult", "
 _IFREQ = param_index("frequency_hz")
 
 
+@functools.lru_cache(maxsize=16)
+def _phase_rhs(options: ModelOptions, kind: str, backend: str):
+    """dx/dtau = T f(x, t0 + T tau, p) as a Function (x, tau, [p; t0]); compiled for backend 'c'.
+
+    The longitudinal model reuses the periodic-orbit right-hand side (:func:`flycas.orbit.fly_ode`), so that one
+    compiled library serves simulations and orbit solves.
+    """
+    model = FlyModel.build(options)
+    if kind == "longitudinal":
+        from .orbit import fly_ode
+
+        g = fly_ode(options).phase_rhs_for(backend)
+        Sym = ca.SX if g.is_a("SXFunction") else ca.MX
+        y, tau, pa = Sym.sym("y", 6), Sym.sym("tau"), Sym.sym("p", model.n_p + 1)
+        p, t0 = pa[: model.n_p], pa[model.n_p]
+        ds, dq = g(ca.vertcat(y[3], y[4], y[2], y[5]), tau + t0 * p[_IFREQ], p)
+        return ca.Function("flycas_sim_longitudinal", [y, tau, pa], [ca.vertcat(dq[0], dq[1], ds[2], ds[0], ds[1],
+                                                                                 ds[3])])
+    x, tau, pa = ca.SX.sym("x", 13), ca.SX.sym("tau"), ca.SX.sym("p", model.n_p + 1)
+    p, t0 = pa[: model.n_p], pa[model.n_p]
+    T = 1.0 / p[_IFREQ]
+    g = ca.Function("flycas_sim_3d", [x, tau, pa], ca.cse([T * model.rhs(x, t0 + T * tau, p)]))
+    if backend == "c":
+        from .codegen import compile_function
+
+        g = compile_function(g)
+    return g
+
+
 @functools.lru_cache(maxsize=32)
 def _integrator(options: ModelOptions, kind: str, samples_per_beat: int, beats: int, rtol: float, atol: float,
-                max_steps: int):
-    model = FlyModel.build(options)
-    f = model.rhs if kind == "3d" else model.rhs_long
-    nx = f.size1_in(0)
-    x = ca.SX.sym("x", nx)
-    tau = ca.SX.sym("tau")
-    p = ca.SX.sym("p", model.n_p)
-    t0 = ca.SX.sym("t0")
-    T = 1.0 / p[_IFREQ]
-    ode = T * f(x, t0 + T * tau, p)
+                max_steps: int, backend: str = "vm"):
+    g = _phase_rhs(options, kind, backend)
+    Sym = ca.SX if g.is_a("SXFunction") else ca.MX
+    x, tau, pa = Sym.sym("x", g.size1_in(0)), Sym.sym("tau"), Sym.sym("p", g.size1_in(2))
     grid = [k / samples_per_beat for k in range(1, beats * samples_per_beat + 1)]
-    dae = {"x": x, "t": tau, "p": ca.vertcat(p, t0), "ode": ode}
+    dae = {"x": x, "t": tau, "p": pa, "ode": g(x, tau, pa)}
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps}
     return ca.integrator("flycas_sim", "cvodes", dae, 0.0, grid, opts)
 
@@ -66,6 +89,7 @@ class SimulationResult:
     success: bool
     message: str
     wall_time_s: float
+    backend: str = "vm"
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -152,13 +176,15 @@ class SimulationResult:
             "final_pitch_deg": float(self.pitch_deg[-1]),
             "quaternion_norm_error": self.quaternion_norm_error,
             "wall_time_s": self.wall_time_s,
+            "backend": self.backend,
             "params": self.params.to_dict(),
         }
 
 
 def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: str = "longitudinal",
              samples_per_beat: int = 40, t0: float = 0.0, rtol: float = 1e-10, atol: float = 1e-12,
-             options: ModelOptions | None = None, max_steps: int = 100000) -> SimulationResult:
+             options: ModelOptions | None = None, max_steps: int = 100000,
+             backend: str | None = None) -> SimulationResult:
     """Integrate the free-flight model for ``beats`` wing beats.
 
     Parameters
@@ -172,6 +198,7 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
     rtol, atol : CVODES tolerances
     options : structural model options
     max_steps : CVODES step budget between two output samples
+    backend : 'c' (compiled right-hand side; default when a C compiler exists) or 'vm'
 
     Returns
     -------
@@ -193,7 +220,11 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
         raise ValueError(f"x0 has {x0.size} entries, expected {nx} for kind={kind!r}")
     if not np.all(np.isfinite(x0)):
         raise ValueError("x0 contains non-finite values")
-    F = _integrator(options, kind, int(samples_per_beat), int(beats), float(rtol), float(atol), int(max_steps))
+    from .codegen import resolve_backend
+
+    backend = resolve_backend(backend)
+    F = _integrator(options, kind, int(samples_per_beat), int(beats), float(rtol), float(atol), int(max_steps),
+                    backend)
     T = params.period
     t = t0 + T * np.arange(0, beats * samples_per_beat + 1) / samples_per_beat
     pv = np.concatenate([params.to_vector(), [t0]])
@@ -208,7 +239,8 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
         t = t[:1]
         ok, msg = False, f"integration failed: {str(err).splitlines()[0][:200]}"
     wall = time.perf_counter() - start
-    return SimulationResult(t, states, kind, params, int(beats), int(samples_per_beat), options, ok, msg, wall)
+    return SimulationResult(t, states, kind, params, int(beats), int(samples_per_beat), options, ok, msg, wall,
+                            backend)
 
 
 @dataclass(frozen=True)
@@ -289,7 +321,7 @@ class PerturbationResult:
 
 
 def perturbation_experiment(orbit, pitch_deviation_deg: float, beats: int = 40, samples_per_beat: int = 20,
-                            rtol: float = 1e-11, atol: float = 1e-13) -> PerturbationResult:
+                            rtol: float = 1e-11, atol: float = 1e-13, backend: str | None = None) -> PerturbationResult:
     """Start from the periodic state of ``orbit`` with body pitch changed by ``pitch_deviation_deg`` and integrate.
 
     The paper uses 0.1 deg for hovering and ascending flight and 20 deg for descending flight (figure 2a-c).
@@ -298,7 +330,7 @@ def perturbation_experiment(orbit, pitch_deviation_deg: float, beats: int = 40, 
     y0 = np.array([0.0, 0.0, s0[2] + math.radians(pitch_deviation_deg), s0[0], s0[1], s0[3]])
     options = ModelOptions(**orbit.model) if getattr(orbit, "model", None) else ModelOptions()
     sim = simulate(orbit.params, beats=beats, x0=y0, samples_per_beat=samples_per_beat, rtol=rtol, atol=atol,
-                   options=options)
+                   options=options, backend=backend)
     idx = np.arange(0, len(sim.states), samples_per_beat)
     dev = np.degrees(sim.states[idx, 2] - s0[2])
     return PerturbationResult(sim, float(pitch_deviation_deg), dev, np.asarray(orbit.multipliers))

@@ -1,0 +1,125 @@
+"""C code generation: compiled == VM, the cache (hit, corruption, rebuild), fall-back, and the exported C."""
+
+import os
+import pathlib
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from flycas import codegen
+from flycas.codegen import CodegenWarning, CompilerSettings, compile_function, export_c
+from flycas.model import FlyModel, ModelOptions
+from flycas.orbit import Condition, Newton, PeriodicProblem, fly_ode, solve_orbit
+from flycas.params import FlyParams
+
+from .conftest import random_params, random_state
+
+needs_cc = pytest.mark.skipif(not codegen.compiler_available(), reason="no C compiler")
+
+
+def _small_function(tag: float):
+    x = ca.SX.sym("x", 3)
+    return ca.Function("flycas_test_small", [x], [ca.sin(x) * tag + ca.dot(x, x)])
+
+
+@needs_cc
+def test_compiled_phase_rhs_and_jacobian_match_vm():
+    ode = fly_ode(ModelOptions())
+    f_vm, f_c = ode.phase_rhs_for("vm"), ode.phase_rhs_for("c")
+    assert f_c.is_a("External")
+    J_vm, J_c = f_vm.jacobian(), f_c.jacobian()
+    rng = np.random.default_rng(30)
+    for _ in range(10):
+        prm = random_params(rng)
+        s, tau = rng.normal(size=4) * [0.2, 0.2, 0.3, 0.02], rng.uniform(0, 1)
+        for a, b in zip(f_vm(s, tau, prm.to_vector()), f_c(s, tau, prm.to_vector())):
+            a, b = np.asarray(a), np.asarray(b)
+            assert np.linalg.norm(a - b) <= 1e-12 * np.linalg.norm(a)
+        outs_vm = J_vm(s, tau, prm.to_vector(), 0, 0)
+        outs_c = J_c(s, tau, prm.to_vector(), 0, 0)
+        for a, b in zip(outs_vm, outs_c):
+            a, b = np.asarray(a), np.asarray(b)
+            assert np.linalg.norm(a - b) <= 1e-12 * max(np.linalg.norm(a), 1e-300)
+
+
+@needs_cc
+def test_compiled_3d_rhs_matches_vm():
+    from flycas.simulate import _phase_rhs
+
+    g_vm, g_c = _phase_rhs(ModelOptions(), "3d", "vm"), _phase_rhs(ModelOptions(), "3d", "c")
+    rng = np.random.default_rng(31)
+    for _ in range(10):
+        prm, x = random_params(rng), random_state(rng)
+        pa = np.concatenate([prm.to_vector(), [0.3]])
+        a, b = np.asarray(g_vm(x, 0.4, pa)), np.asarray(g_c(x, 0.4, pa))
+        assert np.linalg.norm(a - b) <= 1e-12 * np.linalg.norm(a)
+
+
+@needs_cc
+def test_orbit_with_c_backend_matches_vm():
+    prob = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
+    a = solve_orbit(prob, solver=Newton(), backend="vm")
+    b = solve_orbit(prob, solver=Newton(), backend="c")
+    assert a.success and b.success and b.backend == "c"
+    assert np.max(np.abs(a.s0 - b.s0)) <= 1e-12 * np.max(np.abs(a.s0))
+    assert np.max(np.abs(a.multipliers - b.multipliers)) <= 1e-12
+    assert abs(a.params.get("stroke_amplitude_deg") - b.params.get("stroke_amplitude_deg")) <= 1e-10
+
+
+@needs_cc
+def test_cache_hit_corruption_and_rebuild(tmp_path, monkeypatch):
+    monkeypatch.setenv("FLYCAS_CACHE_DIR", str(tmp_path))
+    f = _small_function(1.2345)
+    before = codegen.build_stats()
+    g = compile_function(f)
+    assert codegen.build_stats()["compiles"] == before["compiles"] + 1
+    lib = codegen.library_path(codegen.generate_source([f]))
+    assert lib.exists() and lib.parent == tmp_path
+    x = np.array([0.1, -0.4, 2.0])
+    want = np.asarray(f(x))
+    assert np.allclose(np.asarray(g(x)), want, rtol=1e-15)
+    # a second request in a fresh process state is served from disk: no compiler call
+    codegen._loaded.clear()
+    compile_function(f)
+    assert codegen.build_stats()["compiles"] == before["compiles"] + 1
+    # corrupt the library (a new file at its path, as another process or a disk error would leave it; the
+    # library mapped by this process keeps its old inode): detected by its checksum and rebuilt
+    codegen._loaded.clear()
+    lib.unlink()
+    lib.write_bytes(b"not a shared library")
+    g2 = compile_function(f)
+    st = codegen.build_stats()
+    assert st["compiles"] == before["compiles"] + 2 and st["rebuilds"] >= before["rebuilds"] + 1
+    assert np.allclose(np.asarray(g2(x)), want, rtol=1e-15)
+
+
+def test_fallback_when_compiler_is_missing(tmp_path, monkeypatch):
+    monkeypatch.setenv("FLYCAS_CACHE_DIR", str(tmp_path))
+    f = _small_function(2.5)
+    with pytest.warns(CodegenWarning, match="virtual machine"):
+        g = compile_function(f, settings=CompilerSettings(compiler="/nonexistent/flycas-cc"))
+    assert g is f
+    assert not any(tmp_path.glob("*.so"))
+
+
+def test_backend_names_validated():
+    with pytest.raises(ValueError, match="backend"):
+        codegen.resolve_backend("gpu")
+
+
+@needs_cc
+def test_exported_c_compiles_and_matches_python(tmp_path):
+    files = export_c(tmp_path, n_span=4)
+    assert all(f.exists() for f in files)
+    header = (tmp_path / "flycas_dynamics.h").read_text()
+    assert "flycas_rhs(" in header and "flycas_rk4_step(" in header and "jac_flycas_rhs(" in header
+    exe = tmp_path / "example"
+    subprocess.run(["cc", "-O0", str(tmp_path / "example.c"), str(tmp_path / "flycas_dynamics.c"), "-lm", "-o",
+                    str(exe)], check=True, capture_output=True)
+    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
+    got = np.array([float(v) for v in out])
+    x = np.array([0, 0, 0, 0.1, 0.0, -0.05, 0.9950041652780258, 0, 0.09983341664682815, 0, 0, 0.02, 0])
+    want = np.asarray(FlyModel.build(ModelOptions(n_span=4)).rhs(x, 0.7, FlyParams().to_vector())).ravel()
+    assert np.allclose(got, want, rtol=1e-14, atol=1e-17)
