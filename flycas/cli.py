@@ -162,6 +162,30 @@ def _cmd_export_c(args) -> int:
     return EXIT_OK
 
 
+def _cmd_reduced(args) -> int:
+    import numpy as np
+
+    from .reduced import scan_hinge
+
+    params = _params_from_args(args)
+    r = math.inf if args.lift_to_drag <= 0 else args.lift_to_drag
+    scan = scan_hinge(params, np.linspace(args.h_min, args.h_max, args.n_h), lift_to_drag=r)
+    d = scan.to_dict()
+    d["lift_to_drag"] = args.lift_to_drag
+    d["params"] = params.to_dict()
+    if args.json:
+        _print_json(d)
+    else:
+        print("reduced two-mass model (section 3.2.2), stroke amplitude "
+              f"{params.get('stroke_amplitude_deg'):g} deg, r_L/D = {args.lift_to_drag:g}")
+        print(f"  h* from eq 3.11, (m_t/2m_w)(g/w^2):     {scan.h_star_formula_mm:.4f} mm")
+        print(f"  h minimising the body oscillation A_b:  {scan.h_min_amplitude_mm:.4f} mm "
+              f"(phase Delta Phi there {scan.phase_at_min_deg:.1f} deg)")
+        if scan.h_phase_90_mm is not None:
+            print(f"  h where Delta Phi = 90 deg:             {scan.h_phase_90_mm:.4f} mm")
+    return EXIT_OK
+
+
 def _cmd_params(args) -> int:
     params = _params_from_args(args)
     values = params.to_dict()
@@ -210,6 +234,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _add_backend(p)
     p.set_defaults(func=_cmd_orbit)
+
+    p = sub.add_parser("reduced", help="the reduced two-mass model: h* formula, A_b minimum, phase")
+    _add_set(p)
+    p.add_argument("--lift-to-drag", type=float, default=1.2, help="r_L/D (default 1.2; 0 means no drag)")
+    p.add_argument("--h-min", type=float, default=-2.0, help="scan range start [mm]")
+    p.add_argument("--h-max", type=float, default=8.0, help="scan range end [mm]")
+    p.add_argument("--n-h", type=int, default=101, help="scan points")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_reduced)
 
     p = sub.add_parser("export-c", help="write the generated C dynamics, a header and an example to DIRECTORY")
     p.add_argument("directory")
