@@ -153,6 +153,38 @@ def _orbit_summary(prob, orbit) -> str:
     return "\n".join(lines)
 
 
+def _cmd_optimize(args) -> int:
+    from .optimize import optimize_design
+    from .problems import load_problem
+
+    prob = load_problem(args.problem)
+    if prob.kind != "optimize":
+        raise ValueError(f"{prob.source}: kind = {prob.kind!r}; `flycas optimize` needs kind = 'optimize'")
+    prob = prob.with_overrides(parse_set(args.set))
+    res = optimize_design(prob.params, prob.design, prob.bounds, prob.objective, prob.transcription,
+                          backend=args.backend or prob.backend, sensitivities=prob.sensitivities,
+                          model=prob.model)
+    d = res.to_dict()
+    if args.json:
+        _print_json(d)
+    else:
+        print(f"{prob.source}: {prob.description}" if prob.description else prob.source)
+        print(f"  {'optimum found' if res.success else 'FAILED'}: {res.message}; {res.iterations} IPOPT iterations, "
+              f"{res.solve_time_s * 1e3:.0f} ms")
+        for n, v in res.design.items():
+            print(f"  {n} = {v:.6f}")
+        print(f"  h* = {res.h_star_mm:.6f} mm   mean v_z* = {res.mean_vz:+.6f} m/s   "
+              f"(objective {res.objective} = {res.objective_value:.6g})")
+        o = res.orbit
+        mus = ", ".join(f"{m.real:.5f}{m.imag:+.5f}i" if abs(m.imag) > 0 else f"{m.real:.5f}" for m in o.multipliers)
+        print(f"  multipliers at the optimum: {mus}  (max |mu| = {o.max_abs_multiplier:.5f}, "
+              f"{'stable' if o.stable else 'unstable'})")
+        print(f"  A_b = {o.A_b_deg:.4f} deg, Delta Phi = {o.delta_phi_deg:.2f} deg")
+        for k, v in res.sensitivities.items():
+            print(f"  {k} = {v:.6g}")
+    return EXIT_OK if res.success else EXIT_FAILED
+
+
 def _cmd_export_c(args) -> int:
     from .codegen import export_c
 
@@ -235,6 +267,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_backend(p)
     p.set_defaults(func=_cmd_orbit)
 
+    p = sub.add_parser("optimize", help="direct NLP: the design (by default the hinge height) of fastest ascent")
+    p.add_argument("problem", help="TOML problem file with kind = 'optimize', e.g. problems/optimal_hinge.toml")
+    _add_set(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_backend(p)
+    p.set_defaults(func=_cmd_optimize)
+
     p = sub.add_parser("reduced", help="the reduced two-mass model: h* formula, A_b minimum, phase")
     _add_set(p)
     p.add_argument("--lift-to-drag", type=float, default=1.2, help="r_L/D (default 1.2; 0 means no drag)")
@@ -266,7 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.print_help()
             return EXIT_BAD_INPUT
         return int(args.func(args))
-    except (_ArgumentError, ValueError, FlycasError) as err:
+    except (_ArgumentError, ValueError, FlycasError, OSError) as err:
         if debug:
             traceback.print_exc()
         msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__

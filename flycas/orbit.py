@@ -55,6 +55,7 @@ __all__ = [
     "solve_periodic",
     "fly_ode",
     "orbit_from_solution",
+    "assemble_solution",
     "full_model_multipliers",
     "MINIMAL_3D_NAMES",
 ]
@@ -618,8 +619,16 @@ def solve_periodic(ode: PeriodicODE, p, transcription=None, solver=None, free: S
     pv = pfix.copy()
     pv[list(free)] = z
     finite = bool(np.all(np.isfinite(u)))
+    resid = float(np.max(np.abs(np.asarray(sys_.F(u, pfix, target))))) if (finite and sys_.nu) else float("inf")
+    return assemble_solution(disc, u, w, pv, converged, status, resid, iters, wall)
+
+
+def assemble_solution(disc: "_Discretisation", u, w, pv, converged: bool, status: str, resid: float, iters: int,
+                      wall: float) -> PeriodicSolution:
+    """A :class:`PeriodicSolution` from the unknowns of a discretisation (shared by orbit and design solves)."""
+    ode = disc.ode
+    finite = bool(np.all(np.isfinite(u)))
     if finite:
-        resid = float(np.max(np.abs(np.asarray(sys_.F(u, pfix, target))))) if sys_.nu else 0.0
         means = np.asarray(disc.means(w, pv)).ravel()
         J = np.asarray(disc.jacobians(w, pv))
         factors = [J[:, ode.ns * k:ode.ns * (k + 1)] for k in range(disc.N)]
@@ -628,7 +637,8 @@ def solve_periodic(ode: PeriodicODE, p, transcription=None, solver=None, free: S
         resid, means, factors = float("inf"), np.full(ode.nq, np.nan), None
         dense = np.full((len(disc.dense_tau), ode.ns), np.nan)
     return PeriodicSolution(converged and finite, status, resid, disc.s0(w), pv, means, factors, disc.dense_tau,
-                            dense, disc.dense_weights, iters, wall, u, tr.key, backend)
+                            dense, disc.dense_weights, iters, wall, np.asarray(u).ravel(), disc.tr.key,
+                            disc.backend)
 
 
 # --- result -------------------------------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ nearest valid key for a typo).
 
 Layout (every section optional except where a ``kind`` needs it)::
 
-    kind = "orbit"                      # what the file describes: "orbit"
+    kind = "orbit"                      # what the file describes: "orbit" or "optimize"
     description = "..."
 
     [params]                            # any parameter by its user-facing name (see `flycas params`)
@@ -29,6 +29,12 @@ Layout (every section optional except where a ``kind`` needs it)::
     tol = 1e-12
     max_iter = 200
     backend = "c"                       # or "vm"; default: "c" when a C compiler is available
+
+    [optimize]                          # kind = "optimize" only
+    objective = "max_vz"                # or "min_A_b"
+    design = ["hinge_height_mm"]
+    bounds = { hinge_height_mm = [-2.0, 8.0] }
+    sensitivities = ["stroke_amplitude_deg"]
 
     [floquet]
     method = "schur"                    # or "product"
@@ -53,7 +59,7 @@ from .params import DESIGN_PARAMETERS, PARAM_NAMES, FlyParams, spec
 
 __all__ = ["Problem", "load_problem", "parse_problem", "SCHEMA"]
 
-KINDS = ("orbit",)
+KINDS = ("orbit", "optimize")
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,29 @@ def _free_list(v):
 
 NUMBER = (int, float)
 
+
+def _bounds_table(v):
+    for name, b in v.items():
+        if name not in DESIGN_PARAMETERS:
+            close = difflib.get_close_matches(name, DESIGN_PARAMETERS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            return f"a table of design parameter -> [lo, hi]; {name!r} is not a design parameter{hint}"
+        if not (isinstance(b, list) and len(b) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                           and math.isfinite(x) for x in b) and b[0] < b[1]):
+            return f"a table of design parameter -> [lo, hi] with finite lo < hi; {name} = {b!r}"
+    return None
+
+
+def _param_list(v):
+    if not all(isinstance(x, str) for x in v):
+        return "a list of parameter names"
+    for x in v:
+        if x not in PARAM_NAMES:
+            close = difflib.get_close_matches(x, PARAM_NAMES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            return f"a list of parameter names; {x!r} is not one{hint}"
+    return None
+
 SCHEMA: dict[str, dict[str, Key]] = {
     "": {
         "kind": Key(str, "what the file describes", _one_of(*KINDS), required=True),
@@ -128,6 +157,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "max_iter": Key(int, "iteration limit", _int_range(1, 100000)),
         "print_level": Key(int, "IPOPT print level", _int_range(0, 12)),
         "backend": Key(str, "'c' (compiled dynamics) or 'vm' (CasADi virtual machine)", _one_of("c", "vm")),
+    },
+    "optimize": {
+        "objective": Key(str, "'max_vz' or 'min_A_b'", _one_of("max_vz", "min_A_b")),
+        "design": Key(list, "design parameters (default: hinge_height_mm)", _free_list),
+        "bounds": Key(dict, "bounds per design parameter, e.g. { hinge_height_mm = [-2, 8] }", _bounds_table),
+        "sensitivities": Key(list, "fixed parameters for d(optimum)/dp by continuation", _param_list),
     },
     "floquet": {
         "method": Key(str, "'schur' or 'product'", _one_of("schur", "product")),
@@ -155,6 +190,10 @@ class Problem:
     floquet_method: str = "schur"
     model: ModelOptions = field(default_factory=ModelOptions)
     backend: str | None = None
+    objective: str = "max_vz"
+    design: tuple[str, ...] = ("hinge_height_mm",)
+    bounds: dict = field(default_factory=dict)
+    sensitivities: tuple[str, ...] = ()
 
     def periodic_problem(self) -> PeriodicProblem:
         return PeriodicProblem(self.params, self.free, self.conditions, self.model)
@@ -260,12 +299,27 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
         solver = Newton(**{k: sv[k] for k in ("tol", "max_iter") if k in sv})
     else:
         solver = Ipopt(**{k: sv[k] for k in ("tol", "max_iter", "print_level") if k in sv})
+    op = _validate_section(source, "optimize", doc.get("optimize", {}))
+    if op and head["kind"] != "optimize":
+        raise FlycasError(f"{source}: [optimize] needs kind = 'optimize'")
+    if head["kind"] == "optimize" and "trim" in doc:
+        raise FlycasError(f"{source}: [trim] does not apply to kind = 'optimize' (the design parameters are free)")
+    design = tuple(op.get("design", ("hinge_height_mm",)))
+    bounds = {k: (float(v[0]), float(v[1])) for k, v in op.get("bounds", {}).items()}
+    for k in bounds:
+        if k not in design:
+            raise FlycasError(f"{source}: [optimize] bounds given for {k!r}, which is not in design {list(design)}")
+    sens = tuple(op.get("sensitivities", ()))
+    clash = set(sens) & set(design)
+    if clash:
+        raise FlycasError(f"{source}: [optimize] sensitivities: {sorted(clash)[0]!r} is a design parameter")
     fl = _validate_section(source, "floquet", doc.get("floquet", {}))
     mo = _validate_section(source, "model", doc.get("model", {}))
     model = ModelOptions(**mo)
     return Problem(kind=head["kind"], source=source, description=head.get("description", ""), params=params,
                    free=free, conditions=conditions, transcription=transcription, solver=solver,
-                   floquet_method=fl.get("method", "schur"), model=model, backend=backend)
+                   floquet_method=fl.get("method", "schur"), model=model, backend=backend,
+                   objective=op.get("objective", "max_vz"), design=design, bounds=bounds, sensitivities=sens)
 
 
 def load_problem(path) -> Problem:
