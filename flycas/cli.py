@@ -185,6 +185,61 @@ def _cmd_optimize(args) -> int:
     return EXIT_OK if res.success else EXIT_FAILED
 
 
+def _cmd_sweep(args) -> int:
+    from .problems import load_problem
+    from .sweep import run_sweep
+
+    prob = load_problem(args.problem)
+    if prob.kind != "sweep":
+        raise ValueError(f"{prob.source}: kind = {prob.kind!r}; `flycas sweep` needs kind = 'sweep'")
+    prob = prob.with_overrides(parse_set(args.set))
+    if args.backend:
+        import dataclasses
+
+        prob = dataclasses.replace(prob, backend=args.backend)
+    if args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: expected >= 1")
+    executor = client = None
+    if args.scheduler:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("--scheduler needs Dask: pip install 'flycas[dask]'") from None
+        client = Client(args.scheduler)
+        executor = client.get_executor()
+    try:
+        res = run_sweep(prob.sweep_spec(), out=args.out, executor=executor, workers=args.workers,
+                        resume=args.resume, progress=False if args.quiet else None)
+    finally:
+        if client is not None:
+            client.close()
+    n = res.data["success"].size
+    summary = {"out": args.out, "points": int(n), "failed": res.n_failed, "wall_time_s": res.wall_time_s,
+               "points_per_s": n / res.wall_time_s if res.wall_time_s > 0 else None,
+               "boundary_crossings": res.crossings}
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"{prob.source}: {n} points, {res.n_failed} failed, {len(res.crossings)} stability-boundary "
+              f"crossings located, {res.wall_time_s:.1f} s ({summary['points_per_s']:.1f} points/s)")
+        if args.out:
+            print(f"  written to {args.out}")
+    return EXIT_OK
+
+
+def _cmd_plot(args) -> int:
+    from . import plots
+    from .sweep import load
+
+    if args.figure not in plots.SWEEP_FIGURES:
+        raise ValueError(f"--figure {args.figure!r}: expected one of {', '.join(plots.SWEEP_FIGURES)}")
+    ds = load(args.results)
+    fig = plots.SWEEP_FIGURES[args.figure](ds)
+    plots.save(fig, args.out)
+    print(args.out)
+    return EXIT_OK
+
+
 def _cmd_export_c(args) -> int:
     from .codegen import export_c
 
@@ -274,6 +329,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_backend(p)
     p.set_defaults(func=_cmd_optimize)
 
+    p = sub.add_parser("sweep", help="periodic orbits over a parameter grid (problem file kind = 'sweep')")
+    p.add_argument("problem", help="TOML problem file, e.g. problems/fig2d.toml")
+    _add_set(p)
+    p.add_argument("--out", default=None, help="netCDF results file (checkpointed next to it)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep from its checkpoint")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    _add_backend(p)
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("plot", help="draw a paper figure (2d, 2e, 3a, 3b) from a sweep results file")
+    p.add_argument("results", help="netCDF file written by flycas sweep")
+    p.add_argument("--figure", default="2d", help="2d, 2e, 3a or 3b")
+    p.add_argument("--out", required=True, help="image file (PNG or PDF by extension)")
+    p.set_defaults(func=_cmd_plot)
+
     p = sub.add_parser("reduced", help="the reduced two-mass model: h* formula, A_b minimum, phase")
     _add_set(p)
     p.add_argument("--lift-to-drag", type=float, default=1.2, help="r_L/D (default 1.2; 0 means no drag)")
@@ -310,6 +383,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         print(f"flycas: error: {msg}" if not msg.startswith("flycas") else msg, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ImportError as err:
+        if debug:
+            traceback.print_exc()
+        print(f"flycas: error: {err} (install the optional extras: pip install 'flycas[io,dask]')", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:
         return EXIT_OK

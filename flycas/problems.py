@@ -36,6 +36,19 @@ Layout (every section optional except where a ``kind`` needs it)::
     bounds = { hinge_height_mm = [-2.0, 8.0] }
     sensitivities = ["stroke_amplitude_deg"]
 
+    [sweep]                             # kind = "sweep" only; the last axis is the continuation axis
+    max_halvings = 3
+    [[sweep.axis]]
+    name = "stroke_amplitude_deg"
+    start = 50.0
+    stop = 100.0
+    num = 21                            # or: values = [50.0, 60.0, ...]
+    [[sweep.axis]]
+    name = "hinge_height_mm"
+    start = -2.0
+    stop = 8.0
+    num = 41
+
     [floquet]
     method = "schur"                    # or "product"
 
@@ -50,6 +63,8 @@ import math
 import pathlib
 import tomllib
 from dataclasses import dataclass, field
+
+import numpy as np
 from typing import Any, Callable, Mapping
 
 from .errors import FlycasError
@@ -59,7 +74,7 @@ from .params import DESIGN_PARAMETERS, PARAM_NAMES, FlyParams, spec
 
 __all__ = ["Problem", "load_problem", "parse_problem", "SCHEMA"]
 
-KINDS = ("orbit", "optimize")
+KINDS = ("orbit", "optimize", "sweep")
 
 
 @dataclass(frozen=True)
@@ -125,6 +140,37 @@ def _bounds_table(v):
     return None
 
 
+def _axes_list(v):
+    if not (1 <= len(v) <= 2):
+        return "one or two [[sweep.axis]] tables"
+    for a in v:
+        if not isinstance(a, dict):
+            return "[[sweep.axis]] tables with name and values (or start, stop, num)"
+        unknown = set(a) - {"name", "values", "start", "stop", "num"}
+        if unknown:
+            return f"axis keys among name, values, start, stop, num; unknown {sorted(unknown)[0]!r}"
+        name = a.get("name")
+        if name not in DESIGN_PARAMETERS:
+            close = difflib.get_close_matches(str(name), DESIGN_PARAMETERS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            return f"an axis name that is a parameter that may vary; {name!r} is not one{hint}"
+        if "values" in a:
+            if set(a) & {"start", "stop", "num"}:
+                return f"either values or start/stop/num for axis {name}, not both"
+            vals = a["values"]
+            if not (isinstance(vals, list) and vals and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                            and math.isfinite(x) for x in vals)):
+                return f"a non-empty list of finite numbers for {name}.values"
+        else:
+            ok = all(isinstance(a.get(k), (int, float)) and not isinstance(a.get(k), bool) for k in ("start", "stop"))
+            n = a.get("num")
+            if not ok or not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 100000:
+                return f"finite start, stop and an integer num in [1, 100000] for axis {name}"
+            if not (math.isfinite(a["start"]) and math.isfinite(a["stop"]) and a["start"] < a["stop"] or n == 1):
+                return f"finite start < stop for axis {name}"
+    return None
+
+
 def _param_list(v):
     if not all(isinstance(x, str) for x in v):
         return "a list of parameter names"
@@ -164,6 +210,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "bounds": Key(dict, "bounds per design parameter, e.g. { hinge_height_mm = [-2, 8] }", _bounds_table),
         "sensitivities": Key(list, "fixed parameters for d(optimum)/dp by continuation", _param_list),
     },
+    "sweep": {
+        "axis": Key(list, "the swept axes ([[sweep.axis]] tables)", _axes_list, required=True),
+        "max_halvings": Key(int, "continuation-step halvings before a point is marked failed", _int_range(0, 10)),
+        "locate_boundary": Key(bool, "locate the stability boundary along each chain"),
+    },
     "floquet": {
         "method": Key(str, "'schur' or 'product'", _one_of("schur", "product")),
     },
@@ -194,6 +245,17 @@ class Problem:
     design: tuple[str, ...] = ("hinge_height_mm",)
     bounds: dict = field(default_factory=dict)
     sensitivities: tuple[str, ...] = ()
+    sweep_axes: tuple = ()
+    max_halvings: int = 3
+    locate_boundary: bool = True
+
+    def sweep_spec(self):
+        """The :class:`flycas.sweep.SweepSpec` of a kind = 'sweep' file."""
+        from .sweep import SweepSpec
+
+        return SweepSpec(axes=self.sweep_axes, params=self.params, transcription=self.transcription,
+                         backend=self.backend, model=self.model, floquet_method=self.floquet_method,
+                         max_halvings=self.max_halvings, locate_boundary=self.locate_boundary)
 
     def periodic_problem(self) -> PeriodicProblem:
         return PeriodicProblem(self.params, self.free, self.conditions, self.model)
@@ -313,13 +375,37 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
     clash = set(sens) & set(design)
     if clash:
         raise FlycasError(f"{source}: [optimize] sensitivities: {sorted(clash)[0]!r} is a design parameter")
+    sw = _validate_section(source, "sweep", doc["sweep"]) if "sweep" in doc else {}
+    if head["kind"] == "sweep" and not sw:
+        raise FlycasError(f"{source}: kind = 'sweep' needs a [sweep] section with [[sweep.axis]] tables")
+    if sw and head["kind"] != "sweep":
+        raise FlycasError(f"{source}: [sweep] needs kind = 'sweep'")
+    axes = []
+    for a in sw.get("axis", []):
+        if "values" in a:
+            vals = tuple(float(x) for x in a["values"])
+        else:
+            vals = tuple(float(x) for x in np.linspace(a["start"], a["stop"], a["num"]))
+        sp = spec(a["name"])
+        for x in vals:
+            try:
+                sp.check(x, where=f"[[sweep.axis]] {a['name']}: ")
+            except ValueError as err:
+                raise FlycasError(f"{source}: {err}") from None
+        if len(vals) > 1 and not np.all(np.diff(vals) > 0):
+            raise FlycasError(f"{source}: [[sweep.axis]] {a['name']}: values must be strictly increasing")
+        axes.append((a["name"], vals))
+    if len(axes) == 2 and axes[0][0] == axes[1][0]:
+        raise FlycasError(f"{source}: [[sweep.axis]] the two axes are both {axes[0][0]!r}")
     fl = _validate_section(source, "floquet", doc.get("floquet", {}))
     mo = _validate_section(source, "model", doc.get("model", {}))
     model = ModelOptions(**mo)
     return Problem(kind=head["kind"], source=source, description=head.get("description", ""), params=params,
                    free=free, conditions=conditions, transcription=transcription, solver=solver,
                    floquet_method=fl.get("method", "schur"), model=model, backend=backend,
-                   objective=op.get("objective", "max_vz"), design=design, bounds=bounds, sensitivities=sens)
+                   objective=op.get("objective", "max_vz"), design=design, bounds=bounds, sensitivities=sens,
+                   sweep_axes=tuple(axes), max_halvings=sw.get("max_halvings", 3),
+                   locate_boundary=sw.get("locate_boundary", True))
 
 
 def load_problem(path) -> Problem:

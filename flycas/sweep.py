@@ -1,0 +1,544 @@
+"""Parameter sweeps of periodic orbits with continuation, on any executor, checkpointed and resumable.
+
+A sweep is a grid over one or two parameters (any symbolic parameter, by its user-facing name).  The last axis is
+the *continuation* axis: for every value of the first axis one chain starts at the grid point nearest the base
+parameter value (solved from a cold start with IPOPT) and walks outwards in both directions, each solve
+warm-started from its converged neighbour (Newton; on failure IPOPT, then halved continuation steps, up to
+``max_halvings`` times, before the point is recorded as failed -- a failure never stops the sweep).
+
+Chains are independent, so they run on any :class:`concurrent.futures.Executor`: a local process pool
+(``workers``), or a Dask cluster (``dask.distributed.Client(...).get_executor()``).  Each chain is a
+deterministic computation, so the results do not depend on which executor ran them.
+
+Along every chain the stability boundary is located exactly: where max|mu| - 1 changes sign between neighbours,
+Brent's method on warm-started orbit solves finds the crossing to ``boundary_xtol`` in the parameter, and records
+its type (a real multiplier through +1, through -1, or a complex pair).
+
+Nothing is lost: every finished chain is appended (with a checksum) to ``<out>.checkpoint.jsonl``; ``resume=True``
+recomputes only the missing chains; the final netCDF file is written atomically (temporary file + rename) and the
+checkpoint removed; a lock file ``<out>.lock`` refuses a second sweep writing to the same output.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import pathlib
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import FlycasError
+from .model import ModelOptions
+from .orbit import (Collocation, Ipopt, MultipleShooting, Newton, PeriodicProblem, _describe, solve_orbit)
+from .params import DESIGN_PARAMETERS, FlyParams, spec
+
+__all__ = ["SweepSpec", "SweepResult", "run_sweep", "load", "chains_of", "run_chain", "POINT_FIELDS",
+           "CheckpointError"]
+
+POINT_FIELDS = ("success", "mean_vx", "mean_vz", "max_abs_multiplier", "A_b_deg", "delta_phi_deg", "iterations",
+                "wall_time_s")
+"""Per-point quantities stored in a sweep (named as in the orbit JSON), plus the multipliers."""
+
+UNITS = {"mean_vx": "m/s", "mean_vz": "m/s", "max_abs_multiplier": "1", "A_b_deg": "deg", "delta_phi_deg": "deg",
+         "iterations": "1", "wall_time_s": "s", "success": "1"}
+
+
+class CheckpointError(FlycasError):
+    """A checkpoint that cannot be used (corrupt, or from a different sweep)."""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to sweep.
+
+    axes : ((name, values), ...) -- one or two axes, user-facing names and user units; the last is continued.
+    params : base parameters (the continuation starts nearest to their values)
+    transcription, backend, model, floquet_method : as for :func:`flycas.orbit.solve_orbit`
+    max_halvings : continuation-step halvings before a point is recorded as failed
+    locate_boundary : find the stability boundary max|mu| = 1 along each chain
+    boundary_xtol : its accuracy in the continued parameter (user units)
+    """
+
+    axes: tuple[tuple[str, tuple[float, ...]], ...]
+    params: FlyParams = field(default_factory=FlyParams)
+    transcription: MultipleShooting | Collocation = field(default_factory=MultipleShooting)
+    backend: str | None = None
+    model: ModelOptions = field(default_factory=ModelOptions)
+    floquet_method: str = "schur"
+    max_halvings: int = 3
+    locate_boundary: bool = True
+    boundary_xtol: float = 1e-7
+
+    def __post_init__(self) -> None:
+        axes = tuple((str(n), tuple(float(v) for v in vals)) for n, vals in self.axes)
+        object.__setattr__(self, "axes", axes)
+        if not 1 <= len(axes) <= 2:
+            raise FlycasError(f"a sweep has one or two axes, got {len(axes)}")
+        names = [n for n, _ in axes]
+        if len(set(names)) != len(names):
+            raise FlycasError(f"sweep axes must be distinct: {names}")
+        for name, vals in axes:
+            sp = spec(name)
+            if name not in DESIGN_PARAMETERS:
+                raise FlycasError(f"sweep axis {name!r} cannot be varied (allowed: {', '.join(DESIGN_PARAMETERS)})")
+            if len(vals) < 1:
+                raise FlycasError(f"sweep axis {name}: no values")
+            for v in vals:
+                sp.check(v, where="sweep axis ")
+            if len(vals) > 1 and not (np.all(np.diff(vals) > 0)):
+                raise FlycasError(f"sweep axis {name}: values must be strictly increasing")
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(v) for _, v in self.axes)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(n for n, _ in self.axes)
+
+    def to_dict(self) -> dict:
+        return {
+            "axes": [[n, list(v)] for n, v in self.axes],
+            "params": self.params.to_dict(),
+            "transcription": _describe(self.transcription),
+            "backend": self.backend,
+            "model": dataclasses.asdict(self.model),
+            "floquet_method": self.floquet_method,
+            "max_halvings": self.max_halvings,
+            "locate_boundary": self.locate_boundary,
+            "boundary_xtol": self.boundary_xtol,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SweepSpec":
+        tr = dict(d["transcription"])
+        kind = tr.pop("type")
+        transcription = MultipleShooting(**tr) if kind == "MultipleShooting" else Collocation(**tr)
+        return cls(axes=tuple((n, tuple(v)) for n, v in d["axes"]), params=FlyParams.from_dict(d["params"]),
+                   transcription=transcription, backend=d["backend"], model=ModelOptions(**d["model"]),
+                   floquet_method=d["floquet_method"], max_halvings=d["max_halvings"],
+                   locate_boundary=d["locate_boundary"], boundary_xtol=d["boundary_xtol"])
+
+    def digest(self) -> str:
+        """Identity of the sweep (what a checkpoint must match to be resumed)."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class Chain:
+    """One continuation chain: the fixed index on the first axis (or None) and the visiting order."""
+
+    id: int
+    outer: int | None
+    start: int
+    n: int
+
+
+def chains_of(spec_: SweepSpec) -> list[Chain]:
+    """The continuation chains of a sweep: one per value of the first axis (one in total for a 1-D sweep)."""
+    name, vals = spec_.axes[-1]
+    base = spec_.params.get(name)
+    start = int(np.argmin(np.abs(np.asarray(vals) - base)))
+    n = len(vals)
+    if len(spec_.axes) == 1:
+        return [Chain(0, None, start, n)]
+    return [Chain(i, i, start, n) for i in range(len(spec_.axes[0][1]))]
+
+
+def _point_params(spec_: SweepSpec, chain: Chain, value: float) -> FlyParams:
+    vals = {spec_.axes[-1][0]: value}
+    if chain.outer is not None:
+        vals[spec_.axes[0][0]] = spec_.axes[0][1][chain.outer]
+    return spec_.params.with_values(**vals)
+
+
+def _record(orbit, wall: float) -> dict:
+    mu = orbit.multipliers
+    return {
+        "success": bool(orbit.success),
+        "mean_vx": float(orbit.mean_vx),
+        "mean_vz": float(orbit.mean_vz),
+        "max_abs_multiplier": float(orbit.max_abs_multiplier),
+        "A_b_deg": float(orbit.A_b_deg),
+        "delta_phi_deg": float(orbit.delta_phi_deg),
+        "iterations": int(orbit.iterations),
+        "wall_time_s": float(wall),
+        "multipliers": [[float(m.real), float(m.imag)] for m in mu],
+        "message": orbit.message,
+    }
+
+
+class _Solver:
+    def __init__(self, spec_: SweepSpec, chain: Chain):
+        self.spec, self.chain = spec_, chain
+
+    def solve(self, value: float, guess, cold: bool = False):
+        prob = PeriodicProblem(params=_point_params(self.spec, self.chain, value), model=self.spec.model)
+        kw = dict(transcription=self.spec.transcription, floquet_method=self.spec.floquet_method,
+                  backend=self.spec.backend)
+        if cold:
+            return solve_orbit(prob, solver=Ipopt(), guess=None, **kw)
+        o = solve_orbit(prob, solver=Newton(), guess=guess, **kw)
+        if not o.success:
+            o = solve_orbit(prob, solver=Ipopt(), guess=guess, **kw)
+        return o
+
+    def continue_to(self, v_prev: float, v: float, prev, depth: int):
+        """Solve at v from the solution at v_prev, halving the step on failure."""
+        o = self.solve(v, prev)
+        if o.success or depth >= self.spec.max_halvings:
+            return o
+        mid = 0.5 * (v_prev + v)
+        om = self.continue_to(v_prev, mid, prev, depth + 1)
+        if not om.success:
+            return o
+        return self.continue_to(mid, v, om, depth + 1)
+
+
+def _critical(orbit) -> str:
+    m = orbit.multipliers[int(np.argmax(np.abs(orbit.multipliers)))]
+    if abs(m.imag) > 1e-8:
+        return "complex pair"
+    return "+1" if m.real > 0 else "-1"
+
+
+def _locate_crossing(sol: _Solver, va: float, oa, vb: float, ob, xtol: float) -> dict | None:
+    """Brent's method on f(v) = max|mu(v)| - 1 between two converged neighbours of a chain."""
+    from scipy.optimize import brentq
+
+    cache = {va: oa, vb: ob}
+
+    def f(v):
+        near = min(cache, key=lambda u: abs(u - v))
+        o = sol.solve(v, cache[near])
+        if not o.success:
+            raise RuntimeError(f"orbit solve failed at {v}")
+        cache[v] = o
+        return o.max_abs_multiplier - 1.0
+
+    try:
+        v = brentq(f, va, vb, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=100)
+    except (RuntimeError, ValueError):
+        return None
+    o = cache.get(v) or sol.solve(v, cache[min(cache, key=lambda u: abs(u - v))])
+    return {"value": float(v), "type": _critical(o), "mean_vz": float(o.mean_vz),
+            "outer": None if sol.chain.outer is None else float(sol.spec.axes[0][1][sol.chain.outer]),
+            "max_abs_multiplier": float(o.max_abs_multiplier)}
+
+
+def run_chain(spec_dict: dict, chain: Chain) -> dict:
+    """Compute one chain (module docstring).  Top-level and picklable, for any executor.
+
+    Returns {"chain": id, "points": [[inner index, record], ...], "crossings": [...]}.
+    """
+    spec_ = SweepSpec.from_dict(spec_dict)
+    vals = spec_.axes[-1][1]
+    sol = _Solver(spec_, chain)
+    points: dict[int, dict] = {}
+    t0 = time.perf_counter()
+    o0 = sol.solve(vals[chain.start], None, cold=True)
+    points[chain.start] = _record(o0, time.perf_counter() - t0)
+    solved = {chain.start: o0}
+    crossings = []
+    for direction in (+1, -1):
+        prev_i, prev = chain.start, o0
+        i = chain.start + direction
+        while 0 <= i < chain.n:
+            t0 = time.perf_counter()
+            if prev.success:
+                o = sol.continue_to(vals[prev_i], vals[i], prev, 0)
+            else:
+                o = sol.solve(vals[i], None, cold=True)
+            points[i] = _record(o, time.perf_counter() - t0)
+            if o.success:
+                if spec_.locate_boundary and prev.success and \
+                        (prev.max_abs_multiplier - 1.0) * (o.max_abs_multiplier - 1.0) < 0:
+                    a, b = sorted([(vals[prev_i], prev), (vals[i], o)], key=lambda z: z[0])
+                    c = _locate_crossing(sol, a[0], a[1], b[0], b[1], spec_.boundary_xtol)
+                    if c is not None:
+                        crossings.append(c)
+                prev_i, prev = i, o
+                solved[i] = o
+            i += direction
+    crossings.sort(key=lambda c: c["value"])
+    return {"chain": chain.id, "points": [[i, points[i]] for i in sorted(points)], "crossings": crossings}
+
+
+# --- checkpoints -----------------------------------------------------------------------------------------------
+def _line(obj: dict) -> str:
+    body = json.dumps(obj, sort_keys=True, allow_nan=True)
+    return json.dumps({"sha256": hashlib.sha256(body.encode()).hexdigest(), "data": obj}, allow_nan=True) + "\n"
+
+
+def _parse_line(text: str) -> dict | None:
+    try:
+        d = json.loads(text)
+        body = json.dumps(d["data"], sort_keys=True, allow_nan=True)
+        if hashlib.sha256(body.encode()).hexdigest() != d["sha256"]:
+            return None
+        return d["data"]
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def read_checkpoint(path: pathlib.Path, spec_: SweepSpec) -> dict[int, dict]:
+    """Finished chains in a checkpoint.  A torn last line (a killed writer) is dropped with a warning; any other
+    damage, or a checkpoint of a different sweep, raises :class:`CheckpointError`."""
+    raw = path.read_text().splitlines(keepends=True)
+    if not raw:
+        return {}
+    header = _parse_line(raw[0])
+    if header is None or header.get("flycas_sweep_checkpoint") != 1:
+        raise CheckpointError(f"{path}: not a flycas sweep checkpoint, or its header is corrupt")
+    if header.get("spec_sha256") != spec_.digest():
+        raise CheckpointError(f"{path}: the checkpoint belongs to a different sweep (grid or settings changed); "
+                              "delete it or restore the original problem")
+    out: dict[int, dict] = {}
+    for k, text in enumerate(raw[1:], start=2):
+        d = _parse_line(text)
+        last = k == len(raw)
+        if d is None or not text.endswith("\n"):
+            if last:
+                warnings.warn(f"{path}: line {k} is incomplete (interrupted write); that chain is recomputed")
+                continue
+            raise CheckpointError(f"{path}: line {k} is corrupt (checksum mismatch); the checkpoint cannot be "
+                                  "trusted -- delete it to start over")
+        if d["chain"] in out:
+            raise CheckpointError(f"{path}: chain {d['chain']} appears twice")
+        out[d["chain"]] = d
+    return out
+
+
+class _Lock:
+    """An exclusive lock file (O_EXCL) holding the owner's pid; a lock whose owner is gone is taken over."""
+
+    def __init__(self, path: pathlib.Path):
+        self.path = path
+
+    def __enter__(self):
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+                with os.fdopen(fd, "w") as fh:
+                    fh.write(str(os.getpid()))
+                return self
+            except FileExistsError:
+                try:
+                    pid = int(self.path.read_text().strip() or "0")
+                except (OSError, ValueError):
+                    pid = 0
+                if pid > 0 and _alive(pid):
+                    raise FlycasError(f"{self.path}: another sweep (pid {pid}) is writing to this output; "
+                                      "wait for it or choose another --out") from None
+                self.path.unlink(missing_ok=True)
+        raise FlycasError(f"{self.path}: could not take the lock")
+
+    def __exit__(self, *exc):
+        self.path.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+# --- results ---------------------------------------------------------------------------------------------------
+@dataclass
+class SweepResult:
+    """A finished sweep: the spec, per-point arrays (shape = grid), multipliers (grid + 4), boundary crossings."""
+
+    spec: SweepSpec
+    data: dict[str, np.ndarray]
+    multipliers: np.ndarray
+    crossings: list[dict]
+    wall_time_s: float = 0.0
+
+    @property
+    def n_failed(self) -> int:
+        return int(np.sum(~self.data["success"].astype(bool)))
+
+    def to_dataset(self):
+        """An xarray Dataset with labelled axes, units, every per-point quantity and the settings."""
+        import xarray as xr
+
+        dims = list(self.spec.names)
+        coords = {n: (n, np.asarray(v), {"units": spec(n).unit, "long_name": spec(n).doc})
+                  for n, v in self.spec.axes}
+        data_vars = {}
+        for k in POINT_FIELDS:
+            arr = self.data[k]
+            if k == "success":
+                arr = arr.astype(np.int8)
+            data_vars[k] = (dims, arr, {"units": UNITS[k]})
+        data_vars["multipliers_real"] = (dims + ["mode"], self.multipliers.real, {"units": "1"})
+        data_vars["multipliers_imag"] = (dims + ["mode"], self.multipliers.imag, {"units": "1"})
+        nb = len(self.crossings)
+        data_vars["boundary_value"] = (["crossing"], np.array([c["value"] for c in self.crossings], float),
+                                       {"units": spec(self.spec.names[-1]).unit,
+                                        "long_name": f"{self.spec.names[-1]} where max|mu| = 1"})
+        data_vars["boundary_outer"] = (["crossing"], np.array([np.nan if c["outer"] is None else c["outer"]
+                                                               for c in self.crossings], float),
+                                       {"units": spec(self.spec.names[0]).unit if len(dims) == 2 else "1"})
+        data_vars["boundary_type"] = (["crossing"], np.array([c["type"] for c in self.crossings] if nb else [],
+                                                             dtype=object).astype(str))
+        attrs = {
+            "title": "flycas parameter sweep of periodic orbits",
+            "flycas_version": __version__,
+            "swept": json.dumps(list(self.spec.names)),
+            "spec": json.dumps(self.spec.to_dict(), sort_keys=True),
+            "fixed_params": json.dumps(self.spec.params.to_dict(), sort_keys=True),
+            "n_failed": self.n_failed,
+            "wall_time_s": float(self.wall_time_s),
+        }
+        return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+    def save(self, path) -> None:
+        """Write the netCDF file atomically."""
+        path = pathlib.Path(path)
+        ds = self.to_dataset()
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            ds.to_netcdf(tmp, engine="netcdf4")
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+
+def load(path):
+    """Read a sweep results file back as an xarray Dataset (``success`` as bool)."""
+    import xarray as xr
+
+    ds = xr.load_dataset(path, engine="netcdf4")
+    ds["success"] = ds["success"].astype(bool)
+    return ds
+
+
+def _assemble(spec_: SweepSpec, done: dict[int, dict], wall: float) -> SweepResult:
+    shape = spec_.shape
+    data = {k: np.full(shape, np.nan) for k in POINT_FIELDS}
+    data["success"] = np.zeros(shape, dtype=bool)
+    data["iterations"] = np.full(shape, -1, dtype=np.int64)
+    mult = np.full(shape + (4,), np.nan + 0j)
+    crossings = []
+    for cid in sorted(done):
+        ch = done[cid]
+        chain = chains_of(spec_)[cid]
+        for i, rec in ch["points"]:
+            idx = (i,) if chain.outer is None else (chain.outer, i)
+            for k in POINT_FIELDS:
+                data[k][idx] = rec[k]
+            mult[idx] = [complex(a, b) for a, b in rec["multipliers"]]
+        crossings.extend(ch["crossings"])
+    return SweepResult(spec_, data, mult, crossings, wall)
+
+
+def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, workers: int = 1,
+              resume: bool = False, progress: bool | None = None) -> SweepResult:
+    """Run a sweep (module docstring).
+
+    Parameters
+    ----------
+    spec_ : SweepSpec
+    out : path of the netCDF result (None: keep in memory only, no checkpoint)
+    executor : any concurrent.futures.Executor (e.g. a Dask client's ``get_executor()``); default: a local
+        process pool with ``workers`` processes (``workers=1``: run in this process)
+    resume : continue from ``<out>.checkpoint.jsonl``; without it an existing checkpoint is an error
+    progress : show a tqdm progress bar (default: when stderr is a terminal)
+    """
+    chains = chains_of(spec_)
+    spec_dict = spec_.to_dict()
+    done: dict[int, dict] = {}
+    ckpt = lock = None
+    if out is not None:
+        out = pathlib.Path(out)
+        if not out.parent.exists():
+            raise FlycasError(f"{out}: directory {out.parent} does not exist")
+        ckpt = out.with_name(out.name + ".checkpoint.jsonl")
+        lock = _Lock(out.with_name(out.name + ".lock"))
+        lock.__enter__()
+    try:
+        if ckpt is not None and ckpt.exists():
+            if not resume:
+                raise FlycasError(f"{ckpt} exists from an interrupted sweep: rerun with --resume to continue it, "
+                                  "or delete it to start over")
+            done = read_checkpoint(ckpt, spec_)
+            # rewrite the checkpoint without a torn tail so that appends stay well-formed
+            text = _line({"flycas_sweep_checkpoint": 1, "spec_sha256": spec_.digest(), "spec": spec_dict})
+            text += "".join(_line(done[c]) for c in sorted(done))
+            from .results import write_bytes_atomic
+
+            write_bytes_atomic(ckpt, text.encode())
+        elif ckpt is not None:
+            with open(ckpt, "w") as fh:
+                fh.write(_line({"flycas_sweep_checkpoint": 1, "spec_sha256": spec_.digest(), "spec": spec_dict}))
+                fh.flush()
+                os.fsync(fh.fileno())
+        todo = [c for c in chains if c.id not in done]
+        n_points = int(np.prod(spec_.shape))
+        show = sys.stderr.isatty() if progress is None else progress
+        bar = None
+        if show:
+            from tqdm import tqdm
+
+            bar = tqdm(total=n_points, initial=sum(len(d["points"]) for d in done.values()), unit="pt",
+                       desc="sweep", file=sys.stderr)
+        failures = sum(1 for d in done.values() for _, r in d["points"] if not r["success"])
+        start = time.perf_counter()
+
+        def finished(res: dict) -> None:
+            nonlocal failures
+            done[res["chain"]] = res
+            if ckpt is not None:
+                with open(ckpt, "a") as fh:
+                    fh.write(_line(res))
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            failures += sum(1 for _, r in res["points"] if not r["success"])
+            if bar is not None:
+                bar.update(len(res["points"]))
+                bar.set_postfix(failed=failures)
+
+        own = None
+        if executor is None and workers > 1:
+            import multiprocessing as mp
+
+            own = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+            executor = own
+        try:
+            if executor is None:
+                for c in todo:
+                    finished(run_chain(spec_dict, c))
+            else:
+                futs = [executor.submit(run_chain, spec_dict, c) for c in todo]
+                for fut in cf.as_completed(futs):
+                    finished(fut.result())
+        finally:
+            if own is not None:
+                own.shutdown(cancel_futures=True)
+            if bar is not None:
+                bar.close()
+        result = _assemble(spec_, done, time.perf_counter() - start)
+        if out is not None:
+            result.save(out)
+            ckpt.unlink(missing_ok=True)
+        return result
+    finally:
+        if lock is not None:
+            lock.__exit__(None, None, None)

@@ -1,0 +1,204 @@
+"""Parameter sweeps: agreement with single solves, executors, kill-and-resume, failures, checkpoints, files."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from flycas.orbit import Newton, PeriodicProblem, solve_orbit
+from flycas.params import FlyParams
+from flycas.sweep import CheckpointError, SweepSpec, load, read_checkpoint, run_sweep
+
+SMALL = SweepSpec(axes=(("stroke_amplitude_deg", (65.0, 75.0)), ("hinge_height_mm", (0.0, 0.5, 1.0, 1.5, 2.5))))
+
+SMALL_TOML = """kind = "sweep"
+[sweep]
+locate_boundary = false
+[[sweep.axis]]
+name = "stroke_amplitude_deg"
+values = [60.0, 65.0, 70.0, 75.0, 80.0, 85.0]
+[[sweep.axis]]
+name = "hinge_height_mm"
+start = -1.0
+stop = 3.0
+num = 9
+"""
+
+
+@pytest.fixture(scope="module")
+def small():
+    return run_sweep(SMALL, progress=False)
+
+
+def test_sweep_matches_single_orbit_solves(small):
+    assert small.n_failed == 0
+    for i, a in enumerate(SMALL.axes[0][1]):
+        for j, h in enumerate(SMALL.axes[1][1]):
+            o = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=a,
+                                                                           hinge_height_mm=h)), solver=Newton())
+            assert o.success
+            assert abs(small.data["mean_vz"][i, j] - o.mean_vz) <= 1e-8
+            assert abs(small.data["max_abs_multiplier"][i, j] - o.max_abs_multiplier) <= 1e-8
+            assert abs(small.data["A_b_deg"][i, j] - o.A_b_deg) <= 1e-8
+
+
+def test_stability_boundary_located(small):
+    cr = small.crossings
+    assert cr, "expected max|mu| = 1 crossings in this grid"
+    for c in cr:
+        assert abs(c["max_abs_multiplier"] - 1.0) <= 1e-6
+        assert c["type"] in ("+1", "-1", "complex pair")
+        row = list(SMALL.axes[0][1]).index(c["outer"])
+        mu = small.data["max_abs_multiplier"][row]
+        h = np.asarray(SMALL.axes[1][1])
+        j = np.searchsorted(h, c["value"])
+        assert (mu[j - 1] - 1) * (mu[j] - 1) < 0  # it lies between the grid points that bracket it
+
+
+def test_executors_give_identical_results(small, tmp_path):
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as ex:
+        pool = run_sweep(SMALL, executor=ex, progress=False)
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        dask = run_sweep(SMALL, executor=client.get_executor(), progress=False)
+    for other in (pool, dask):
+        for k in small.data:
+            if k == "wall_time_s":  # the one quantity that depends on the machine's load
+                continue
+            assert np.array_equal(small.data[k], other.data[k], equal_nan=True), k
+        assert np.array_equal(small.multipliers, other.multipliers, equal_nan=True)
+        assert small.crossings == other.crossings
+
+
+def test_results_file_is_self_describing(small, tmp_path):
+    out = tmp_path / "s.nc"
+    small.save(out)
+    ds = load(out)
+    assert ds["mean_vz"].dims == ("stroke_amplitude_deg", "hinge_height_mm")
+    assert ds["hinge_height_mm"].attrs["units"] == "mm" and ds["mean_vz"].attrs["units"] == "m/s"
+    assert ds.attrs["flycas_version"] and json.loads(ds.attrs["fixed_params"])["wing_mass_mg"] == 3.6e-3
+    assert ds["success"].dtype == bool
+    assert np.allclose(ds["mean_vz"].values, small.data["mean_vz"])
+    mu = ds["multipliers_real"].values + 1j * ds["multipliers_imag"].values
+    assert np.allclose(mu, small.multipliers)
+
+
+def test_failures_are_marked_and_do_not_stop_the_sweep():
+    # without air there is no lift and no periodic flight: IPOPT/Newton fail there; the sweep still completes
+    spec = SweepSpec(axes=(("air_density_kg_m3", (0.0, 0.8, 1.293)),), params=FlyParams(), max_halvings=1,
+                     locate_boundary=False)
+    res = run_sweep(spec, progress=False)
+    assert res.data["success"].tolist() == [False, True, True]
+    assert res.n_failed == 1
+
+
+def _run_cli(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "flycas", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_sigkill_and_resume_loses_and_duplicates_nothing(tmp_path):
+    prob = tmp_path / "s.toml"
+    prob.write_text(SMALL_TOML)
+    ref = tmp_path / "ref.nc"
+    r = _run_cli("sweep", str(prob), "--out", str(ref), "--quiet")
+    assert r.wait(timeout=600) == 0, r.stderr.read()
+    ref_ds = load(ref)
+    rng = np.random.default_rng(40)
+    for trial in range(3):
+        out = tmp_path / f"k{trial}.nc"
+        ckpt = tmp_path / f"k{trial}.nc.checkpoint.jsonl"
+        p = _run_cli("sweep", str(prob), "--out", str(out), "--quiet")
+        # wait until at least one chain is checkpointed, then a random extra moment, then SIGKILL
+        t0 = time.time()
+        while time.time() - t0 < 300:
+            if ckpt.exists() and len(ckpt.read_text().splitlines()) >= 2:
+                break
+            time.sleep(0.02)
+        time.sleep(rng.uniform(0, 0.5))
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+        if out.exists():  # it finished before the kill: nothing to resume
+            continue
+        assert ckpt.exists()
+        r = _run_cli("sweep", str(prob), "--out", str(out), "--quiet", "--resume")
+        assert r.wait(timeout=600) == 0, r.stderr.read()
+        ds = load(out)
+        assert not ckpt.exists()
+        for k in ("success", "mean_vz", "max_abs_multiplier", "A_b_deg", "delta_phi_deg", "multipliers_real"):
+            assert np.array_equal(ds[k].values, ref_ds[k].values, equal_nan=True), k
+
+
+def test_existing_checkpoint_without_resume_is_refused(tmp_path):
+    out = tmp_path / "x.nc"
+    (tmp_path / "x.nc.checkpoint.jsonl").write_text("{}\n")
+    with pytest.raises(ValueError, match="--resume"):
+        run_sweep(SMALL, out=out, progress=False)
+
+
+def test_corrupt_checkpoint_detected(tmp_path):
+    spec = SweepSpec(axes=(("stroke_amplitude_deg", (65.0, 75.0)), ("hinge_height_mm", (0.5, 1.0))),
+                     locate_boundary=False)
+    out = tmp_path / "c.nc"
+    run_sweep(spec, out=out, progress=False)
+    # make a checkpoint by hand from a completed run: header + two chains, then damage the middle line
+    from flycas.sweep import _line, chains_of, run_chain
+
+    lines = [_line({"flycas_sweep_checkpoint": 1, "spec_sha256": spec.digest(), "spec": spec.to_dict()})]
+    for c in chains_of(spec):
+        lines.append(_line(run_chain(spec.to_dict(), c)))
+    ck = tmp_path / "c2.nc.checkpoint.jsonl"
+    ck.write_text("".join(lines))
+    assert len(read_checkpoint(ck, spec)) == 2
+    # a torn last line (killed writer): dropped with a warning, the chain is recomputed
+    ck.write_text("".join(lines[:2]) + lines[2][: len(lines[2]) // 2])
+    with pytest.warns(UserWarning, match="incomplete"):
+        assert len(read_checkpoint(ck, spec)) == 1
+    # a damaged line in the middle: refused
+    bad = lines[1].replace('"mean_vz": -', '"mean_vz": +', 1)
+    ck.write_text(lines[0] + bad + lines[2])
+    with pytest.raises(CheckpointError, match="corrupt"):
+        read_checkpoint(ck, spec)
+    # a checkpoint of another sweep: refused
+    other = SweepSpec(axes=(("stroke_amplitude_deg", (66.0, 75.0)), ("hinge_height_mm", (0.5, 1.0))))
+    ck.write_text("".join(lines))
+    with pytest.raises(CheckpointError, match="different sweep"):
+        read_checkpoint(ck, other)
+
+
+def test_lock_refuses_a_second_writer(tmp_path):
+    out = tmp_path / "l.nc"
+    lock = tmp_path / "l.nc.lock"
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        lock.write_text(str(sleeper.pid))
+        with pytest.raises(ValueError, match="another sweep"):
+            run_sweep(SMALL, out=out, progress=False)
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    # a stale lock (its owner is gone) is taken over
+    spec = SweepSpec(axes=(("hinge_height_mm", (0.9, 1.0)),), locate_boundary=False)
+    run_sweep(spec, out=out, progress=False)
+    assert out.exists() and not lock.exists()
+
+
+def test_cli_plot(tmp_path, small):
+    out = tmp_path / "s.nc"
+    small.save(out)
+    for fig in ("2d", "2e", "3a", "3b"):
+        png = tmp_path / f"f{fig}.png"
+        r = subprocess.run([sys.executable, "-m", "flycas", "plot", str(out), "--figure", fig, "--out", str(png)],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert png.stat().st_size > 10000
