@@ -240,6 +240,18 @@ def _cmd_plot(args) -> int:
     return EXIT_OK
 
 
+def _cmd_bench(args) -> int:
+    from .bench import run_benchmarks
+
+    log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
+    res = run_benchmarks(repeat=args.repeat, sweep=not args.no_sweep, workers=args.workers, log=log)
+    if args.json:
+        _print_json(res)
+    else:
+        print("targets: " + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in res["targets"].items()))
+    return EXIT_OK
+
+
 def _cmd_export_c(args) -> int:
     from .codegen import export_c
 
@@ -346,6 +358,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figure", default="2d", help="2d, 2e, 3a or 3b")
     p.add_argument("--out", required=True, help="image file (PNG or PDF by extension)")
     p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("bench", help="speed benchmarks against baselines, reported as ratios")
+    p.add_argument("--json", action="store_true", help="print one JSON object (progress on stderr)")
+    p.add_argument("--no-sweep", action="store_true", help="skip the full fig2d sweep")
+    p.add_argument("--repeat", type=int, default=5, help="repetitions per timing (median)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes for the sweep")
+    p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("reduced", help="the reduced two-mass model: h* formula, A_b minimum, phase")
     _add_set(p)

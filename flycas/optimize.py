@@ -223,6 +223,8 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
     wall = time.perf_counter() - start
     stats = nlp.solver.stats()
     u = np.asarray(sol["x"]).ravel()
+    # IPOPT relaxes bounds by a relative 1e-8; put the design back inside them
+    u[disc.nw:] = np.clip(u[disc.nw:], lbx[disc.nw:], ubx[disc.nw:])
     w, z = u[: disc.nw], u[disc.nw:] * np.asarray(zscale)
     popt = pv.copy()
     popt[list(idx)] = z

@@ -123,3 +123,14 @@ def test_exported_c_compiles_and_matches_python(tmp_path):
     x = np.array([0, 0, 0, 0.1, 0.0, -0.05, 0.9950041652780258, 0, 0.09983341664682815, 0, 0, 0.02, 0])
     want = np.asarray(FlyModel.build(ModelOptions(n_span=4)).rhs(x, 0.7, FlyParams().to_vector())).ravel()
     assert np.allclose(got, want, rtol=1e-14, atol=1e-17)
+
+
+def test_bench_reports_the_required_keys():
+    """The benchmark runs end to end (no timing is asserted: speed targets live in benchmarks/)."""
+    from flycas.bench import run_benchmarks
+
+    res = run_benchmarks(repeat=1, sweep=False, log=lambda *a: None)
+    for k in ("rhs_speedup_c_vs_vm", "rhs_speedup_c_vs_numpy", "orbit_speedup_vs_scipy", "warm_orbit_s",
+              "cold_trim_s", "rhs_instructions", "targets"):
+        assert k in res
+    assert res["orbit_agreement"] <= 1e-8  # flycas and the SciPy baseline find the same orbit
