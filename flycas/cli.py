@@ -252,6 +252,19 @@ def _cmd_bench(args) -> int:
     return EXIT_OK
 
 
+def _cmd_figure(args) -> int:
+    from . import plots
+    from .figures import make_figure
+
+    out = args.out or f"fig{args.name}.png"
+    if not out.lower().endswith((".png", ".pdf")):
+        raise ValueError(f"--out {out!r}: expected a .png or .pdf file name")
+    fig = make_figure(args.name, from_file=getattr(args, "from_file", None))
+    plots.save(fig, out)
+    print(out)
+    return EXIT_OK
+
+
 def _cmd_export_c(args) -> int:
     from .codegen import export_c
 
@@ -365,6 +378,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=int, default=5, help="repetitions per timing (median)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for the sweep")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("figure", help="compute and draw a panel of the paper (2a ... 4d)")
+    p.add_argument("name", help="2a, 2b, 2c, 2d, 2e, 3a, 3b, 3d, 3e, 4a, 4b, 4c or 4d")
+    p.add_argument("--out", default=None, help="PNG or PDF file (default fig<NAME>.png)")
+    p.add_argument("--from", dest="from_file", default=None, help="sweep results file for 2d, 2e, 3a, 3b")
+    p.set_defaults(func=_cmd_figure)
 
     p = sub.add_parser("reduced", help="the reduced two-mass model: h* formula, A_b minimum, phase")
     _add_set(p)

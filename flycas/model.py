@@ -103,7 +103,8 @@ class FlyModel:
         The paper's linear system A x = B itself (30x30 and 30), unknowns ordered as in
         :func:`flycas.dynamics.joint_system`.
     joint_power(x, t, p) -> P
-        Power delivered by the joints, sum tau_c . w_r (the hinge forces do no net work) [mg mm^2/ms^3].
+        Power delivered by the joints, sum tau_c . w_r (the hinge forces do no net work) [mg mm^2/ms^3 = 1e-3 W],
+        from the full 30x30 system; ``power`` is the same from the 6x6 elimination (an SX graph).
     energy(x, t, p) -> (kinetic, potential)
         Rigid-body kinetic energy of body + wings and gravitational potential energy.
     momenta(x, t, p) -> (P_lab, L_lab)
@@ -148,6 +149,10 @@ class FlyModel:
         w_rm = ca.Function("w_r", [x, t, p], [w_r])(xm, tm, pm)
         power = sum(ca.dot(js[f"tau_c_{w.motion.side}"], w_rm[:, k]) for k, w in enumerate(ws_list))
         self.joint_power = ca.Function("flycas_joint_power", [xm, tm, pm], [power], xin, ["P"])
+        # the same power from the 6x6 elimination, as an SX graph (cheap, differentiable, code-generatable)
+        jl = dyn.joint_loads_from_accelerations(bs, a_b, beta_b, wings, P)
+        power_sx = sum(ca.dot(tau_c, ws.motion.omega_r) for (_, tau_c, _, _), (ws, _) in zip(jl, wings))
+        self.power = ca.Function("flycas_power", [x, t, p], ca.cse([power_sx]), xin, ["P"])
 
         kin, pot, P_lab, L_lab = self._energy_momenta(bs, ws_list, P)
         self.energy = ca.Function("flycas_energy", [x, t, p], [kin, pot],

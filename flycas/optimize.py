@@ -11,7 +11,9 @@ quasi-Newton update, since the compiled dynamics carry first derivatives only), 
 The paper scans h; this finds h* in one solve.
 
 Objectives: ``"max_vz"`` (mean climb speed), ``"min_A_b"`` (body-oscillation amplitude 2|Theta_1|, the Fourier
-coefficient evaluated on the transcription's samples, so that it is differentiable).
+coefficient evaluated on the transcription's samples, so that it is differentiable), ``"max_vz_fixed_power"``
+(mean climb speed with the mean mechanical power -- the joint couples times the relative wing rates, averaged on
+the transcription's samples -- held at its value for the initial design; :func:`mean_power`).
 
 Sensitivities of the optimum to fixed parameters are computed by parametric continuation: the NLP is re-solved,
 warm-started, at p -/+ delta and central differences are taken (d objective*/dp and d z*/dp).
@@ -34,11 +36,42 @@ from .orbit import (MultipleShooting, PeriodicOrbit, PeriodicProblem, _describe,
                     _set_entry, _transcription_from, assemble_solution, fly_ode, orbit_from_solution, solve_orbit)
 from .params import DESIGN_PARAMETERS, FlyParams, param_index, spec
 
-__all__ = ["OBJECTIVES", "DesignResult", "optimize_design", "optimize_hinge", "continue_optimum"]
+__all__ = ["OBJECTIVES", "DesignResult", "optimize_design", "optimize_hinge", "continue_optimum", "mean_power"]
 
-OBJECTIVES = ("max_vz", "min_A_b")
+OBJECTIVES = ("max_vz", "min_A_b", "max_vz_fixed_power")
 
-_OBJ_SCALE = {"max_vz": 0.1, "min_A_b": 0.01}
+_OBJ_SCALE = {"max_vz": 0.1, "min_A_b": 0.01, "max_vz_fixed_power": 0.1}
+
+
+def _mean_power_expr(disc, w, p, model_options):
+    """Mean mechanical power over the period (sum tau_c . w_r of both joints), from the transcription's samples."""
+    from .model import FlyModel
+
+    model = FlyModel.build(model_options)
+    S = disc.dense(w, p)  # ns x n: (v_x, v_z, theta, w_y)
+    n = len(disc.dense_tau)
+    T = 1.0 / p[param_index("frequency_hz")]
+    ys = ca.vertcat(ca.DM.zeros(2, n), S[2, :], S[0, :], S[1, :], S[3, :])
+    y = ca.MX.sym("y", 6)
+    t = ca.MX.sym("t")
+    pp = ca.MX.sym("p", model.n_p)
+    from .model import long_to_full
+
+    pw = ca.Function("power_long", [y, t, pp], [model.power(long_to_full(y), t, pp)])
+    P = pw.map(n)(ys, T * ca.DM(disc.dense_tau).T, ca.repmat(p, 1, n))
+    return ca.dot(ca.DM(disc.dense_weights), P.T)
+
+
+def mean_power(orbit) -> float:
+    """Mean mechanical power of a periodic orbit [mg mm^2/ms^3 = mW] (joint couples times relative rates)."""
+    from .orbit import _discretisation, fly_ode, _transcription_from
+
+    raw = orbit._raw
+    disc = _discretisation(fly_ode(ModelOptions(**orbit.model)), raw.transcription, "vm")
+    w = ca.MX.sym("w", disc.nw)
+    p = ca.MX.sym("p", disc.n_p)
+    f = ca.Function("mp", [w, p], [_mean_power_expr(disc, w, p, ModelOptions(**orbit.model))])
+    return float(f(raw.u[: disc.nw], raw.p))
 
 
 @dataclass
@@ -101,7 +134,8 @@ class DesignResult:
 
 
 class _DesignNLP:
-    def __init__(self, ode, tr, design_idx, zscale, objective, backend, tol, max_iter, print_level):
+    def __init__(self, ode, tr, design_idx, zscale, objective, backend, tol, max_iter, print_level,
+                 model_options=None):
         disc = _discretisation(ode, tr.key, backend)
         self.disc = disc
         self.idx = list(design_idx)
@@ -109,11 +143,17 @@ class _DesignNLP:
         w = ca.MX.sym("w", disc.nw)
         z = ca.MX.sym("z", len(design_idx))
         pfix = ca.MX.sym("p", disc.n_p)
+        paux = ca.MX.sym("paux", 1)  # target mean power (objective 'max_vz_fixed_power')
         p = pfix
         for k, i in enumerate(self.idx):
             p = _set_entry(p, i, z[k] * self.zscale[k])
         g = disc.G(w, p)
-        if objective == "max_vz":
+        self.n_extra = 0
+        if objective == "max_vz_fixed_power":
+            # the mean power is held at its value for the parameters given (an extra equality, target in p_aux)
+            g = ca.vertcat(g, _mean_power_expr(disc, w, p, model_options) / ca.fabs(paux[0]) - 1.0)
+            self.n_extra = 1
+        if objective in ("max_vz", "max_vz_fixed_power"):
             f = -disc.means(w, p)[1] / _OBJ_SCALE[objective]
         elif objective == "min_A_b":
             S = disc.dense(w, p)  # ns x n samples
@@ -138,16 +178,18 @@ class _DesignNLP:
             "print_time": False,
             "error_on_fail": False,
         }
-        self.solver = ca.nlpsol("design_ipopt", "ipopt", {"x": x, "p": pfix, "f": f, "g": g}, opts)
+        self.solver = ca.nlpsol("design_ipopt", "ipopt", {"x": x, "p": ca.vertcat(pfix, paux), "f": f, "g": g},
+                                opts)
         self.objective = objective
 
 
 @functools.lru_cache(maxsize=16)
-def _design_nlp(ode, tr_key, design_idx, zscale, objective, backend, tol, max_iter, print_level) -> _DesignNLP:
+def _design_nlp(ode, tr_key, design_idx, zscale, objective, backend, tol, max_iter, print_level,
+                model_options) -> _DesignNLP:
     from .orbit import _transcription_of_key
 
     return _DesignNLP(ode, _transcription_of_key(tr_key), design_idx, zscale, objective, backend, tol, max_iter,
-                      print_level)
+                      print_level, model_options)
 
 
 def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("hinge_height_mm",),
@@ -201,7 +243,8 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
     ode = fly_ode(model)
     idx = tuple(param_index(n) for n in design)
     zscale = tuple(_param_scale(n) for n in design)
-    nlp = _design_nlp(ode, tr.key, idx, zscale, objective, backend, float(tol), int(max_iter), int(print_level))
+    nlp = _design_nlp(ode, tr.key, idx, zscale, objective, backend, float(tol), int(max_iter), int(print_level),
+                      model)
     disc = nlp.disc
     # warm start: a periodic orbit at the initial design
     if not (isinstance(guess, PeriodicOrbit) and guess._raw is not None and guess._raw.transcription == tr.key
@@ -219,7 +262,8 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
         ubx[disc.nw + k] = bnds[name][1] * sp.scale / zscale[k]
     x0 = np.concatenate([w0, np.clip(z0, lbx[disc.nw:], ubx[disc.nw:])])
     start = time.perf_counter()
-    sol = nlp.solver(x0=x0, p=pv, lbg=0, ubg=0, lbx=lbx, ubx=ubx)
+    target_power = mean_power(guess) if objective == "max_vz_fixed_power" else 1.0
+    sol = nlp.solver(x0=x0, p=np.concatenate([pv, [target_power]]), lbg=0, ubg=0, lbx=lbx, ubx=ubx)
     wall = time.perf_counter() - start
     stats = nlp.solver.stats()
     u = np.asarray(sol["x"]).ravel()
@@ -230,7 +274,7 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
     popt[list(idx)] = z
     converged = bool(stats.get("success", False))
     status = str(stats.get("return_status", "unknown"))
-    resid = float(np.max(np.abs(np.asarray(sol["g"])))) if np.all(np.isfinite(u)) else float("inf")
+    resid = float(np.max(np.abs(np.asarray(sol["g"])[: disc.nw]))) if np.all(np.isfinite(u)) else float("inf")
     raw = assemble_solution(disc, w, w, popt, converged, status, resid, int(stats.get("iter_count", -1)), wall)
     prob = PeriodicProblem(params=params, model=model)
     from .orbit import Ipopt
@@ -240,7 +284,7 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
         design_vals = {n: orbit.params.get(n) for n in design}
     except ValueError:
         design_vals = {n: float("nan") for n in design}
-    value = orbit.mean_vz if objective == "max_vz" else orbit.A_b_deg
+    value = orbit.A_b_deg if objective == "min_A_b" else orbit.mean_vz
     success = bool(converged and orbit.success)
     message = f"{status}; {orbit.message}" if not success else f"{status}: optimum found"
     at_bound = [n for n in design if min(abs(design_vals[n] - bnds[n][0]), abs(design_vals[n] - bnds[n][1]))

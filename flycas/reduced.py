@@ -228,7 +228,7 @@ def comparison_with_full_model(orbit, lift_to_drag: float = 1.2, n_time: int = 4
     parts the reduced model represents; wing weight excluded), rotated to the lab frame, torque about the body COM.
     Reduced model: eqs 3.1-3.3 at the same parameters.  Figure 4(a-b).
 
-    Returns 't' [ms] and, for 'full' and 'reduced', 'F_x', 'F_z' [mg mm/ms^2 = uN] and 'tau_y' [mg mm^2/ms^2].
+    Returns 't' [ms] and, for 'full' and 'reduced', 'F_x', 'F_z' [mg mm/ms^2 = mN] and 'tau_y' [mg mm^2/ms^2 = mN mm].
     """
     from .model import FlyModel, ModelOptions, long_to_full
     from .simulate import simulate

@@ -259,9 +259,9 @@ class TetheredResult:
     def to_dict(self) -> dict:
         return {
             "success": True,
-            "mean_force_mN": [float(v) * 1e-3 for v in self.mean_force],
+            "mean_force_mN": [float(v) for v in self.mean_force],  # internal force unit mg mm/ms^2 = mN
             "mean_force_over_weight": [float(v) for v in self.mean_force_over_weight],
-            "weight_mN": self.weight * 1e-3,
+            "weight_mN": float(self.weight),
             "n_time": self.n_time,
             "params": self.params.to_dict(),
         }
@@ -273,7 +273,7 @@ def tethered_force(params: FlyParams | None = None, n_time: int = 2000,
 
     The body is held fixed upright at rest (a_b = beta_b = 0), so the wings move exactly as prescribed.  The
     average is the periodic trapezoidal rule with ``n_time`` samples (spectrally accurate for a smooth periodic
-    integrand).  Force in mg mm/ms^2 (= uN); ``mean_force_over_weight`` divides by m_t g.
+    integrand).  Force in mg mm/ms^2 (= mN); ``mean_force_over_weight`` divides by m_t g.
     """
     params = FlyParams() if params is None else params
     options = ModelOptions() if options is None else options

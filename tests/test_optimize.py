@@ -94,3 +94,27 @@ def test_cli_optimize_json():
         assert k in d
     assert d["success"] and -2 <= d["h_star_mm"] <= 8
     assert "dhinge_height_mm/dstroke_amplitude_deg" in d["sensitivities"]
+
+
+def test_power_functions_agree_and_fixed_power_optimum():
+    """The SX power (6x6 route) equals the joint power of the full system; the fixed-power NLP holds the power."""
+    from flycas.model import FlyModel, ModelOptions
+    from flycas.optimize import mean_power
+
+    from .conftest import random_params, random_state
+
+    m = FlyModel.build(ModelOptions())
+    rng = np.random.default_rng(50)
+    for _ in range(5):
+        prm, x, t = random_params(rng), random_state(rng), rng.uniform(0, 4)
+        a = float(m.power(x, t, prm.to_vector()))
+        b = float(m.joint_power(x, t, prm.to_vector()))
+        assert a == pytest.approx(b, rel=1e-9)
+    base = solve_orbit(PeriodicProblem(), solver=Newton())
+    P0 = mean_power(base)
+    assert P0 > 0  # the wings do work on the air
+    r = optimize_design(design=("hinge_height_mm", "stroke_amplitude_deg"), objective="max_vz_fixed_power",
+                        bounds={"stroke_amplitude_deg": (40.0, 120.0)})
+    assert r.success, r.message
+    assert mean_power(r.orbit) == pytest.approx(P0, rel=1e-7)
+    assert r.mean_vz >= base.mean_vz
