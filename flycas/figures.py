@@ -130,7 +130,7 @@ def _hstar_panel(name: str, quick: bool):
         ax.plot(amps, red, "s--", label="reduced model: min $A_b$")
         ax.axhline(h_star_formula(FlyParams()), color="0.4", ls=":", label="eq. 3.11")
         ax.set_xlabel("stroke amplitude $\\phi_m$ (deg)")
-        ax.set_title("Fig. 4(c): optimal hinge position vs amplitude")
+        ax.set_title("Fig. 4(c): h* vs stroke amplitude")
     else:
         mws = [0.0072, 0.0036, 0.0018] if quick else [0.0144, 0.0072, 0.0036, 0.0018, 0.00072, 0.00036]
         ratios, form, red, full = [], [], [], []
@@ -146,7 +146,7 @@ def _hstar_panel(name: str, quick: bool):
         ax.loglog(ratios, red, "s--", label="reduced model (no drag): min $A_b$")
         ax.loglog(ratios, full, "o-", label="full model: max climb (NLP)")
         ax.set_xlabel("mass ratio $m_t/m_w$")
-        ax.set_title("Fig. 4(d): optimal hinge position vs mass ratio")
+        ax.set_title("Fig. 4(d): h* vs mass ratio")
     ax.set_ylabel("h* (mm)")
     ax.legend(fontsize=7)
     return fig
