@@ -429,6 +429,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except BrokenPipeError:
         return EXIT_OK
+    except RuntimeError as err:  # CasADi (or another engine) failed inside a computation
+        if debug:
+            traceback.print_exc()
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        print(f"flycas: error: the computation failed inside the numerical engine ({first[:300]}); this usually "
+              "means the parameters put the model outside its valid range -- check them with `flycas params`, or "
+              "rerun with --debug for the traceback", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("flycas: interrupted", file=sys.stderr)
         return 130

@@ -204,6 +204,17 @@ def _group_fields(group: str) -> list[ParamSpec]:
     return [s for s in SPECS if s.group == group]
 
 
+def _to_user(internal: float, sp: ParamSpec) -> float:
+    """internal / scale, rounded to 12 decimals when that rounding converts back to exactly the same internal value
+    (70 deg prints as 70.0, not 69.99999999999999, and the round trip user -> internal -> user is exact)."""
+    v = internal / sp.scale
+    if sp.scale != 1.0:
+        r = float(np.round(v, 12))
+        if r * sp.scale == internal:
+            return r
+    return float(v)
+
+
 def _default(fld: str) -> float:
     sp = _BY_FIELD[fld]
     return sp.default * sp.scale
@@ -364,15 +375,13 @@ class FlyParams:
     def get(self, name: str) -> float:
         """Value of a parameter by its user-facing name, in user units."""
         sp = spec(name)
-        return getattr(getattr(self, sp.group), sp.field) / sp.scale
+        return _to_user(getattr(getattr(self, sp.group), sp.field), sp)
 
     def to_dict(self) -> dict[str, float]:
         """Every parameter by its user-facing name, in user units (JSON-ready)."""
         out = {}
         for sp in SPECS:
-            v = getattr(getattr(self, sp.group), sp.field) / sp.scale
-            if sp.scale != 1.0:
-                v = float(np.round(v, 12))
+            v = _to_user(getattr(getattr(self, sp.group), sp.field), sp)
             out[sp.name] = int(v) if sp.integer_set is not None else float(v)
         return out
 

@@ -25,6 +25,9 @@ __all__ = ["SimulationResult", "simulate", "tethered_force", "TetheredResult", "
 
 _IFREQ = param_index("frequency_hz")
 
+QUATERNION_TOL = 1e-6
+"""A 3-D simulation whose quaternion norm leaves 1 by more than this is reported as failed."""
+
 
 @functools.lru_cache(maxsize=16)
 def _phase_rhs(options: ModelOptions, kind: str, backend: str):
@@ -220,6 +223,9 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
         raise ValueError(f"x0 has {x0.size} entries, expected {nx} for kind={kind!r}")
     if not np.all(np.isfinite(x0)):
         raise ValueError("x0 contains non-finite values")
+    if kind == "3d" and abs(np.linalg.norm(x0[6:10]) - 1.0) > QUATERNION_TOL:
+        raise ValueError(f"x0: the quaternion x0[6:10] has norm {np.linalg.norm(x0[6:10]):.6g}; expected a unit "
+                         "quaternion (q0, q1, q2, q3)")
     from .codegen import resolve_backend
 
     backend = resolve_backend(backend)
@@ -234,6 +240,10 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
         states = np.vstack([x0, xf])
         ok = bool(np.all(np.isfinite(states)))
         msg = "ok" if ok else "non-finite state"
+        if ok and kind == "3d":
+            qerr = float(np.max(np.abs(np.linalg.norm(states[:, 6:10], axis=1) - 1.0)))
+            if qerr > QUATERNION_TOL:
+                ok, msg = False, f"non-unit quaternion: | |q| - 1 | reached {qerr:.2e} (tolerance {QUATERNION_TOL:g})"
     except RuntimeError as err:
         states = x0.reshape(1, -1)
         t = t[:1]
