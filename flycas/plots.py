@@ -9,11 +9,8 @@ __all__ = ["fig2d", "fig2e", "fig3a", "fig3b", "SWEEP_FIGURES", "save"]
 
 
 def _axes(ax, size=(4.2, 3.4)):
-    import matplotlib
-
     if ax is None:
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # headless machines fall back to Agg by themselves
 
         fig, ax = plt.subplots(figsize=size, constrained_layout=True)
         return fig, ax

@@ -1,0 +1,199 @@
+"""Build the notebooks from the cell lists below (source of truth) and optionally execute them.
+
+    python notebooks/build_notebooks.py            # write the .ipynb files (no outputs)
+    python notebooks/build_notebooks.py --execute  # and execute them in place (full resolution unless FLYCAS_QUICK=1)
+    python notebooks/build_notebooks.py --execute 03_hinge_sweep.ipynb   # only some
+"""
+
+import pathlib
+import sys
+
+import nbformat
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+SETUP = """import os
+import numpy as np
+import matplotlib.pyplot as plt
+QUICK = os.environ.get("FLYCAS_QUICK", "") not in ("", "0")   # coarse grids for the test suite
+print("quick mode" if QUICK else "full resolution")"""
+
+NOTEBOOKS = {
+    "01_model.ipynb": [
+        ("md", """# 1. The model fly: kinematics, forces over a wing beat, tethered lift
+
+The fly of Noest & Wang (2018): a body ellipsoid and two ellipsoidal wings on ball joints, the wing angles
+prescribed by eqs 2.17-2.19 (with the pitch-phase sign of `MODEL.md`), quasi-steady blade-element lift and drag
+with added mass. Everything is a CasADi graph; here we evaluate it."""),
+        ("code", SETUP),
+        ("code", """from flycas import FlyParams, FlyModel, ModelOptions, tethered_force
+import casadi as ca
+from flycas.kinematics import wing_angles
+from flycas.params import ParamView
+params = FlyParams()
+t = ca.SX.sym("t")
+angles = ca.Function("angles", [t], list(wing_angles(t, ParamView(ca.DM(params.to_vector())))))
+ts = np.linspace(0, params.period, 400)
+phi, theta, psi = (np.degrees(np.asarray(a).ravel()) for a in angles.map(len(ts))(ts.reshape(1, -1)))
+fig, ax = plt.subplots(figsize=(5, 3))
+ax.plot(ts / params.period, phi, label="stroke $\\\\phi$"); ax.plot(ts / params.period, psi, label="wing pitch $\\\\psi$")
+ax.set_xlabel("time (wing beats)"); ax.set_ylabel("angle (deg)"); ax.legend(); plt.show()"""),
+        ("md", """The wing pitch reverses 17.6° of phase *before* the stroke reverses (ψ = 90° at ωt = 72.4°, the stroke
+reverses at 90°): the wing pitches in advance of stroke reversal, as the paper's text says."""),
+        ("code", """res = tethered_force(params, n_time=400 if QUICK else 2000)
+print("tethered fly at 70 deg: mean aerodynamic force / weight =", res.mean_force_over_weight)
+for amp in (50, 60, 70, 80, 90):
+    print(amp, "deg:", round(tethered_force(params.with_values(stroke_amplitude_deg=amp), n_time=400).mean_force_over_weight[2], 4))"""),
+        ("md", """The base case (70°) supports 0.986 of its weight: near hover, as the paper states. The force is vertical to
+round-off by the left-right and fore-aft symmetry of the stroke."""),
+        ("code", """model = FlyModel.build(ModelOptions())
+from flycas.model import rest_state
+x_rest = rest_state()
+n = 400
+loads = model.body_loads.map(n)(np.tile(x_rest.reshape(-1, 1), (1, n)), ts.reshape(1, -1),
+                                np.tile(params.to_vector().reshape(-1, 1), (1, n)), np.zeros((3, n)), np.zeros((3, n)))
+F = np.asarray(loads[model.body_loads.name_out().index("F_aero")])
+weight = params.total_mass * params.aerodynamics.gravity
+fig, ax = plt.subplots(figsize=(5, 3))
+ax.plot(ts / params.period, F[0] / weight, label="horizontal"); ax.plot(ts / params.period, F[2] / weight, label="vertical")
+ax.set_xlabel("time (wing beats)"); ax.set_ylabel("aerodynamic force / weight"); ax.legend(); plt.show()"""),
+    ],
+    "02_stability.ipynb": [
+        ("md", """# 2. Periodic flight and its stability (figure 2a-c), and the lateral modes
+
+Periodic orbits are solved as boundary value problems (multiple shooting, IPOPT or Newton); the Floquet multipliers
+come from the exact interval Jacobians by a periodic Schur decomposition (SLICOT)."""),
+        ("code", SETUP),
+        ("code", """from flycas.orbit import PeriodicProblem, Condition, solve_orbit, full_model_multipliers
+from flycas import FlyParams
+hover = solve_orbit(PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),)))
+ascend = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=75)))
+descend = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=55)))
+for name, o in (("hover", hover), ("ascend", ascend), ("descend", descend)):
+    print(f"{name:8s} amplitude {o.params.get('stroke_amplitude_deg'):6.2f} deg  v_z {o.mean_vz:+.4f} m/s  "
+          f"max|mu| {o.max_abs_multiplier:.4f}  paper's alpha {max(abs(o.paper_alpha)):.4f}  stable {o.stable}")"""),
+        ("md", """Paper: α = 1.06 (hover), 1.11 (ascend), 0.95 (descend), with α = exp(μ − 1) (their eq. 2.20). flycas:
+1.072, 1.117, 0.982 — the same qualitative result: hovering and ascending flight are unstable, descending flight can
+be stable. The leading multipliers are a complex pair: the instability is an oscillation that grows."""),
+        ("code", """from flycas.figures import make_figure
+for name in ("2a", "2b", "2c"):
+    fig = make_figure(name, quick=QUICK)
+plt.show()"""),
+        ("code", """full = full_model_multipliers(hover)
+print("3-D multipliers at the hover orbit (9 minimal coordinates):")
+for m in full.multipliers:
+    print(f"  {m.real:+.6f} {m.imag:+.6f}i   |mu| = {abs(m):.6f}")"""),
+        ("md", """The four longitudinal multipliers reappear among the nine of the full 3-D model. The heading mode is neutral
+(a multiplier exactly 1); the lateral modes include a weakly unstable oscillatory pair — not reported in the paper."""),
+    ],
+    "03_hinge_sweep.ipynb": [
+        ("md", """# 3. The (stroke amplitude × hinge position) map: figures 2d-e and 3a-b
+
+A sweep of periodic orbits along continuation chains, with the stability boundary located exactly."""),
+        ("code", SETUP),
+        ("code", """from flycas.sweep import SweepSpec, run_sweep
+from flycas.problems import load_problem
+from flycas import plots
+if QUICK:
+    spec = SweepSpec(axes=(("stroke_amplitude_deg", (60.0, 70.0, 80.0)), ("hinge_height_mm", tuple(np.linspace(-2, 8, 11)))))
+else:
+    spec = load_problem("../problems/fig2d.toml").sweep_spec()
+res = run_sweep(spec, workers=1 if QUICK else 2, progress=False)
+ds = res.to_dataset()
+print(f"{res.data['success'].size} points, {res.n_failed} failed, {res.wall_time_s:.1f} s")"""),
+        ("code", """plots.fig2d(ds); plots.fig2e(ds); plots.fig3a(ds); plots.fig3b(ds); plt.show()"""),
+        ("code", """h = ds.hinge_height_mm.values
+for a in ds.stroke_amplitude_deg.values[:: (1 if QUICK else 4)]:
+    row = ds.sel(stroke_amplitude_deg=a)
+    print(f"{a:5.1f} deg: max v_z at h = {h[np.argmax(row.mean_vz.values)]:.2f} mm, min A_b at h = {h[np.argmin(row.A_b_deg.values)]:.2f} mm")
+stable_climb = int(((ds.mean_vz >= 0) & (ds.max_abs_multiplier < 1)).sum())
+print("stable points with v_z >= 0:", stable_climb)"""),
+        ("md", """As in the paper: no hovering or climbing flight is stable for any hinge height in [−2, 8] mm; the climb is
+fastest near h ≈ 0.75–1 mm at every amplitude (the paper: 1 mm), the body oscillation is smallest near 0.5 mm
+(paper: 0.5 mm) and the phase ΔΦ jumps by about 180° there."""),
+    ],
+    "04_optimal_hinge.ipynb": [
+        ("md", """# 4. The direct NLP for the optimal hinge position (figure 4c) and a joint design optimisation
+
+One NLP: unknowns the periodic orbit and h; constraints the dynamics and periodicity; objective the mean climb."""),
+        ("code", SETUP),
+        ("code", """from flycas.optimize import optimize_hinge, optimize_design, continue_optimum
+best = optimize_hinge(sensitivities=("stroke_amplitude_deg",))
+print(f"h* = {best.h_star_mm:.4f} mm, v_z* = {best.mean_vz:+.4f} m/s, max|mu| = {best.orbit.max_abs_multiplier:.4f}, "
+      f"{best.iterations} IPOPT iterations in {best.solve_time_s:.2f} s")
+print(best.sensitivities)"""),
+        ("code", """amps = [60.0, 75.0, 90.0] if QUICK else [50.0, 60.0, 70.0, 80.0, 90.0, 100.0]
+curve = continue_optimum("stroke_amplitude_deg", amps)
+for a, r in zip(amps, curve):
+    print(f"{a:5.1f} deg: h* = {r.h_star_mm:.4f} mm, v_z* = {r.mean_vz:+.4f} m/s")
+from flycas.figures import make_figure
+make_figure("4c", quick=QUICK); plt.show()"""),
+        ("md", """h* rises slightly with the amplitude (0.76 mm at 50°, 0.94 mm at 100°): nearly, not exactly, independent of it.
+Beyond the paper, the wing-pitch amplitude and phase can be optimised together with h:"""),
+        ("code", """joint = optimize_design(design=("hinge_height_mm", "wing_pitch_amplitude_deg", "wing_pitch_phase_deg"),
+                        bounds={"wing_pitch_amplitude_deg": (20, 70), "wing_pitch_phase_deg": (45, 100)})
+print(joint.design, f"v_z = {joint.mean_vz:+.4f} m/s ({joint.mean_vz - best.mean_vz:+.4f} m/s over h alone)", joint.message)"""),
+    ],
+    "05_reduced_model.ipynb": [
+        ("md", """# 5. The reduced two-mass model: anti-resonance and h* (figures 3c-e, 4a, 4b, 4d)"""),
+        ("code", SETUP),
+        ("code", """from flycas.reduced import h_star_formula, scan_hinge
+from flycas import FlyParams
+print(f"h* from eq. 3.11: {h_star_formula(FlyParams()):.4f} mm")
+s = scan_hinge(h_mm=np.linspace(-1, 3, 21 if QUICK else 81))
+print(f"A_b minimum at h = {s.h_min_amplitude_mm:.4f} mm (phase there {s.phase_at_min_deg:.1f} deg); "
+      f"Delta Phi = 90 deg at h = {s.h_phase_90_mm:.4f} mm")"""),
+        ("code", """from flycas.figures import make_figure
+for name in ("3d", "3e", "4a", "4b", "4d"):
+    make_figure(name, quick=QUICK)
+plt.show()"""),
+        ("md", """The reduced model puts the A_b minimum at 0.60 mm and the 90° phase crossing at 0.74 mm, bracketing
+eq. 3.11's 0.61 mm; the paper reads 0.5 mm from its simulation. For light wings the anti-resonance follows
+h* ∝ m_t/m_w (figure 4d); the full model's climb optimum does not — it grows much more slowly with the mass
+ratio, because drag and the body's own inertia, which the limit of eqs 3.9-3.10 drops, take over."""),
+    ],
+    "06_speed.ipynb": [
+        ("md", """# 6. Speed: code generation and the benchmark ratios"""),
+        ("code", SETUP),
+        ("code", """from flycas.bench import run_benchmarks
+res = run_benchmarks(repeat=1 if QUICK else 5, sweep=not QUICK, log=print)"""),
+        ("code", """labels = ["NumPy", "CasADi VM", "compiled C"]
+vals = [res["rhs_numpy_s"], res["rhs_vm_batched_s"], res["rhs_c_batched_s"]]
+fig, ax = plt.subplots(figsize=(5, 3))
+ax.bar(labels, np.array(vals) * 1e6); ax.set_yscale("log"); ax.set_ylabel("one RHS evaluation (µs)")
+ax.set_title(f"C vs NumPy x{res['rhs_speedup_c_vs_numpy']:.0f}, C vs VM x{res['rhs_speedup_c_vs_vm']:.1f}")
+plt.show()
+print(res["targets"])"""),
+    ],
+}
+
+
+def build(only=None):
+    paths = []
+    for name, cells in NOTEBOOKS.items():
+        if only and name not in only:
+            continue
+        nb = nbformat.v4.new_notebook()
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        nb.cells = [nbformat.v4.new_markdown_cell(src) if kind == "md" else nbformat.v4.new_code_cell(src)
+                    for kind, src in cells]
+        path = HERE / name
+        nbformat.write(nb, path)
+        paths.append(path)
+    return paths
+
+
+def execute(path, timeout=1800):
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(path, as_version=4)
+    NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(HERE)}}).execute()
+    return nb
+
+
+if __name__ == "__main__":
+    only = [a for a in sys.argv[1:] if a.endswith(".ipynb")]
+    for p in build(only):
+        print(p)
+        if "--execute" in sys.argv:
+            nbformat.write(execute(p), p)
