@@ -64,14 +64,19 @@ def _mean_power_expr(disc, w, p, model_options):
 
 def mean_power(orbit) -> float:
     """Mean mechanical power of a periodic orbit [mg mm^2/ms^3 = mW] (joint couples times relative rates)."""
-    from .orbit import _discretisation, fly_ode, _transcription_from
-
     raw = orbit._raw
-    disc = _discretisation(fly_ode(ModelOptions(**orbit.model)), raw.transcription, "vm")
+    f, nw = _mean_power_function(ModelOptions(**orbit.model), raw.transcription)
+    return float(f(raw.u[:nw], raw.p))
+
+
+@functools.lru_cache(maxsize=8)
+def _mean_power_function(model_options: ModelOptions, tr_key: tuple):
+    from .orbit import _discretisation, fly_ode
+
+    disc = _discretisation(fly_ode(model_options), tr_key, "vm")
     w = ca.MX.sym("w", disc.nw)
     p = ca.MX.sym("p", disc.n_p)
-    f = ca.Function("mp", [w, p], [_mean_power_expr(disc, w, p, ModelOptions(**orbit.model))])
-    return float(f(raw.u[: disc.nw], raw.p))
+    return ca.Function("mean_power", [w, p], [_mean_power_expr(disc, w, p, model_options)]), disc.nw
 
 
 @dataclass

@@ -766,17 +766,24 @@ def _describe(obj) -> dict:
     return d
 
 
+@functools.lru_cache(maxsize=1)
+def _stroke_angle() -> ca.Function:
+    """phi(t, p): the stroke angle of eq. 2.17 (built once; parameters are an input)."""
+    from .kinematics import wing_angles
+
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", len(PARAM_NAMES))
+    return ca.Function("stroke_angle", [t, p], [wing_angles(t, ParamView(p))[0]])
+
+
 def body_oscillation(tau: np.ndarray, theta: np.ndarray, weights: np.ndarray, params: FlyParams):
     """A_b = 2 |Theta_1| and Delta Phi = arg Theta_1 - arg Phi_1 (deg), first harmonics over one period.
 
     ``tau`` phase samples in [0, 1), ``weights`` quadrature weights summing to 1 (MODEL.md, figure 3a-b).
     """
-    from .kinematics import wing_angles
-
-    t = ca.SX.sym("t")
-    phi_f = ca.Function("phi", [t], [wing_angles(t, ParamView(ca.DM(params.to_vector())))[0]])
     T = params.period
-    phi = np.asarray(phi_f.map(len(tau))(T * tau.reshape(1, -1))).ravel()
+    n = len(tau)
+    phi = np.asarray(_stroke_angle().map(n)(T * tau.reshape(1, -1),
+                                            np.tile(params.to_vector().reshape(-1, 1), (1, n)))).ravel()
     e = np.exp(-2j * np.pi * tau)
     Th = np.sum(weights * theta * e)
     Ph = np.sum(weights * phi * e)

@@ -112,17 +112,25 @@ def _finite(v):
     return None if math.isfinite(v) else "a finite number"
 
 
-def _free_list(v):
+def _hint(name, valid) -> str:
+    close = difflib.get_close_matches(str(name), list(valid), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _names_in(v, valid, what: str, distinct: bool = False):
+    """None if v is a list of names from ``valid``, else what was expected (with the nearest valid name)."""
     if not all(isinstance(x, str) for x in v):
         return "a list of parameter names"
     for x in v:
-        if x not in DESIGN_PARAMETERS:
-            close = difflib.get_close_matches(x, DESIGN_PARAMETERS, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            return f"a list of parameter names that may be free; {x!r} is not one{hint}"
-    if len(set(v)) != len(v):
+        if x not in valid:
+            return f"a list of {what}; {x!r} is not one{_hint(x, valid)}"
+    if distinct and len(set(v)) != len(v):
         return "a list of distinct parameter names"
     return None
+
+
+def _free_list(v):
+    return _names_in(v, DESIGN_PARAMETERS, "parameter names that may be free", distinct=True)
 
 
 NUMBER = (int, float)
@@ -131,9 +139,8 @@ NUMBER = (int, float)
 def _bounds_table(v):
     for name, b in v.items():
         if name not in DESIGN_PARAMETERS:
-            close = difflib.get_close_matches(name, DESIGN_PARAMETERS, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            return f"a table of design parameter -> [lo, hi]; {name!r} is not a design parameter{hint}"
+            return (f"a table of design parameter -> [lo, hi]; {name!r} is not a design parameter"
+                    f"{_hint(name, DESIGN_PARAMETERS)}")
         if not (isinstance(b, list) and len(b) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                                            and math.isfinite(x) for x in b) and b[0] < b[1]):
             return f"a table of design parameter -> [lo, hi] with finite lo < hi; {name} = {b!r}"
@@ -151,9 +158,7 @@ def _axes_list(v):
             return f"axis keys among name, values, start, stop, num; unknown {sorted(unknown)[0]!r}"
         name = a.get("name")
         if name not in DESIGN_PARAMETERS:
-            close = difflib.get_close_matches(str(name), DESIGN_PARAMETERS, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            return f"an axis name that is a parameter that may vary; {name!r} is not one{hint}"
+            return f"an axis name that is a parameter that may vary; {name!r} is not one{_hint(name, DESIGN_PARAMETERS)}"
         if "values" in a:
             if set(a) & {"start", "stop", "num"}:
                 return f"either values or start/stop/num for axis {name}, not both"
@@ -172,14 +177,7 @@ def _axes_list(v):
 
 
 def _param_list(v):
-    if not all(isinstance(x, str) for x in v):
-        return "a list of parameter names"
-    for x in v:
-        if x not in PARAM_NAMES:
-            close = difflib.get_close_matches(x, PARAM_NAMES, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            return f"a list of parameter names; {x!r} is not one{hint}"
-    return None
+    return _names_in(v, PARAM_NAMES, "parameter names")
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "": {
