@@ -164,3 +164,16 @@ def test_random_documents_never_crash_the_loader(doc):
         parse_problem(doc, source="random.toml")
     except FlycasError as err:
         assert str(err).startswith("random.toml")
+
+
+@pytest.mark.parametrize("name", ["hover", "ascend", "descend"])
+def test_every_default_orbit_problem_converges_from_its_cold_start(name):
+    import pathlib
+
+    from flycas.orbit import solve_orbit
+    from flycas.problems import load_problem
+
+    prob = load_problem(pathlib.Path(__file__).resolve().parents[1] / "problems" / f"{name}.toml")
+    o = solve_orbit(prob.periodic_problem(), prob.transcription, prob.solver, floquet_method=prob.floquet_method)
+    assert o.success, o.message
+    assert o.periodicity_residual <= 1e-8
