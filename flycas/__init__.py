@@ -4,7 +4,14 @@ Public API
 ----------
 FlyParams, Morphology, WingKinematics, Aerodynamics   parameters (model fly defaults)
 FlyModel, ModelOptions                                 the symbolic model, exported casadi Functions
-simulate, tethered_force                               forward flight and the tethered fly
+simulate, tethered_force, perturbation_experiment      forward flight, the tethered fly, figure 2(a-c)
+PeriodicProblem, Condition, MultipleShooting,
+Collocation, Ipopt, Newton, solve_orbit, PeriodicOrbit periodic orbits, trim and Floquet multipliers
+full_model_multipliers                                 3-D (lateral) multipliers at a longitudinal orbit
+optimize_hinge, optimize_design, continue_optimum      direct NLPs over design parameters
+SweepSpec, run_sweep                                   parameter sweeps (any executor, resumable)
+ReducedModel, h_star_formula, scan_hinge               the two-mass model of section 3.2
+compile_function, export_c                             C code generation
 """
 
 __version__ = "0.1.0"
@@ -12,7 +19,13 @@ __version__ = "0.1.0"
 from .errors import FlycasError  # noqa: E402
 from .params import Aerodynamics, FlyParams, Morphology, WingKinematics, symbolic_vector  # noqa: E402
 from .model import FlyModel, ModelOptions  # noqa: E402
-from .simulate import simulate, tethered_force  # noqa: E402
+from .simulate import perturbation_experiment, simulate, tethered_force  # noqa: E402
+from .orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, PeriodicOrbit,  # noqa: E402
+                    PeriodicProblem, full_model_multipliers, solve_orbit)
+from .optimize import continue_optimum, optimize_design, optimize_hinge  # noqa: E402
+from .sweep import SweepSpec, run_sweep  # noqa: E402
+from .reduced import ReducedModel, h_star_formula, scan_hinge  # noqa: E402
+from .codegen import compile_function, export_c  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -26,4 +39,24 @@ __all__ = [
     "ModelOptions",
     "simulate",
     "tethered_force",
+    "perturbation_experiment",
+    "PeriodicProblem",
+    "Condition",
+    "MultipleShooting",
+    "Collocation",
+    "Ipopt",
+    "Newton",
+    "PeriodicOrbit",
+    "solve_orbit",
+    "full_model_multipliers",
+    "optimize_hinge",
+    "optimize_design",
+    "continue_optimum",
+    "SweepSpec",
+    "run_sweep",
+    "ReducedModel",
+    "h_star_formula",
+    "scan_hinge",
+    "compile_function",
+    "export_c",
 ]

@@ -20,7 +20,9 @@ Span quadrature
 ---------------
 c(xi) has square-root zeros at xi = +-a, which limits Gauss-Legendre in xi to algebraic convergence.  With
 xi = -a cos(t), t in [0, pi], the integrand becomes a smooth even periodic function of t (both c and d xi carry a
-factor sin t), and the midpoint rule t_k = (k - 1/2) pi / n, w_k = (pi/n) a sin t_k converges spectrally.
+factor sin t), and the midpoint rule t_k = (k - 1/2) pi / n, w_k = (pi/n) a sin t_k converges spectrally as long
+as no element is near rest.  Near stroke reversal the element velocity passes through zero inside the span, where
+|u| u has a kink, and the convergence over a wing beat becomes algebraic (about n^-3).
 The rotational-lift term carries c(xi)^2 (an odd sin^3 t, which would limit the rule to n^-4); it is linear in
 the element velocity, so it is integrated exactly from the moments of c^2 instead.  The
 default number of points is chosen by the convergence study in ``benchmarks/quadrature_convergence.py``
