@@ -202,3 +202,22 @@ def test_cli_plot(tmp_path, small):
                            capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr
         assert png.stat().st_size > 10000
+
+
+def test_cli_sweep_on_a_dask_scheduler(tmp_path):
+    """`flycas sweep --scheduler ADDRESS` runs the chains on a real Dask cluster; same numbers as in-process."""
+    from dask.distributed import LocalCluster
+
+    prob = tmp_path / "s.toml"
+    prob.write_text(SMALL_TOML.replace("values = [60.0, 65.0, 70.0, 75.0, 80.0, 85.0]", "values = [65.0, 75.0]"))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      host="127.0.0.1") as cluster:
+        out = tmp_path / "d.nc"
+        r = _run_cli("sweep", str(prob), "--out", str(out), "--quiet", "--scheduler", cluster.scheduler_address)
+        assert r.wait(timeout=600) == 0, r.stderr.read()
+    ref = tmp_path / "r.nc"
+    r = _run_cli("sweep", str(prob), "--out", str(ref), "--quiet")
+    assert r.wait(timeout=600) == 0, r.stderr.read()
+    a, b = load(out), load(ref)
+    for k in ("success", "mean_vz", "max_abs_multiplier", "A_b_deg", "multipliers_real", "multipliers_imag"):
+        assert np.array_equal(a[k].values, b[k].values, equal_nan=True), k
