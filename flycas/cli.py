@@ -125,6 +125,12 @@ def _cmd_orbit(args) -> int:
     orbit = solve_orbit(prob.periodic_problem(), tr, solver, floquet_method=prob.floquet_method,
                         backend=args.backend or prob.backend)
     d = orbit.to_dict()
+    full = None
+    if args.full_3d and orbit.success:
+        from .orbit import full_model_multipliers
+
+        full = full_model_multipliers(orbit, backend=orbit.backend).multipliers
+        d["multipliers_3d"] = [[float(m.real), float(m.imag)] for m in full]
     if args.out:
         orbit.save(args.out)
     if args.json:
@@ -133,6 +139,9 @@ def _cmd_orbit(args) -> int:
         _print_json(d)
     else:
         print(_orbit_summary(prob, orbit))
+        if full is not None:
+            mus = ", ".join(f"{m.real:.5f}{m.imag:+.5f}i" if abs(m.imag) > 0 else f"{m.real:.5f}" for m in full)
+            print(f"  3-D multipliers (9 minimal coordinates, lateral modes included): {mus}")
     return EXIT_OK if orbit.success else EXIT_FAILED
 
 
@@ -343,6 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("shooting", "collocation"), default=None, help="override the transcription")
     p.add_argument("--intervals", type=int, default=None, help="override the number of intervals")
     p.add_argument("--out", default=None, help="write the orbit (with time series) to this JSON file")
+    p.add_argument("--full-3d", action="store_true",
+                   help="also the multipliers of the full 3-D model at the orbit (lateral modes)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _add_backend(p)
     p.set_defaults(func=_cmd_orbit)

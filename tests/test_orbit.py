@@ -162,7 +162,7 @@ def _cli(*args):
 
 
 def test_cli_orbit_json_keys():
-    r = _cli("orbit", "problems/descend.toml", "--json", "--solver", "newton")
+    r = _cli("orbit", "problems/descend.toml", "--json", "--solver", "newton", "--full-3d")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     for key in ("success", "mean_vx", "mean_vz", "multipliers", "paper_alpha", "max_abs_multiplier", "stable",
@@ -170,6 +170,7 @@ def test_cli_orbit_json_keys():
         assert key in d
     assert d["stable"] is True and len(d["multipliers"]) == 4 and len(d["multipliers"][0]) == 2
     assert d["params"]["stroke_amplitude_deg"] == 55.0
+    assert len(d["multipliers_3d"]) == 9
 
 
 @pytest.mark.parametrize("text,needle", [
