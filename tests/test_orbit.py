@@ -191,3 +191,24 @@ def test_cli_bad_problem_file_exit_2(tmp_path, text, needle):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "bad.toml" in lines[0], r.stderr
+
+
+def test_lateral_multiplier_confirmed_by_3d_simulation():
+    """At the descending orbit the longitudinal multipliers say stable, the 3-D ones a lateral mode unstable: a
+    small roll-rate perturbation integrated by CVODES in the 3-D model grows at the predicted rate per beat."""
+    from flycas.model import long_to_full
+    from flycas.simulate import simulate
+
+    o = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=55.0)), solver=Newton())
+    assert o.stable
+    mu3 = full_model_multipliers(o).multipliers
+    lead = np.max(np.abs(mu3))
+    assert lead > 1.0
+    s = o.s0
+    x = np.asarray(long_to_full([0, 0, s[2], s[0], s[1], s[3]])).ravel()
+    x[10] += 1e-6
+    r = simulate(o.params, beats=40, x0=x, kind="3d", samples_per_beat=1, rtol=1e-12, atol=1e-15)
+    lat = np.linalg.norm(r.states[:, [4, 10, 12]], axis=1)  # v_y, roll and yaw rates
+    k = np.arange(20, 41)
+    rate = math.exp(np.polyfit(k, np.log(lat[20:41]), 1)[0])
+    assert rate == pytest.approx(lead, rel=0.01), (rate, lead)
