@@ -65,7 +65,7 @@ Periodic orbits are solved as boundary value problems (multiple shooting, IPOPT 
 come from the exact interval Jacobians by a periodic Schur decomposition (SLICOT)."""),
         ("code", SETUP),
         ("code", """from flycas.orbit import PeriodicProblem, Condition, solve_orbit, full_model_multipliers
-from flycas import FlyParams
+from flycas import FlyParams, simulate
 hover = solve_orbit(PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),)))
 ascend = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=75)))
 descend = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=55)))
@@ -84,7 +84,18 @@ print("3-D multipliers at the hover orbit (9 minimal coordinates):")
 for m in full.multipliers:
     print(f"  {m.real:+.6f} {m.imag:+.6f}i   |mu| = {abs(m):.6f}")"""),
         ("md", """The four longitudinal multipliers reappear among the nine of the full 3-D model. The heading mode is neutral
-(a multiplier exactly 1); the lateral modes include a weakly unstable oscillatory pair — not reported in the paper."""),
+(a multiplier exactly 1); the lateral modes include a weakly unstable oscillatory pair — not reported in the paper.
+The descending flight that is stable in the longitudinal plane is not stable in 3-D:"""),
+        ("code", """from flycas.model import long_to_full
+print("descend, 3-D multipliers:", np.round(full_model_multipliers(descend).multipliers, 4))
+s = descend.s0
+x = np.asarray(long_to_full([0, 0, s[2], s[0], s[1], s[3]])).ravel()
+x[10] += 1e-6                                   # a tiny roll-rate perturbation
+sim = simulate(descend.params, beats=40, x0=x, kind="3d", samples_per_beat=1, rtol=1e-12, atol=1e-15)
+lateral = np.linalg.norm(sim.states[:, [4, 10, 12]], axis=1)
+print("growth per beat of the lateral deviation:", np.exp(np.polyfit(np.arange(20, 41), np.log(lateral[20:41]), 1)[0]))
+fig, ax = plt.subplots(figsize=(5, 3)); ax.semilogy(lateral / lateral[0], "o-", ms=3)
+ax.set_xlabel("wing beats"); ax.set_ylabel("lateral deviation (relative)"); ax.set_title("descending flight, 3-D"); plt.show()"""),
     ],
     "03_hinge_sweep.ipynb": [
         ("md", """# 3. The (stroke amplitude × hinge position) map: figures 2d-e and 3a-b
