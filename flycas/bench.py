@@ -89,18 +89,15 @@ def _numpy_period_time(params, s, rtol=1e-11) -> tuple[float, int]:
 
 def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=print) -> dict:
     """Run all benchmarks; return a dict of timings and ratios (the keys of ``flycas bench --json``)."""
-    import casadi as ca
-
     from .baselines import fly_numpy
     from .codegen import compiler_available
-    from .model import FlyModel, ModelOptions, long_to_full
+    from .model import ModelOptions, long_to_full
     from .orbit import Condition, Ipopt, Newton, PeriodicProblem, fly_ode, solve_orbit
     from .params import FlyParams
 
     out: dict = {"repeat": repeat, "c_available": compiler_available()}
     params = FlyParams()
     pv = params.to_vector()
-    model = FlyModel.build(ModelOptions())
     y = np.array([0.0, 0.0, 0.1, 0.05, -0.02, 0.01])
     t = 0.7
     # --- 1. RHS ---------------------------------------------------------------------------------------------

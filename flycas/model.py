@@ -174,7 +174,6 @@ class FlyModel:
         # Longitudinal model: the same graph, evaluated on the symmetric state (substitution, not a new model).
         y = ca.SX.sym("y", 6)
         xf = long_to_full(y)
-        dxf = self.rhs(xf, t, p)
         ab_f, bb_f = self.accelerations(xf, t, p)
         th = y[2]
         a_lab = rot_y(th) @ ab_f

@@ -32,8 +32,8 @@ import numpy as np
 
 from .errors import FlycasError
 from .model import ModelOptions
-from .orbit import (MultipleShooting, PeriodicOrbit, PeriodicProblem, _describe, _discretisation, _param_scale,
-                    _set_entry, _transcription_from, assemble_solution, fly_ode, orbit_from_solution, solve_orbit)
+from .orbit import (PeriodicOrbit, PeriodicProblem, _discretisation, _param_scale, _set_entry, _transcription_from,
+                    assemble_solution, fly_ode, orbit_from_solution, solve_orbit)
 from .params import DESIGN_PARAMETERS, FlyParams, param_index, spec
 
 __all__ = ["OBJECTIVES", "DesignResult", "optimize_design", "optimize_hinge", "continue_optimum", "mean_power"]

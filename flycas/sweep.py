@@ -25,14 +25,12 @@ import concurrent.futures as cf
 import dataclasses
 import hashlib
 import json
-import math
 import os
 import pathlib
 import sys
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Sequence
 
 import numpy as np
 

@@ -1,7 +1,5 @@
 """C code generation: compiled == VM, the cache (hit, corruption, rebuild), fall-back, and the exported C."""
 
-import os
-import pathlib
 import subprocess
 
 import casadi as ca

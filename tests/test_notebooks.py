@@ -1,6 +1,5 @@
 """Every notebook runs top to bottom in quick mode (FLYCAS_QUICK=1) without a cell error."""
 
-import os
 import pathlib
 
 import nbformat

@@ -6,7 +6,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from flycas.params import FlyParams
 from flycas.reduced import ReducedModel, h_star_formula, scan_hinge

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from flycas.model import FlyModel, ModelOptions, full_to_long, long_to_full
+from flycas.model import full_to_long, long_to_full
 from flycas.params import FlyParams
 from flycas.simulate import simulate, tethered_force
 

@@ -1,7 +1,6 @@
 """Parameter sweeps: agreement with single solves, executors, kill-and-resume, failures, checkpoints, files."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
