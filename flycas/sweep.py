@@ -465,6 +465,11 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
     done: dict[int, dict] = {}
     ckpt = lock = None
     if out is not None:
+        try:  # fail before computing anything if the result file could not be written
+            import netCDF4  # noqa: F401
+            import xarray  # noqa: F401
+        except ImportError as err:
+            raise FlycasError(f"writing {out} needs xarray and netCDF4 ({err}): pip install 'flycas[io]'") from None
         out = pathlib.Path(out)
         if not out.parent.exists():
             raise FlycasError(f"{out}: directory {out.parent} does not exist")
