@@ -71,6 +71,11 @@ def _jsonable(obj):
     return obj
 
 
+def _format_multipliers(mu) -> str:
+    """Multipliers as text: real ones as 1.23456, complex ones as 1.23456+0.01234i."""
+    return ", ".join(f"{m.real:.5f}{m.imag:+.5f}i" if abs(m.imag) > 0 else f"{m.real:.5f}" for m in mu)
+
+
 def _print_json(obj) -> None:
     print(json.dumps(_jsonable(obj), indent=2, allow_nan=False))
 
@@ -140,7 +145,7 @@ def _cmd_orbit(args) -> int:
     else:
         print(_orbit_summary(prob, orbit))
         if full is not None:
-            mus = ", ".join(f"{m.real:.5f}{m.imag:+.5f}i" if abs(m.imag) > 0 else f"{m.real:.5f}" for m in full)
+            mus = _format_multipliers(full)
             print(f"  3-D multipliers (9 minimal coordinates, lateral modes included): {mus}")
     return EXIT_OK if orbit.success else EXIT_FAILED
 
@@ -154,7 +159,7 @@ def _orbit_summary(prob, orbit) -> str:
         lines.append(f"  trimmed {name} = {orbit.params.get(name):.6f}")
     lines.append(f"  mean v_x = {orbit.mean_vx:+.6f} m/s   mean v_z = {orbit.mean_vz:+.6f} m/s")
     lines.append(f"  body oscillation A_b = {orbit.A_b_deg:.4f} deg, phase Delta Phi = {orbit.delta_phi_deg:.2f} deg")
-    mus = ", ".join(f"{m.real:.5f}{m.imag:+.5f}i" if abs(m.imag) > 0 else f"{m.real:.5f}" for m in orbit.multipliers)
+    mus = _format_multipliers(orbit.multipliers)
     lines.append(f"  Floquet multipliers mu: {mus}")
     lines.append(f"  max |mu| = {orbit.max_abs_multiplier:.5f} -> {'stable' if orbit.stable else 'unstable'}; "
                  f"paper's alpha = exp(mu - 1): max |alpha| = {max(abs(orbit.paper_alpha)):.4f}")
@@ -185,7 +190,7 @@ def _cmd_optimize(args) -> int:
         print(f"  h* = {res.h_star_mm:.6f} mm   mean v_z* = {res.mean_vz:+.6f} m/s   "
               f"(objective {res.objective} = {res.objective_value:.6g})")
         o = res.orbit
-        mus = ", ".join(f"{m.real:.5f}{m.imag:+.5f}i" if abs(m.imag) > 0 else f"{m.real:.5f}" for m in o.multipliers)
+        mus = _format_multipliers(o.multipliers)
         print(f"  multipliers at the optimum: {mus}  (max |mu| = {o.max_abs_multiplier:.5f}, "
               f"{'stable' if o.stable else 'unstable'})")
         print(f"  A_b = {o.A_b_deg:.4f} deg, Delta Phi = {o.delta_phi_deg:.2f} deg")

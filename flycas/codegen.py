@@ -121,19 +121,12 @@ def resolve_backend(backend: str | None) -> str:
 
 def generate_source(functions: Sequence[ca.Function], with_jacobian: bool = True) -> str:
     """C source of ``functions`` (and their Jacobians ``jac_<name>`` when ``with_jacobian``)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            cg = ca.CodeGenerator("flycas_gen.c", {"with_header": True})
-            for f in functions:
-                cg.add(f)
-                if with_jacobian:
-                    cg.add(f.jacobian())
-            cg.generate()
-            return pathlib.Path("flycas_gen.c").read_text()
-        finally:
-            os.chdir(cwd)
+    cg = ca.CodeGenerator("flycas_gen.c", {"with_header": True})
+    for f in functions:
+        cg.add(f)
+        if with_jacobian:
+            cg.add(f.jacobian())
+    return cg.dump()
 
 
 def _compiler_version(exe: str) -> str:
@@ -310,16 +303,11 @@ def export_c(directory, n_span: int | None = None) -> list[pathlib.Path]:
     step_out = disc.step(s, q, tau, p)
     step = ca.Function("flycas_rk4_step", [s, q, tau, p], list(step_out), ["s", "q", "tau", "p"],
                        ["s_next", "q_next", "tau_next"])
-    cwd = os.getcwd()
-    try:
-        os.chdir(directory)
-        cg = ca.CodeGenerator("flycas_dynamics.c", {"with_header": True})
-        for f in (rhs, rhs_long, step):
-            cg.add(f)
-            cg.add(f.jacobian())
-        cg.generate()
-    finally:
-        os.chdir(cwd)
+    cg = ca.CodeGenerator("flycas_dynamics.c", {"with_header": True})
+    for f in (rhs, rhs_long, step):
+        cg.add(f)
+        cg.add(f.jacobian())
+    cg.generate(str(directory) + os.sep)  # writes flycas_dynamics.c and .h into the directory
     lines = ["/* Parameter vector layout of flycas (internal units: mm, mg, ms, rad). */",
              "#ifndef FLYCAS_PARAMS_H", "#define FLYCAS_PARAMS_H", f"#define FLYCAS_N_PARAMS {len(PARAM_NAMES)}"]
     for i, name in enumerate(PARAM_NAMES):

@@ -47,6 +47,7 @@ __all__ = [
     "gravity_body",
     "wing_states",
     "body_accelerations",
+    "wing_accelerations",
     "joint_loads_from_accelerations",
     "joint_system",
     "unpack_joint_solution",
@@ -201,14 +202,18 @@ def body_accelerations(bs: BodyState, t, P: ParamView, load_model: LoadModel = n
     return sol[0:3], sol[3:6], wings
 
 
+def wing_accelerations(ws: WingState, a_b, beta_b):
+    """The wing's inertial accelerations from the body's by the joint constraints (2.5-2.6): (a_w, beta_w)."""
+    return a_b + cross(beta_b, ws.p) + ws.kappa, beta_b + ws.eps
+
+
 def joint_loads_from_accelerations(bs: BodyState, a_b, beta_b, wings, P: ParamView):
     """Joint force F_c and couple tau_c (from body on wing, body components) given the body accelerations."""
     g = gravity_body(bs.R, P)
     out = []
     for ws, ld in wings:
         I_w, M_w, J_w, gyro = _wing_terms(ws, P, ld)
-        a_w = a_b + cross(beta_b, ws.p) + ws.kappa
-        beta_w = beta_b + ws.eps
+        a_w, beta_w = wing_accelerations(ws, a_b, beta_b)
         F_c = M_w @ a_w - P.wing_mass * g - ld.force
         tau_c = J_w @ beta_w + gyro - ld.torque + cross(ws.motion.d, F_c)
         out.append((F_c, tau_c, a_w, beta_w))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["cross", "skew", "quat_mul", "quat_to_rotmat", "quat_pitch", "rot_y", "columns", "hstack3"]
+__all__ = ["cross", "skew", "quat_mul", "quat_to_rotmat", "quat_pitch", "rot_y"]
 
 
 def cross(a, b):
@@ -61,12 +61,3 @@ def rot_y(theta):
     z, o = 0 * theta, 1 + 0 * theta
     return ca.vertcat(ca.horzcat(c, z, s), ca.horzcat(z, o, z), ca.horzcat(-s, z, c))
 
-
-def columns(R):
-    """The three columns of a 3x3 matrix."""
-    return R[:, 0], R[:, 1], R[:, 2]
-
-
-def hstack3(a, b, c):
-    """A 3x3 matrix from three column vectors."""
-    return ca.horzcat(a, b, c)

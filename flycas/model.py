@@ -196,8 +196,7 @@ class FlyModel:
         for ws in dyn.wing_states(bs, t, P):
             ld = load_model(ws, P, bs.R)
             I_w = dyn.wing_inertia_body(P, ws.motion)
-            a_w = a_b + cross(beta_b, ws.p) + ws.kappa
-            beta_w = beta_b + ws.eps
+            a_w, beta_w = dyn.wing_accelerations(ws, a_b, beta_b)
             F_a = ld.force - ld.added_mass @ a_w
             tau_a = ld.torque - ld.added_inertia @ beta_w
             out["F_aero"] = out["F_aero"] + F_a
