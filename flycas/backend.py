@@ -29,6 +29,7 @@ and replaces it in the cache for every later process.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -101,10 +102,16 @@ class CompilerSettings:
         return [self.opt] + list(self.flags) + (["-march=native"] if self.march_native else [])
 
     def executable(self) -> str | None:
-        return shutil.which(self.compiler)
+        return _which(self.compiler, os.environ.get("PATH", ""))
 
     def with_opt(self, opt: str) -> "CompilerSettings":
         return CompilerSettings(self.compiler, self.flags, self.march_native, opt)
+
+
+@functools.lru_cache(maxsize=32)
+def _which(compiler: str, path: str) -> str | None:
+    """shutil.which, cached by the compiler's name and PATH (a lookup per orbit solve costs 0.2 ms)."""
+    return shutil.which(compiler, path=path or None)
 
 
 _stats = {"compiles": 0, "hits": 0, "rebuilds": 0}

@@ -18,6 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .aero import DEFAULT_N_SPAN
 from .errors import FlycasError, PlausibilityWarning
 from .params import PARAM_NAMES, SPECS, FlyParams, spec
 from .version import __version__
@@ -674,7 +675,7 @@ def _model_args(backend: bool = True) -> argparse.ArgumentParser:
                    help="override a parameter by its user-facing name (repeatable), e.g. --set hinge_height_mm=2; "
                         "`flycas params` lists them")
     p.add_argument("--n-span", type=int, default=None, metavar="N",
-                   help="span quadrature points per wing (default: the problem's, else 32)")
+                   help=f"span quadrature points per wing (default: the problem's, else {DEFAULT_N_SPAN})")
     if backend:
         p.add_argument("--backend", choices=("c", "vm"), default=None,
                        help="compiled C dynamics or the CasADi virtual machine (default: c when a C compiler "

@@ -318,9 +318,26 @@ def _stroke_angle(kinematics=None) -> ca.Function:
 
 
 @functools.lru_cache(maxsize=32)
-def _stroke_angle_map(n: int, kinematics=None) -> ca.Function:
-    """:func:`_stroke_angle` mapped over n samples (built once per n and family)."""
-    return _stroke_angle(kinematics).map(n)
+def _stroke_angle_map(n: int, kinematics=None) -> tuple[ca.Function, tuple[int, ...]]:
+    """:func:`_stroke_angle` mapped over n samples (built once per n and family), and the indices of the parameters
+    phi depends on (structurally)."""
+    f = _stroke_angle(kinematics)
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", f.size1_in(1))
+    used = np.flatnonzero(np.diff(ca.jacobian(f(t, p), p).sparsity().get_ccs()[0]))
+    return f.map(n), tuple(int(i) for i in used)
+
+
+@functools.lru_cache(maxsize=64)
+def _stroke_harmonic(kinematics, used_values: tuple[float, ...], T: float, tau_bytes: bytes, weights_bytes: bytes):
+    """Phi_1 = sum_k w_k phi(T tau_k) exp(-2 pi i tau_k) for the parameter values ``used_values`` of the entries phi
+    depends on -- cached: along a sweep of the hinge position or the body the wing motion stays the same."""
+    tau, weights = np.frombuffer(tau_bytes), np.frombuffer(weights_bytes)
+    n = len(tau)
+    f, used = _stroke_angle_map(n, kinematics)
+    p = np.zeros(f.size1_in(1))
+    p[list(used)] = used_values
+    phi = np.asarray(f(T * tau.reshape(1, -1), np.tile(p.reshape(-1, 1), (1, n)))).ravel()
+    return complex(np.sum(weights * phi * np.exp(-2j * np.pi * tau)))
 
 
 def body_oscillation(tau: np.ndarray, theta: np.ndarray, weights: np.ndarray, params: FlyParams, kinematics=None):
@@ -329,13 +346,12 @@ def body_oscillation(tau: np.ndarray, theta: np.ndarray, weights: np.ndarray, pa
     ``tau`` phase samples in [0, 1), ``weights`` quadrature weights summing to 1 (docs/MODEL.md, figure 3a-b);
     ``kinematics`` the wing-kinematics family whose stroke angle phi is used (default the paper's).
     """
-    T = params.period
-    n = len(tau)
-    phi = np.asarray(_stroke_angle_map(n, kinematics)(T * tau.reshape(1, -1),
-                                                      np.tile(params.to_vector().reshape(-1, 1), (1, n)))).ravel()
-    e = np.exp(-2j * np.pi * tau)
-    Th = np.sum(weights * theta * e)
-    Ph = np.sum(weights * phi * e)
+    tau, weights = np.ascontiguousarray(tau, dtype=float), np.ascontiguousarray(weights, dtype=float)
+    used = _stroke_angle_map(len(tau), kinematics)[1]
+    pv = params.to_vector()
+    Ph = _stroke_harmonic(kinematics, tuple(float(pv[i]) for i in used), float(params.period), tau.tobytes(),
+                          weights.tobytes())
+    Th = np.sum(weights * theta * np.exp(-2j * np.pi * tau))
     dphi = math.degrees(np.angle(Th) - np.angle(Ph))
     dphi = (dphi + 180.0) % 360.0 - 180.0
     if dphi == -180.0:

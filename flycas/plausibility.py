@@ -41,11 +41,29 @@ REYNOLDS_FACTOR = 10.0
 
 @functools.lru_cache(maxsize=16)
 def _angles_and_rate(kinematics, n: int):
-    """(phi, theta, psi, dphi/dt) of the family at n times: (t[1, n], p[n_p, n]) -> 4 x (1, n)."""
+    """(f, used): f the (phi, theta, psi, dphi/dt) of the family at n times, (t[1, n], p[n_p, n]) -> 4 x (1, n);
+    used the indices of the parameters they depend on (structurally)."""
     family = kinematics_from(kinematics)
     t, p = ca.SX.sym("t"), ca.SX.sym("p", len(SPECS) + 2 * sum(family.orders))
     phi, theta, psi = family.angles(t, ParamView(p))
-    return ca.Function("angles_rate", [t, p], [phi, theta, psi, ca.jacobian(phi, t)]).map(n)
+    outs = [phi, theta, psi, ca.jacobian(phi, t)]
+    used = np.flatnonzero(np.diff(ca.jacobian(ca.vertcat(*outs), p).sparsity().get_ccs()[0]))
+    return ca.Function("angles_rate", [t, p], outs).map(n), tuple(int(i) for i in used)
+
+
+@functools.lru_cache(maxsize=256)
+def _angle_samples(kinematics, n: int, used_values: tuple[float, ...], T: float):
+    """(phi, psi, dphi/dt) at n instants of one beat of period T [rad, rad, rad/ms], for the parameter values
+    ``used_values`` of the entries the angles depend on -- cached: along a sweep of the hinge position or the body
+    the wing motion, and so the samples, stay the same."""
+    f, used = _angles_and_rate(kinematics, n)
+    p = np.zeros(f.size1_in(1))
+    p[list(used)] = used_values
+    ts = T * np.arange(n) / n
+    phi, _, psi, dphi = (np.asarray(v).ravel() for v in f(ts.reshape(1, -1), np.tile(p.reshape(-1, 1), (1, n))))
+    for v in (phi, psi, dphi):
+        v.flags.writeable = False
+    return phi, psi, dphi
 
 
 def overlap_limit_deg() -> float:
@@ -69,10 +87,9 @@ def check_plausibility(params: FlyParams, options=None, warn: bool = True) -> li
     messages = []
     T = params.period
     n = N_SAMPLES
-    f = _angles_and_rate(options.kinematics, n)
-    ts = T * np.arange(n) / n
-    phi, _, psi, dphi = (np.asarray(v).ravel() for v in f(ts.reshape(1, -1),
-                                                       np.tile(params.to_vector().reshape(-1, 1), (1, n))))
+    used = _angles_and_rate(options.kinematics, n)[1]
+    pv = params.to_vector()
+    phi, psi, dphi = _angle_samples(options.kinematics, n, tuple(float(pv[i]) for i in used), float(T))
     phi_d, psi_d = np.degrees(phi), np.degrees(psi)
     limit = overlap_limit_deg()
     if np.max(phi_d) >= limit or np.min(phi_d) <= -limit:

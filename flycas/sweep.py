@@ -231,7 +231,8 @@ def _record(orbit, wall: float) -> dict:
 class _Solver:
     def __init__(self, spec_: SweepSpec, chain: Chain, stop: threading.Event | None = None):
         self.spec, self.chain, self.stop = spec_, chain, stop
-        self.stats = {"solves": 0, "kinsol": 0, "newton": 0, "ipopt": 0, "FJ": 0}
+        self.stats = {"solves": 0, "kinsol": 0, "newton": 0, "ipopt": 0, "FJ": 0, "jacobian_previous": 0,
+                      "jacobian_own": 0}
 
     def _count(self, o):
         self.stats["solves"] += 1
@@ -239,6 +240,8 @@ class _Solver:
         if ev.get("solver") in self.stats:
             self.stats[ev["solver"]] += 1
         self.stats["FJ"] += int(ev.get("FJ", 0))
+        if ev.get("solver_jacobian") in ("previous", "own"):
+            self.stats["jacobian_" + ev["solver_jacobian"]] += 1
         return o
 
     def solve(self, value: float, guess, cold: bool = False):
@@ -314,8 +317,10 @@ def run_chain(spec_dict: dict, chain: Chain) -> dict:
     """Compute one chain (module docstring).  Top-level and picklable, for any executor.
 
     Returns {"chain": id, "points": [[inner index, record], ...], "crossings": [...], "stats": {"solves", "kinsol",
-    "newton", "ipopt", "FJ"}, "plausibility": [message, ...]} (the numbers of orbit solves, by solver, and of
-    system Jacobians at solutions, boundary location included; the distinct plausibility warnings of its orbits).
+    "newton", "ipopt", "FJ", "jacobian_previous", "jacobian_own"}, "plausibility": [message, ...]} (the numbers of
+    orbit solves, by solver, of system Jacobians at solutions, and of warm KINSOL solves that iterated with the
+    previous solution's Jacobian or had to repeat with their own; boundary location included; the distinct
+    plausibility warnings of its orbits).
     """
     with _ENGINE_LOCK:
         return _run_chain(spec_dict, chain)

@@ -118,6 +118,8 @@ def test_warm_start_finds_the_cold_start_orbit(chain):
     o0, warm, cold = chain
     assert warm.success and cold.success
     assert warm.solution.evaluations["FJ"] == 1  # the system Jacobian once, at the solution
+    # ... and no other: KINSOL iterated with the previous solution's Jacobian
+    assert warm.solution.evaluations["solver_jacobian"] == "previous"
     # Two points with residuals r_w, r_c (infinity norm, scaled unknowns) lie within ||J^-1||_2 sqrt(n) (r_w + r_c)
     # of each other (measured: ||J^-1||_2 ~ 1.4e3, r_w ~ 4e-13, bound ~ 5e-9; the actual distance ~ 3e-12, since the
     # last Newton step overshoots the tolerance).  The state scales are O(1) and s0, mean v_z and the multipliers
@@ -191,3 +193,19 @@ def test_hover_trim_reuses_nothing_it_should_not():
     assert warm.success and cold.success
     amp = "stroke_amplitude_deg"
     assert abs(warm.params.get(amp) - cold.params.get(amp)) <= 1e-9
+
+
+def test_compiled_chain_rule_jacobian_of_the_fly_is_casadis_ad_jacobian():
+    """The hover trim's system Jacobian (free amplitude, a mean-speed condition, the hinge-height column) as the
+    solves evaluate it -- compiled C, the intervals' RK4 steps differentiated by hand with the compiled RHS
+    Jacobian -- against CasADi's AD of the whole residual on the virtual machine: equal to round-off (1e-12
+    relative: the same partial derivatives summed in another order)."""
+    hover = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
+    tan = solve_orbit(hover, solver=Newton(), direction="hinge_height_mm").solution.tangent
+    system = tan.system
+    args = (tan.u + 1e-3 * np.sin(np.arange(system.nu)), tan.p, np.zeros(1), np.zeros(0), tan.T_scale, tan.direction)
+    chain, ad = system.jacobian_at_solution()(*args), system.FJ_ad(*args)
+    for name, a, b in zip(("F", "J", "q"), chain, ad):
+        a, b = a.full(), b.full()
+        assert np.max(np.abs(a - b)) <= 1e-12 * (1.0 + np.max(np.abs(b))), name
+    assert np.any(chain[1].full()[:, -1])

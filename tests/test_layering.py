@@ -10,7 +10,8 @@ import flycas
 ROOT = pathlib.Path(flycas.__file__).resolve().parent
 ENGINE_MAY_IMPORT = {"flycas.errors", "flycas.backend"}
 THIRD_PARTY_FOR_ENGINE = {"casadi", "numpy", "scipy", "slycot", "__future__", "dataclasses", "typing", "functools",
-                          "hashlib", "math", "time", "difflib", "collections", "warnings", "itertools"}
+                          "hashlib", "math", "time", "difflib", "collections", "warnings", "itertools", "contextlib",
+                          "io"}
 
 
 def _modules():

@@ -440,3 +440,50 @@ def test_failed_solve_is_a_result_not_an_exception(vdp_ode, guess, period, max_i
                          solver=Newton(max_iter=max_iter), backend=BACKEND)
     assert sol.success is False
     assert "did not converge" in sol.message and sol.status
+
+
+# --- the system Jacobian by the chain rule through the intervals = CasADi's AD ------------------------------------
+def _system_and_inputs(ode, free, conditions, phase, seed=3):
+    """A multiple-shooting system and arbitrary inputs (the identity of the two Jacobians holds at every point)."""
+    from flycas.periodic.conditions import check_free_conditions
+    from flycas.periodic.system import periodic_system
+
+    free_idx, cond_names, _ = check_free_conditions(ode, free, conditions)
+    system = periodic_system(ode, MultipleShooting(7, 3), BACKEND, free_idx, cond_names, phase)
+    rng = np.random.default_rng(seed)
+    p = 1.0 + 0.3 * rng.standard_normal(ode.n_p)
+    e = rng.standard_normal(ode.n_p)
+    e[list(free_idx)] = 0.0  # as solve_periodic passes it: free entries are unknowns, not a direction
+    args = (0.5 * rng.standard_normal(system.nu), p, rng.standard_normal(len(cond_names)),
+            rng.standard_normal(system.n_ref), 1.3)
+    return system, args, e
+
+
+CHAIN_RULE_CASES = {
+    "autonomous, integral phase": (vdp(), (), {}, IntegralPhase()),
+    "autonomous, free mu, period condition, Poincare phase": (vdp(), ("mu",), {"period": 7.0}, PoincarePhase()),
+    "forced, nothing free": (oscillator(), (), {}, None),
+    "forced, free amplitude, average condition": (oscillator(), ("F",), {"mean_x2": 0.01}, None),
+    "forced, free period, average condition": (oscillator(), ("T",), {"mean_x2": 0.01}, None),
+}
+
+
+@pytest.mark.parametrize("case", CHAIN_RULE_CASES)
+def test_chain_rule_jacobian_is_casadis_ad_jacobian(case):
+    """FJ and the Newton Jacobian (assembled from the intervals' hand-differentiated RK4 steps and the block-sparse
+    chain rule) against CasADi's AD of the whole residual, with one direction column: the same partial derivatives
+    summed in another order, so equal to round-off (1e-12 relative; a wrong term, sign or column is O(1))."""
+    ode, free, conditions, phase = CHAIN_RULE_CASES[case]
+    system, args, e = _system_and_inputs(ode, free, conditions, phase)
+    chain, ad = system.FJ(*args, e), system.FJ_ad(*args, e)
+    for name, a, b in zip(("F", "J", "q"), chain, ad):
+        a, b = np.asarray(ca.DM(a).full()), np.asarray(ca.DM(b).full())
+        assert a.shape == b.shape
+        assert np.max(np.abs(a - b), initial=0.0) <= 1e-12 * (1.0 + np.max(np.abs(b), initial=0.0)), name
+    J_ad = ca.Function("J_ad", [system.u_sym, *system.param_syms], [ca.jacobian(system.G_sym, system.u_sym)])
+    J_newton, F_newton = system.newton_jacobian()(*args)
+    ref = np.asarray(J_ad(*args).full())
+    assert np.max(np.abs(J_newton.full() - ref)) <= 1e-12 * (1.0 + np.max(np.abs(ref)))
+    assert np.max(np.abs(F_newton.full() - chain[0].full())) <= 1e-12 * (1.0 + np.max(np.abs(chain[0].full())))
+    if np.any(e):  # the direction column is not trivially zero (it is when every parameter is free)
+        assert np.any(np.asarray(chain[1].full())[:, -1])

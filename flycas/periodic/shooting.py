@@ -111,7 +111,7 @@ class ShootingDiscretisation(Discretisation):
         ends, dqs = self.interval.map(N)(*args)
         nxt = ca.horzcat(Xk[:, 1:], Xk[:, 0])
         wPT, names_n = [w, Pm, Tm], ["w", "P", "T"]
-        r_n, parts_n = ca.reshape((ends - nxt) / self.scale, -1, 1), dqs / ca.repmat(Tm, nq, 1)
+        r_n, parts_n = self.residual_from_ends(w, ends, dqs, Tm)
         self.residual_n = ca.Function("residual_n", wPT, [r_n], names_n, ["r"])
         self.average_parts = ca.Function("average_parts", wPT, [parts_n], names_n, ["mean"])
         self.residual_parts_n = ca.Function("residual_parts_n", wPT, [r_n, parts_n], names_n, ["r", "mean"])
@@ -136,6 +136,71 @@ class ShootingDiscretisation(Discretisation):
         self.phase_tau = self.mesh[:-1].copy()
         self.phase_weights = self.dtau.copy()
         self.point_tau = self.mesh[:-1].copy()
+
+        self._sensitivities: dict[int, ca.Function] = {}
+
+    # --- symbolic: the intervals' forward sensitivities ---------------------------------------------------------
+    def residual_from_ends(self, w, ends, dqs, Tm):
+        """(r, parts) from the unknowns w and the intervals' ends (ns, N) and integrals dq (nq, N): the residual
+        (Phi_k - x_{k+1}) / scale, length nw, and each interval's share of the averages, dq_k / T_k (nq, N)."""
+        Xk = ca.reshape(w, self.ns, self.N) * self.scale
+        nxt = ca.horzcat(Xk[:, 1:], Xk[:, 0])
+        return ca.reshape((ends - nxt) / self.scale, -1, 1), dqs / ca.repmat(Tm, self.nq, 1)
+
+    def interval_starts(self, w):
+        """The interval start states x_k = scale * w_k as columns (ns, N) and the phases tau_k, dtau_k (1, N)."""
+        return ca.reshape(w, self.ns, self.N) * self.scale, ca.DM(self.mesh[:-1]).T, ca.DM(self.dtau).T
+
+    def interval_sensitivities(self, nd: int) -> ca.Function:
+        """One interval with its forward sensitivities: (x0, tau0, dtau, p, T, D) -> (x1, dq, Sx, Sd, Qx, Qd).
+
+        ``D`` ((n_p + 1) x nd) are nd directions in (p, T); Sx = dx1/dx0 (ns x ns), Sd = dx1/d(p, T) D (ns x nd),
+        Qx, Qd the same for the integrals dq (nq x ns, nq x nd).  The M RK4 steps are differentiated by hand --
+        the discrete variational equation of the RK4 map, stage by stage, with the right-hand side's Jacobian
+        (``f.jacobian()``, compiled with the 'c' backend)::
+
+            x_i = x + c_i h k_{i-1},   S_i = S + c_i h K_{i-1},   k_i = f(x_i),   K_i = f_x(x_i) S_i + f_(p,T)(x_i) D
+            x+ = x + h/6 (k_1 + 2 k_2 + 2 k_3 + k_4),   S+ = S + h/6 (K_1 + 2 K_2 + 2 K_3 + K_4)
+
+        -- the same numbers as AD through the steps (the tests compare them with CasADi's AD Jacobian of the
+        residual), but every stage evaluates the right-hand side's Jacobian once for all ns + nd directions,
+        where CasADi's forward mode through a compiled right-hand side pays per direction block.
+        """
+        if nd not in self._sensitivities:
+            ns, nq, n_p, M = self.ns, self.nq, self.n_p, self.transcription.steps
+            f = self.f
+            jf = f.jacobian()
+            x, q, tau, h, p, T = (ca.MX.sym("x", ns), ca.MX.sym("q", nq), ca.MX.sym("tau"), ca.MX.sym("h"),
+                                  ca.MX.sym("p", n_p), ca.MX.sym("T"))
+            D = ca.MX.sym("D", n_p + 1, nd)
+            Sx, Sd, Qx, Qd = (ca.MX.sym("Sx", ns, ns), ca.MX.sym("Sd", ns, nd), ca.MX.sym("Qx", nq, ns),
+                              ca.MX.sym("Qd", nq, nd))
+
+            def stage(xi, ti, Sxi, Sdi):
+                k, l = f(xi, ti, p, T)
+                fx, _, fp, fT, qx, _, qp, qT = jf(xi, ti, p, T, k, l)
+                fD = ca.mtimes(ca.horzcat(fp, fT), D)
+                qD = ca.mtimes(ca.horzcat(qp, qT), D)
+                return k, l, ca.mtimes(fx, Sxi), ca.mtimes(fx, Sdi) + fD, ca.mtimes(qx, Sxi), ca.mtimes(qx, Sdi) + qD
+
+            s1 = stage(x, tau, Sx, Sd)
+            s2 = stage(x + h / 2 * s1[0], tau + h / 2, Sx + h / 2 * s1[2], Sd + h / 2 * s1[3])
+            s3 = stage(x + h / 2 * s2[0], tau + h / 2, Sx + h / 2 * s2[2], Sd + h / 2 * s2[3])
+            s4 = stage(x + h * s3[0], tau + h, Sx + h * s3[2], Sd + h * s3[3])
+            comb = [h / 6 * (a + 2 * b + 2 * c + d) for a, b, c, d in zip(s1, s2, s3, s4)]
+            step = ca.Function("rk4_step_sens", [x, q, tau, h, p, T, D, Sx, Sd, Qx, Qd],
+                               [x + comb[0], q + comb[1], tau + h, Sx + comb[2], Sd + comb[3], Qx + comb[4],
+                                Qd + comb[5]])
+            X0, T0, DT = ca.MX.sym("x0", ns), ca.MX.sym("tau0"), ca.MX.sym("dtau")
+            st = [X0, ca.MX.zeros(nq), T0, ca.MX.eye(ns), ca.MX.zeros(ns, nd), ca.MX.zeros(nq, ns),
+                  ca.MX.zeros(nq, nd)]
+            for _ in range(M):
+                xs, qs, ts, a, b, c, d = step(st[0], st[1], st[2], DT / M, p, T, D, *st[3:])
+                st = [xs, qs, ts, a, b, c, d]
+            self._sensitivities[nd] = ca.Function(
+                "interval_sens", [X0, T0, DT, p, T, D], [ca.densify(v) for v in (st[0], st[1], *st[3:])],
+                ["x0", "tau0", "dtau", "p", "T", "D"], ["x1", "dq", "Sx", "Sd", "Qx", "Qd"])
+        return self._sensitivities[nd]
 
     # --- numeric ---------------------------------------------------------------------------------------------
     def floquet_factors(self, Jw):

@@ -12,6 +12,8 @@ exception; only invalid input raises :class:`~flycas.errors.FlycasError`, before
 
 from __future__ import annotations
 
+import contextlib
+import io
 import time
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
@@ -81,7 +83,9 @@ class PeriodicSolution:
         {'multipliers': max |mu - mu_refined| / (1 - r^-q), 'averages': {name: ...}, 'refined': the comparison
         transcription, 'ratio': r, 'order': q}; computed on first access (about two Jacobian evaluations)
     evaluations : 'solver' (the plugin used: 'kinsol', 'newton' or 'ipopt'), 'solver_iterations' (-1 where KINSOL
-        does not report them) and 'FJ' (system Jacobian evaluations after the solver: the one at the solution)
+        does not report them), 'FJ' (system Jacobian evaluations after the solver: the one at the solution) and,
+        for a warm KINSOL solve, 'solver_jacobian': 'previous' (it iterated with the previous solution's Jacobian
+        and evaluated none of its own) or 'own' (that failed and was repeated with Jacobians of its own)
     phases : wall time [s] of the parts of the solve ('solver', 'jacobian_at_solution', 'solve' (both),
         'multipliers', 'error_estimate')
     tangent : the system Jacobian at the solution, factorised, with the branch tangent
@@ -377,15 +381,16 @@ def solve_periodic(ode: PeriodicODE, params=None, guess=None, period: float | No
     error = None
     tangent, phases, evals, known = None, {}, {}, {}
     sv_used = sv.resolved(system.nu, warm=previous is not None) if isinstance(sv, Newton) else sv
+    jacobian = None
     try:
-        engine = built_solver(system, sv_used)
         if isinstance(sv, Newton):
-            u = np.asarray(engine(u0, *args)).ravel()
+            u, stats, jacobian = _newton_solve(system, sv_used, u0, args, previous)
         else:
+            engine = built_solver(system, sv_used)
             out = engine(x0=u0, p=np.concatenate([args[0], args[1], args[2], [args[3]]]), lbg=0, ubg=0,
                          lbx=lbx.copy(), ubx=ubx.copy())
             u = np.asarray(out["x"]).ravel()
-        stats = engine.stats()
+            stats = engine.stats()
     except RuntimeError as err:  # an evaluation failed inside CasADi (NaN, a failed linear solve, ...)
         u, stats, error = np.full(system.nu, np.nan), {}, str(err).strip().splitlines()[0][:300]
     phases["solver"] = time.perf_counter() - start
@@ -396,10 +401,34 @@ def solve_periodic(ode: PeriodicODE, params=None, guess=None, period: float | No
             tangent.with_curvature_from(previous)
     evals = {"solver": sv_used.describe().get("plugin", "ipopt"),
              "solver_iterations": int(stats.get("iter_count", -1)), **evals}
+    if jacobian is not None:
+        evals["solver_jacobian"] = jacobian
     wall = time.perf_counter() - start
     phases["solve"] = wall
     return _assemble(ode, system, tr, sv, backend, floquet_method, u, p0, args, stats, wall, error, free,
                      dict(zip(cond_names, targets)), bound_checks, tangent, phases, evals, error_estimate, known)
+
+
+def _newton_solve(system, solver: Newton, u0, args, previous):
+    """(u, stats, jacobian) of CasADi's Newton rootfinder from u0.  A warm KINSOL solve first iterates with the
+    previous solution's Jacobian (``previous.jacobian_nz``); if that fails it is repeated from u0 with Jacobians of
+    its own.  ``jacobian`` says which Jacobian the returned solve used: 'previous', 'own' (the repeat) or None
+    (no previous Jacobian to use)."""
+    if solver.plugin == "kinsol" and previous is not None and previous.jacobian_nz is not None:
+        engine = built_solver(system, solver, given_jacobian=True)
+        # CasADi prints KINSOL's failure flags as warnings (through Python's streams): a failure of this first
+        # attempt is handled here, by the repeat below, so what it prints is not news
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            u = np.asarray(engine(u0, *args, previous.jacobian_nz)).ravel()
+        stats = engine.stats()
+        if bool(stats.get("success", False)) and np.all(np.isfinite(u)):
+            return u, stats, "previous"
+        jacobian = "own"
+    else:
+        jacobian = None
+    engine = built_solver(system, solver)
+    u = np.asarray(engine(u0, *args)).ravel()
+    return u, engine.stats(), jacobian
 
 
 def _direction(ode, direction, guess, p0, free_idx) -> np.ndarray:

@@ -7,7 +7,9 @@
     starts -- each solve of a sweep or a continuation starts from the previous solution's tangent predictor
     (:mod:`flycas.periodic.tangent`) -- on systems up to :data:`KINSOL_MAX_UNKNOWNS` unknowns, and CasADi's Newton
     otherwise (measured in ``benchmarks/newton_plugins.py``: KINSOL 1.6 x faster warm on the fly, but it fails from
-    3 of 15 cold starts where full Newton converges).  No globalisation beyond the line search: from a poor guess
+    3 of 15 cold starts where full Newton converges).  A warm KINSOL solve iterates with the exact Jacobian at the
+    previous solution (computed there for its Floquet factors) instead of a new one at the predictor, and repeats
+    the solve with a new Jacobian only if that fails.  No globalisation beyond the line search: from a poor guess
     either may fail -- use IPOPT there.
 :class:`Ipopt`
     IPOPT (interior point, with MUMPS) on the feasibility NLP ``min 0 s.t. F(u) = 0`` with optional bounds on the
@@ -58,7 +60,8 @@ class Newton:
         Iteration limit.
     plugin : {'auto', 'kinsol', 'newton'}
         'kinsol' (SUNDIALS KINSOL: modified Newton, which keeps a Jacobian over several iterations, with a dense LU
-        and a line search), 'newton' (CasADi's own full Newton with a sparse LU and a line search, a new Jacobian
+        and a line search; from a warm start it keeps the previous solution's Jacobian, and repeats the solve with
+        Jacobians of its own only if that fails), 'newton' (CasADi's own full Newton with a sparse LU and a line search, a new Jacobian
         every iteration), or 'auto' (default): KINSOL from a warm start (a neighbouring solution's tangent
         predictor, inside the region of fast convergence, where reusing the Jacobian saves most of the cost) on
         systems of at most :data:`KINSOL_MAX_UNKNOWNS` unknowns, CasADi's Newton otherwise (from a cold guess
@@ -89,17 +92,28 @@ class Newton:
         plugin = "kinsol" if warm and nu <= KINSOL_MAX_UNKNOWNS else "newton"
         return Newton(self.tol, self.max_iter, plugin)
 
-    def build(self, system) -> ca.Function:
+    def build(self, system, given_jacobian: bool = False) -> ca.Function:
         """CasADi's rootfinder on the system's residual, its Jacobian from ``system.newton_jacobian()`` (both
-        compiled with the 'c' backend); 'auto' builds CasADi's Newton."""
+        compiled with the 'c' backend); 'auto' builds CasADi's Newton.
+
+        ``given_jacobian`` (KINSOL only): the rootfinder takes one more input, the nonzeros of a matrix that KINSOL
+        uses in place of dF/du (``system.given_jacobian_fns()``) -- in a continuation the exact Jacobian at the
+        previous solution, which :func:`~flycas.periodic.tangent.tangent_at` has computed anyway.  The residual
+        is exact, so the root is the same to the tolerance; only the rate of convergence is linear instead of
+        quadratic (modified Newton, which KINSOL does by design), and the step's own Jacobian is saved."""
         if self.plugin == "auto":
-            return Newton(self.tol, self.max_iter, "newton").build(system)
+            return Newton(self.tol, self.max_iter, "newton").build(system, given_jacobian)
         opts = {"abstol": self.tol, "max_iter": self.max_iter, "error_on_fail": False,
                 "jacobian_function": system.newton_jacobian()}
         if self.plugin == "kinsol":
             opts.update({"linear_solver_type": "dense", "disable_internal_warnings": True})
         else:
             opts["abstolStep"] = 1e-14
+        if given_jacobian:
+            if self.plugin != "kinsol":
+                raise FlycasError(f"Newton(plugin={self.plugin!r}): a given Jacobian needs plugin='kinsol'")
+            residual, opts["jacobian_function"] = system.given_jacobian_fns()
+            return ca.rootfinder("periodic_kinsol_given_jacobian", "kinsol", residual, opts)
         return ca.rootfinder("periodic_newton", self.plugin, system.residual_fn(), opts)
 
 

@@ -20,6 +20,15 @@ expensive Jacobian than the residual.  The system is therefore assembled in the 
 
 Both are linear and exact (the solution is the same), and every equation then involves only one interval and its
 neighbour, so the Jacobian is block-banded and costs a few directional derivatives, independent of N.
+
+For multiple shooting that Jacobian is not left to CasADi's forward mode through the
+compiled right-hand side (which pays per colour -- 2 ns + 1 directions here -- for every RK4 stage): the intervals'
+outputs Y_k depend only on their own start, their copy of the globals and the direction s, so dF/du = H_u + H_Y
+dY/du with the cheap equations H differentiated by CasADi and the block-diagonal dY/du from
+``interval_sensitivities`` (the RK4 steps differentiated by hand, one right-hand-side Jacobian per stage for all
+directions) -- on the fly's default mesh in about half the time of CasADi's forward mode (``flycas bench``:
+``warm_orbit_phases_s``), and equal to it to round-off (``tests/test_periodic.py``).
+
 ``F(u, p_fixed, targets, ref, T_scale)`` is one CasADi Function; targets, the phase reference and the period scale
 are inputs, so one system (and one solver) serves every solve of a continuation or a sweep.  Systems are cached by
 the ODE's content digest and the structure (transcription, backend, free parameters, condition names, phase
@@ -70,7 +79,10 @@ class PeriodicSystem:
     F : casadi.Function (u, p_fixed, targets, ref, T_scale) -> residual (nu)
     FJ : casadi.Function (u, p_fixed, targets, ref, T_scale, e) -> (F, [dF/du, dF/ds], q), the residual, its
         sparse Jacobian (nu x (nu + 1)) with one extra column, the derivative along p_fixed + s e at s = 0 (a
-        continuation direction), and the period means q of the ODE's averages; built on first use, once per system
+        continuation direction), and the period means q of the ODE's averages; built on first use, once per system.
+        With multiple shooting the Jacobian is assembled by the chain rule from the intervals' forward
+        sensitivities (``_chain_rule``: every RK4 stage evaluates the right-hand side's Jacobian once), else
+        by CasADi's AD; ``FJ_ad`` is always the latter (the tests compare the two)
     u_sym, G_sym, param_syms : the symbols and the residual expression (for NLPs built on top)
     """
 
@@ -104,30 +116,10 @@ class PeriodicSystem:
         target = ca.MX.sym("target", len(self.cond_names))
         ref = ca.MX.sym("ref", self.n_ref)
         Tscale = ca.MX.sym("T_scale")
-        w = u[:nw]
-        Gm = ca.reshape(u[nw:nw + self.ng * N], self.ng, N)  # column k: interval k's copy of the globals
-        Im = ca.reshape(u[nw + self.ng * N:], self.ni, N)  # column k: running sums up to interval k
-        if self.ng:
-            P = self._per_interval_params(pfix, Gm)
-            Tr = Gm[0, :] * Tscale if self.autonomous else ode.period_function.map(N)(P)
-        else:  # a forced orbit with nothing free: no globals, no integrals
-            P, Tr = ca.repmat(pfix, 1, N), ca.repmat(ode.period_function(pfix), 1, N)
+        w, Gm, _ = self._split_sym(u)
+        P, Tr = self._interval_params(pfix, Gm, Tscale)
         r, parts = disc.residual_parts_n(w, P, Tr)  # one evaluation of the intervals for both
-        eqs = [r] + ([ca.reshape(Gm[:, 1:] - Gm[:, :-1], -1, 1)] if self.ng else [])
-        self._means = ca.sum2(parts) if ode.nq else ca.MX.zeros(0, 1)  # the period means (nq)
-        if self.ni:
-            contrib = self._contributions(w, P, Tr, ref, parts)  # ni x N
-            eqs.append(ca.reshape(Im - ca.horzcat(ca.MX.zeros(self.ni, 1), Im[:, :-1]) - contrib, -1, 1))
-        if isinstance(self.phase, PoincarePhase):
-            eqs.append(self._poincare_expr(w, ref))
-        for k, name in enumerate(self.cond_names):
-            if name == PERIOD:
-                eqs.append(Tr[N - 1] - target[k])
-            else:
-                eqs.append(Im[self.integral_names.index(name), N - 1] - target[k])
-        if isinstance(self.phase, IntegralPhase):
-            eqs.append(Im[0, N - 1])
-        G = ca.vertcat(*eqs)
+        G, self._means = self._equations(u, target, ref, P, Tr, r, parts)
         self.u_sym, self.G_sym = u, G
         self.param_syms = (pfix, target, ref, Tscale)
         self.F = ca.Function("F", [u, pfix, target, ref, Tscale], [G], ["u", "p", "target", "ref", "T_scale"],
@@ -137,20 +129,86 @@ class PeriodicSystem:
         self._FJ_inputs = (u, pfix, target, ref, Tscale)
         self._FJ = None
         self._newton_fns = [None, None, None]  # residual_fn, newton_jacobian, jacobian_at_solution
+        self._given_jacobian_fns = None
+        self._fj_to_newton = None
         self._sens_fn = None
 
     @property
     def FJ(self) -> ca.Function:
-        """(u, p, target, ref, T_scale, e) -> (F, J_aug): see the class docstring."""
+        """(u, p, target, ref, T_scale, e) -> (F, J_aug, q): see the class docstring.  By the chain rule through
+        the intervals' forward sensitivities where the transcription provides them (``_chain_rule``), else by
+        CasADi's AD (:attr:`FJ_ad`)."""
         if self._FJ is None:
-            u, p, target, ref, Tscale = self._FJ_inputs
-            e, s = ca.MX.sym("e", self.ode.n_p), ca.MX.sym("s")
-            G, q = ca.substitute([self.G_sym, self._means], [p], [p + s * e])
-            J = ca.jacobian(G, ca.vertcat(u, s))
-            G0, J0, q0 = ca.substitute([G, J, q], [s], [ca.MX(0)])
-            self._FJ = ca.Function("FJ", [u, p, target, ref, Tscale, e], [G0, J0, q0],
-                                   ["u", "p", "target", "ref", "T_scale", "e"], ["F", "J", "q"])
+            chain = self._chain_rule(with_direction=True)
+            if chain is None:
+                self._FJ = self.FJ_ad
+            else:
+                ins, G, J, q = chain
+                self._FJ = ca.Function("FJ", ins, [G, J, q], ["u", "p", "target", "ref", "T_scale", "e"],
+                                       ["F", "J", "q"])
         return self._FJ
+
+    @property
+    def FJ_ad(self) -> ca.Function:
+        """:attr:`FJ` by CasADi's AD through the whole residual (forward mode with a colouring of the block-banded
+        Jacobian) -- the reference the chain rule is tested against."""
+        u, p, target, ref, Tscale = self._FJ_inputs
+        e, s = ca.MX.sym("e", self.ode.n_p), ca.MX.sym("s")
+        G, q = ca.substitute([self.G_sym, self._means], [p], [p + s * e])
+        J = ca.jacobian(G, ca.vertcat(u, s))
+        G0, J0, q0 = ca.substitute([G, J, q], [s], [ca.MX(0)])
+        return ca.Function("FJ_ad", [u, p, target, ref, Tscale, e], [G0, J0, q0],
+                           ["u", "p", "target", "ref", "T_scale", "e"], ["F", "J", "q"])
+
+    def _chain_rule(self, with_direction: bool):
+        """(inputs, F, J, q) with J = dF/du (and, ``with_direction``, the column dF/ds along p + s e) by the chain
+        rule through the intervals, or None if the transcription has no ``interval_sensitivities``.
+
+        F = H(u, s, Y(u, s)), with Y = (ends, dq) of the N intervals; H (the continuity, copy, integral and
+        condition equations given the intervals' outputs) is cheap and differentiated by CasADi, and
+        dY/d(u, s) is block-sparse: interval k depends on its own start w_k, its copy g_k of the globals and s
+        only, and ``interval_sensitivities`` gives those ns + ng + 1 columns in one pass (forward sensitivities
+        of the RK4 steps).  dF/d(u, s) = H_(u,s) + H_Y dY/d(u, s)."""
+        disc = self.disc
+        if not hasattr(disc, "interval_sensitivities"):
+            return None
+        ode, N, ns, nq, ng, nw, nu = self.ode, self.N, disc.ns, disc.nq, self.ng, self.nw, self.nu
+        u, pfix, target, ref, Tscale = self._FJ_inputs
+        s = ca.MX.sym("s")
+        e_in = [ca.MX.sym("e", ode.n_p)] if with_direction else []
+        pf = pfix + s * e_in[0] if with_direction else pfix
+        w, Gm, _ = self._split_sym(u)
+        P, Tr = self._interval_params(pf, Gm, Tscale)  # in H, which is differentiated in s by CasADi
+        P0, Tr0 = self._interval_params(pfix, Gm, Tscale)  # at s = 0, for the intervals
+        # the directions in (p, T) of one interval at s = 0: d(p_k, T_k)/d(g_k, s)
+        g1 = ca.MX.sym("g", ng)
+        dirs = ca.vertcat(g1, s) if with_direction else g1
+        nd = dirs.numel()
+        if nd:
+            D1 = ca.Function("directions", [g1, pfix, s, *e_in, Tscale],
+                             [ca.densify(ca.jacobian(ca.vertcat(*self._interval_params(pf, g1, Tscale, 1)), dirs))])
+            D = D1.map(N)(Gm, pfix, 0, *e_in, Tscale)
+        else:
+            D = ca.MX(ode.n_p + 1, 0)
+        X0, tau0, dtau = disc.interval_starts(w)
+        sens = disc.interval_sensitivities(nd).map(N)(X0, tau0, dtau, P0, Tr0, D)  # ends, dq, Sx, Sd, Qx, Qd
+        # H and its Jacobian with the intervals' outputs as symbols, a Function called once on them (substituting
+        # them into the expressions instead would copy the intervals' call)
+        Y = [ca.MX.sym(n, v.sparsity()) for n, v in zip(("E", "Q", "Sx", "Sd", "Qx", "Qd"), sens)]
+        E, Q, Sx, Sd, Qx, Qd = Y
+        G_H, q_H = self._equations(u, target, ref, P, Tr, *disc.residual_from_ends(w, E, Q, Tr))
+        ncol = nu + (1 if with_direction else 0)
+        J = ca.jacobian(G_H, ca.vertcat(u, s) if with_direction else u)
+        scale_row = ca.repmat(ca.DM(ode.state_scale).T, 1, N)  # dx_k/dw_k = diag(scale)
+        for Yk, dY_dx, dY_dd, ny in ((E, Sx, Sd, ns), (Q, Qx, Qd, nq)):
+            if ny:
+                sp, columns = _interval_block_sparsity(N, ns, ng, ny, nw, ncol, with_direction)
+                nz = ca.vertcat(ca.vec(dY_dx * ca.repmat(scale_row, ny, 1)), *(ca.vec(dY_dd[:, c]) for c in columns))
+                J = J + ca.mtimes(ca.jacobian(G_H, ca.vec(Yk)), ca.MX(sp, nz))
+        G_H, J, q_H = ca.substitute([G_H, J, q_H], [s], [ca.MX(0)])
+        ins = [u, pfix, target, ref, Tscale, *e_in]
+        G0, J0, q0 = ca.Function("chain_rule", ins + Y, [G_H, J, q_H])(*ins, *sens)
+        return [u, pfix, target, ref, Tscale, *e_in], G0, J0, q0
 
     def compiled(self, fn: ca.Function) -> ca.Function:
         """``fn`` (an MX Function built on this system's discretisation) compiled to C and linked against the
@@ -183,12 +241,55 @@ class PeriodicSystem:
         """(u, p, target, ref, T_scale) -> (dF/du, F): the ``jacobian_function`` of CasADi's Newton rootfinder
         (:class:`~flycas.periodic.solvers.Newton`), compiled like :meth:`residual_fn`."""
         if self._newton_fns[1] is None:
-            u, p, target, ref, Tscale = self._FJ_inputs
-            fn = ca.Function("newton_jac", [u, p, target, ref, Tscale],
-                             [ca.jacobian(self.G_sym, u), self.G_sym],
-                             ["u", "p", "target", "ref", "T_scale"], ["jac", "F"])
+            chain = self._chain_rule(with_direction=False)
+            if chain is None:
+                ins, G, J = self._FJ_inputs, self.G_sym, ca.jacobian(self.G_sym, self.u_sym)
+            else:
+                ins, G, J, _ = chain
+            fn = ca.Function("newton_jac", list(ins), [J, G], ["u", "p", "target", "ref", "T_scale"], ["jac", "F"])
             self._newton_fns[1] = self.compiled(fn)
         return self._newton_fns[1]
+
+    @property
+    def jacobian_sparsity(self) -> ca.Sparsity:
+        """The sparsity of dF/du (:meth:`newton_jacobian`'s first output)."""
+        return self.newton_jacobian().sparsity_out(0)
+
+    def jacobian_nz_from_fj(self, fj_nonzeros) -> np.ndarray:
+        """dF/du's nonzeros in :attr:`jacobian_sparsity` from the nonzeros of FJ's Jacobian output (whose first nu
+        columns are dF/du, possibly with another structure; entries FJ does not have are zero)."""
+        if self._fj_to_newton is None:
+            def entries(sp, ncol):
+                colind, row = sp.get_ccs()
+                cols = np.repeat(np.arange(sp.size2()), np.diff(colind))
+                keep = cols < ncol
+                return {(int(r), int(c)): k for k, (r, c) in enumerate(zip(np.asarray(row)[keep], cols[keep]))}
+            fj = entries(self.FJ.sparsity_out(1), self.nu)
+            newton = entries(self.jacobian_sparsity, self.nu)
+            index = np.full(len(newton), -1)
+            for rc, k in newton.items():
+                index[k] = fj.get(rc, -1)
+            self._fj_to_newton = index
+        v = np.append(np.asarray(fj_nonzeros, dtype=float).ravel(), 0.0)  # index -1: the appended zero
+        return v[self._fj_to_newton]
+
+    def given_jacobian_fns(self) -> tuple[ca.Function, ca.Function]:
+        """(residual, jacobian_function) of a rootfinder that iterates with a *given* matrix in place of dF/du:
+        both take the matrix's nonzeros (in :attr:`jacobian_sparsity`) as a last input ``J_nz``; the residual is
+        the exact F.  KINSOL's modified Newton keeps its Jacobian over several iterations anyway; with these it
+        keeps the Jacobian of the previous solve of a continuation (:class:`~flycas.periodic.solvers.Newton`).
+        The jacobian_function has the matrix as its only output (CasADi's rootfinder accepts that; with F as a
+        second output, as CasADi's own has, each Jacobian request would evaluate the residual once more for
+        nothing)."""
+        if self._given_jacobian_fns is None:
+            u, p, target, ref, Tscale = self._FJ_inputs
+            sp = self.jacobian_sparsity
+            jnz = ca.MX.sym("J_nz", sp.nnz())
+            Fu = self.residual_fn()(u, p, target, ref, Tscale)
+            ins, names = [u, p, target, ref, Tscale, jnz], ["u", "p", "target", "ref", "T_scale", "J_nz"]
+            self._given_jacobian_fns = (ca.Function("F_given_jac", ins, [Fu], names, ["F"]),
+                                        ca.Function("given_jac", ins, [ca.MX(sp, jnz)], names, ["jac"]))
+        return self._given_jacobian_fns
 
     def jacobian_at_solution(self) -> ca.Function:
         """``FJ`` for numeric evaluation at a solution (:mod:`flycas.periodic.tangent`), compiled like
@@ -197,8 +298,42 @@ class PeriodicSystem:
             self._newton_fns[2] = self.compiled(self.FJ)
         return self._newton_fns[2]
 
-    def _per_interval_params(self, pfix, Gm):
-        return per_interval_params(pfix, Gm, self.free_idx, self.zscale, self.nT, self.N)
+    def _split_sym(self, u):
+        """(w, Gm, Im) of the symbolic unknowns: Gm column k interval k's copy of the globals, Im column k the
+        running sums up to interval k."""
+        nw, N = self.nw, self.N
+        return (u[:nw], ca.reshape(u[nw:nw + self.ng * N], self.ng, N),
+                ca.reshape(u[nw + self.ng * N:], self.ni, N))
+
+    def _interval_params(self, pfix, Gm, Tscale, intervals: int | None = None):
+        """(P, Tr): every interval's parameter vector (n_p, N) and period (1, N) (``intervals`` columns of Gm)."""
+        N, ode = intervals or self.N, self.ode
+        if self.ng:
+            P = per_interval_params(pfix, Gm, self.free_idx, self.zscale, self.nT, N)
+            return P, (Gm[0, :] * Tscale if self.autonomous else ode.period_function.map(N)(P))
+        # a forced orbit with nothing free: no globals, no integrals
+        return ca.repmat(pfix, 1, N), ca.repmat(ode.period_function(pfix), 1, N)
+
+    def _equations(self, u, target, ref, P, Tr, r, parts):
+        """(G, means): the square system's equations (module docstring) from the transcription's residual r and
+        the intervals' shares of the averages ``parts``; the period means (nq)."""
+        N = self.N
+        w, Gm, Im = self._split_sym(u)
+        eqs = [r] + ([ca.reshape(Gm[:, 1:] - Gm[:, :-1], -1, 1)] if self.ng else [])
+        means = ca.sum2(parts) if self.ode.nq else ca.MX.zeros(0, 1)
+        if self.ni:
+            contrib = self._contributions(w, P, Tr, ref, parts)  # ni x N
+            eqs.append(ca.reshape(Im - ca.horzcat(ca.MX.zeros(self.ni, 1), Im[:, :-1]) - contrib, -1, 1))
+        if isinstance(self.phase, PoincarePhase):
+            eqs.append(self._poincare_expr(w, ref))
+        for k, name in enumerate(self.cond_names):
+            if name == PERIOD:
+                eqs.append(Tr[N - 1] - target[k])
+            else:
+                eqs.append(Im[self.integral_names.index(name), N - 1] - target[k])
+        if isinstance(self.phase, IntegralPhase):
+            eqs.append(Im[0, N - 1])
+        return ca.vertcat(*eqs), means
 
     def _contributions(self, w, P, Tr, ref, parts=None):
         """(ni, N): each interval's share of every integral condition (``parts``: the average parts, if known)."""
@@ -268,6 +403,34 @@ class PeriodicSystem:
         return np.concatenate([x0, f0])
 
 
+def _interval_block_sparsity(N: int, ns: int, ng: int, ny: int, nw: int, ncol: int, with_direction: bool):
+    """(sparsity, columns) of dY/d(u, s) for ny outputs per interval (rows k ny ... k ny + ny - 1 of interval k):
+    dense blocks in the columns of w_k (k ns ...), of g_k (nw + k ng ...) and of s (the last), in CCS order; and
+    the column index lists into the direction outputs (ny, N nd) for the g blocks and for s -- their values in the
+    same order are the nonzeros after the w blocks' (vec of dY/dx times the state scale)."""
+    nd = ng + (1 if with_direction else 0)
+    rows, cols = [], []
+    for k in range(N):
+        for i in range(ns):
+            rows.extend(range(k * ny, (k + 1) * ny))
+            cols.extend([k * ns + i] * ny)
+    g_cols = [k * nd + j for k in range(N) for j in range(ng)]
+    for k in range(N):
+        for j in range(ng):
+            rows.extend(range(k * ny, (k + 1) * ny))
+            cols.extend([nw + k * ng + j] * ny)
+    columns = [g_cols] if ng else []
+    if with_direction:
+        rows.extend(range(N * ny))
+        cols.extend([ncol - 1] * (N * ny))
+        columns.append([k * nd + ng for k in range(N)])
+    sp = ca.Sparsity.triplet(N * ny, ncol, rows, cols)
+    r, c = sp.get_triplet()
+    if list(r) != rows or list(c) != cols:  # the nonzeros are assembled in this order
+        raise AssertionError("interval block sparsity: triplets not in CCS order")
+    return sp, columns
+
+
 @functools.lru_cache(maxsize=64)
 def periodic_system(ode, transcription, backend: str, free_idx: tuple[int, ...], cond_names: tuple[str, ...],
                     phase) -> PeriodicSystem:
@@ -276,6 +439,7 @@ def periodic_system(ode, transcription, backend: str, free_idx: tuple[int, ...],
 
 
 @functools.lru_cache(maxsize=64)
-def built_solver(system: PeriodicSystem, solver):
-    """The CasADi rootfinder / nlpsol of ``solver`` for ``system`` (built once per pair)."""
-    return solver.build(system)
+def built_solver(system: PeriodicSystem, solver, given_jacobian: bool = False):
+    """The CasADi rootfinder / nlpsol of ``solver`` for ``system`` (built once per pair); ``given_jacobian``: the
+    Newton rootfinder that iterates with a given Jacobian (:class:`~flycas.periodic.solvers.Newton`)."""
+    return solver.build(system, given_jacobian=True) if given_jacobian else solver.build(system)

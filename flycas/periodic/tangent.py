@@ -7,6 +7,9 @@ is evaluated once more *at the solution* with its Jacobian (``PeriodicSystem.FJ`
 * the Floquet factors: for multiple shooting the interval Jacobians are diagonal blocks of dF/dw
   (:meth:`~flycas.periodic.transcription.Discretisation.floquet_factors`), so no second sensitivity pass is needed;
 * the period means of the ODE's averages;
+* the matrix the next warm solve of a continuation iterates with (KINSOL's modified Newton with the previous
+  solution's Jacobian, :class:`~flycas.periodic.solvers.Newton`), so that a warm solve evaluates one system
+  Jacobian, this one, instead of two;
 * the branch tangent along a parameter direction e: with p = p0 + s e, the Jacobian carries one more column
   dF/ds, and du/ds = -(dF/du)^-1 dF/ds is one back-substitution with the sparse LU (SciPy's SuperLU) of dF/du.
 
@@ -36,6 +39,20 @@ def to_csc(J):
                       shape=(sp.size1(), sp.size2()))
 
 
+def _split_columns(Jm, nu: int):
+    """(dF/du as scipy CSC, dF/ds dense, all nonzeros) from FJ's (nu, nu + 1) Jacobian output: its first nu columns'
+    nonzeros are a prefix of the column-compressed nonzeros."""
+    from scipy.sparse import csc_matrix
+
+    colind, row = Jm.sparsity().get_ccs()
+    colind, row = np.asarray(colind), np.asarray(row)
+    nz = np.asarray(Jm.nonzeros(), dtype=float)
+    k = colind[nu]
+    col = np.zeros(nu)
+    col[row[k:]] = nz[k:]
+    return csc_matrix((nz[:k], row[:k], colind[: nu + 1]), shape=(nu, nu)), col, nz
+
+
 @dataclass
 class BranchTangent:
     """The system Jacobian at a solution, factorised, with the branch tangent (module docstring).
@@ -48,6 +65,8 @@ class BranchTangent:
     J : scipy CSC (nu, nu), dF/du;  lu : its SuperLU factorisation
     direction : (n_p,) the parameter direction e;  tangent : (nu,) du/ds along e
     curvature : (nu,) d2u/ds2 along e, or None (then the predictor is of first order)
+    jacobian_nz : dF/du's nonzeros in the sparsity of ``system.jacobian_sparsity``: the matrix the next warm
+        KINSOL solve iterates with (:class:`~flycas.periodic.solvers.Newton`), or None
     """
 
     system: object
@@ -59,6 +78,7 @@ class BranchTangent:
     direction: np.ndarray
     tangent: np.ndarray
     curvature: np.ndarray | None = None
+    jacobian_nz: np.ndarray | None = None
 
     def belongs_to(self, system, T_scale: float) -> bool:
         return self.system is system and self.T_scale == float(T_scale)
@@ -106,14 +126,13 @@ def tangent_at(system, u, args, e) -> tuple[BranchTangent | None, dict, dict, di
     t0 = time.perf_counter()
     try:
         Fv, Jm, q = system.jacobian_at_solution()(u, *args, e)
-        Jfull = to_csc(Jm)
-        J = Jfull[:, : system.nu].tocsc()
+        J, col, nz = _split_columns(Jm, system.nu)
         lu = splu(J, permc_spec="COLAMD")
     except (RuntimeError, ValueError):  # CasADi evaluation error; SuperLU: "singular matrix"
         return None, {}, {}, {}
-    col = np.asarray(Jfull[:, system.nu].todense()).ravel()
+    jnz = system.jacobian_nz_from_fj(nz)
     tan = BranchTangent(system, np.array(u, dtype=float), np.asarray(args[0], dtype=float).copy(), float(args[3]),
-                        J, lu, np.asarray(e, dtype=float).copy(), -lu.solve(col))
+                        J, lu, np.asarray(e, dtype=float).copy(), -lu.solve(col), jacobian_nz=jnz)
     Fv = np.asarray(Fv).ravel()
     known = {"residual": float(np.max(np.abs(Fv))) if Fv.size else 0.0, "means": np.asarray(q).ravel()}
     return tan, {"jacobian_at_solution": time.perf_counter() - t0}, {"FJ": 1}, known
