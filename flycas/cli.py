@@ -732,7 +732,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_optimize)
 
     p = _sub(sub, "sweep", "periodic orbits over a parameter grid, written to a netCDF file",
-             "PROBLEM has kind 'sweep' (shipped: fig2d, ~14 s on 2 workers).  Finished chains are checkpointed next "
+             "PROBLEM has kind 'sweep' (shipped: fig2d, ~9 s on 2 workers).  Finished chains are checkpointed next "
              "to --out; after an interruption --resume continues.", [common, _model_args(), js])
     p.add_argument("problem", help="problem file or name, e.g. fig2d")
     p.add_argument("--out", required=True, metavar="FILE.nc", help="netCDF results file (checkpointed next to it)")

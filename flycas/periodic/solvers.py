@@ -6,7 +6,7 @@
     search) or ``'newton'`` (CasADi's full Newton, sparse LU).  ``plugin='auto'`` (default) takes KINSOL for warm
     starts -- each solve of a sweep or a continuation starts from the previous solution's tangent predictor
     (:mod:`flycas.periodic.tangent`) -- on systems up to :data:`KINSOL_MAX_UNKNOWNS` unknowns, and CasADi's Newton
-    otherwise (measured in ``benchmarks/newton_plugins.py``: KINSOL 1.6 x faster warm on the fly, but it fails from
+    otherwise (measured in ``benchmarks/newton_plugins.py``: KINSOL 1.9 x faster warm on the fly, but it fails from
     3 of 15 cold starts where full Newton converges).  A warm KINSOL solve iterates with the exact Jacobian at the
     previous solution (computed there for its Floquet factors) instead of a new one at the predictor, and repeats
     the solve with a new Jacobian only if that fails.  No globalisation beyond the line search: from a poor guess
