@@ -44,7 +44,8 @@ T_PER = "tests/test_periodic.py"
 
 MUTANTS = [
     # --- reported quantities of an orbit ------------------------------------------------------------------
-    Mutant("A_b from the second harmonic", "flycas/orbit.py", "Th = np.sum(weights * theta * np.exp(-2j * np.pi * tau))",
+    Mutant("A_b from the second harmonic", "flycas/orbit.py",
+           "Th = np.sum(weights * theta * np.exp(-2j * np.pi * tau))",
            "Th = np.sum(weights * theta * np.exp(-4j * np.pi * tau))",
            (f"{T_ORBIT}::test_body_oscillation_of_a_synthetic_signal",)),
     Mutant("Delta Phi with its sign flipped", "flycas/orbit.py", "dphi = math.degrees(np.angle(Th) - np.angle(Ph))",
@@ -139,7 +140,8 @@ MUTANTS = [
            "ca.vec(dY_dx * ca.repmat(scale_row, ny, 1))", "ca.vec(dY_dx)",
            ("tests/test_accuracy.py::test_compiled_chain_rule_jacobian_of_the_fly_is_casadis_ad_jacobian",)),
     Mutant("warm solve iterates with half the previous Jacobian", "flycas/periodic/tangent.py",
-           "jnz = system.jacobian_nz_from_fj(nz)", "jnz = 0.5 * system.jacobian_nz_from_fj(nz)",
+           "self._jacobian_nz = self.system.jacobian_nz_from_fj(self.fj_nonzeros)",
+           "self._jacobian_nz = 0.5 * self.system.jacobian_nz_from_fj(self.fj_nonzeros)",
            ("tests/test_accuracy.py::test_warm_start_finds_the_cold_start_orbit",)),
     Mutant("residual safety net disabled", "flycas/periodic/solve.py",
            "success = converged and finite and residual <= RESIDUAL_TOL and not problems",

@@ -4,8 +4,10 @@
   reference with a fine mesh (80 x 20 RK4 steps) and a 200-point span quadrature: multipliers and mean speeds
   within 1e-6 over the fig. 2(d) grid corners and the three canonical flights, the hover amplitude within 1e-6 deg.
 * The mirror-symmetric longitudinal RHS equals the 3-D graph on symmetric states to round-off.
-* Warm starts: from the tangent predictor CasADi's Newton (KINSOL) finds the same orbit as from a cold start; the Floquet factors read off the system Jacobian equal the separately computed interval Jacobians;
-  the tangent column is the derivative along the direction (finite differences, test only).
+* Warm starts: from the tangent predictor CasADi's Newton (KINSOL, iterating with the previous solution's Jacobian)
+  finds the same orbit as from a cold start; the Floquet factors read off the system Jacobian equal the separately
+  computed interval Jacobians; the tangent column is the derivative along the direction (finite differences, test
+  only); the compiled chain-rule Jacobian of the fly equals CasADi's AD.
 * The Richardson error estimate is of the size of the actual error.
 """
 

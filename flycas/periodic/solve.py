@@ -411,15 +411,16 @@ def solve_periodic(ode: PeriodicODE, params=None, guess=None, period: float | No
 
 def _newton_solve(system, solver: Newton, u0, args, previous):
     """(u, stats, jacobian) of CasADi's Newton rootfinder from u0.  A warm KINSOL solve first iterates with the
-    previous solution's Jacobian (``previous.jacobian_nz``); if that fails it is repeated from u0 with Jacobians of
+    previous solution's Jacobian (``previous.jacobian_nz()``); if that fails it is repeated from u0 with Jacobians of
     its own.  ``jacobian`` says which Jacobian the returned solve used: 'previous', 'own' (the repeat) or None
     (no previous Jacobian to use)."""
-    if solver.plugin == "kinsol" and previous is not None and previous.jacobian_nz is not None:
+    jnz = previous.jacobian_nz() if solver.plugin == "kinsol" and previous is not None else None
+    if jnz is not None:
         engine = built_solver(system, solver, given_jacobian=True)
         # CasADi prints KINSOL's failure flags as warnings (through Python's streams): a failure of this first
         # attempt is handled here, by the repeat below, so what it prints is not news
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            u = np.asarray(engine(u0, *args, previous.jacobian_nz)).ravel()
+            u = np.asarray(engine(u0, *args, jnz)).ravel()
         stats = engine.stats()
         if bool(stats.get("success", False)) and np.all(np.isfinite(u)):
             return u, stats, "previous"

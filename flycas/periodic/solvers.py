@@ -61,8 +61,8 @@ class Newton:
     plugin : {'auto', 'kinsol', 'newton'}
         'kinsol' (SUNDIALS KINSOL: modified Newton, which keeps a Jacobian over several iterations, with a dense LU
         and a line search; from a warm start it keeps the previous solution's Jacobian, and repeats the solve with
-        Jacobians of its own only if that fails), 'newton' (CasADi's own full Newton with a sparse LU and a line search, a new Jacobian
-        every iteration), or 'auto' (default): KINSOL from a warm start (a neighbouring solution's tangent
+        Jacobians of its own only if that fails), 'newton' (CasADi's own full Newton with a sparse LU and a line
+        search, a new Jacobian every iteration), or 'auto' (default): KINSOL from a warm start (a neighbouring solution's tangent
         predictor, inside the region of fast convergence, where reusing the Jacobian saves most of the cost) on
         systems of at most :data:`KINSOL_MAX_UNKNOWNS` unknowns, CasADi's Newton otherwise (from a cold guess
         KINSOL's step bound makes it fail where full Newton converges: ``benchmarks/newton_plugins.py``).

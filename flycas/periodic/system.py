@@ -208,7 +208,7 @@ class PeriodicSystem:
         G_H, J, q_H = ca.substitute([G_H, J, q_H], [s], [ca.MX(0)])
         ins = [u, pfix, target, ref, Tscale, *e_in]
         G0, J0, q0 = ca.Function("chain_rule", ins + Y, [G_H, J, q_H])(*ins, *sens)
-        return [u, pfix, target, ref, Tscale, *e_in], G0, J0, q0
+        return ins, G0, J0, q0
 
     def compiled(self, fn: ca.Function) -> ca.Function:
         """``fn`` (an MX Function built on this system's discretisation) compiled to C and linked against the
@@ -241,19 +241,23 @@ class PeriodicSystem:
         """(u, p, target, ref, T_scale) -> (dF/du, F): the ``jacobian_function`` of CasADi's Newton rootfinder
         (:class:`~flycas.periodic.solvers.Newton`), compiled like :meth:`residual_fn`."""
         if self._newton_fns[1] is None:
-            chain = self._chain_rule(with_direction=False)
-            if chain is None:
-                ins, G, J = self._FJ_inputs, self.G_sym, ca.jacobian(self.G_sym, self.u_sym)
-            else:
-                ins, G, J, _ = chain
-            fn = ca.Function("newton_jac", list(ins), [J, G], ["u", "p", "target", "ref", "T_scale"], ["jac", "F"])
-            self._newton_fns[1] = self.compiled(fn)
+            self._newton_fns[1] = self.compiled(self._newton_jacobian_graph)
         return self._newton_fns[1]
+
+    @functools.cached_property
+    def _newton_jacobian_graph(self) -> ca.Function:
+        """:meth:`newton_jacobian` before compilation (its sparsity needs no compiler)."""
+        chain = self._chain_rule(with_direction=False)
+        if chain is None:
+            ins, G, J = self._FJ_inputs, self.G_sym, ca.jacobian(self.G_sym, self.u_sym)
+        else:
+            ins, G, J, _ = chain
+        return ca.Function("newton_jac", list(ins), [J, G], ["u", "p", "target", "ref", "T_scale"], ["jac", "F"])
 
     @property
     def jacobian_sparsity(self) -> ca.Sparsity:
         """The sparsity of dF/du (:meth:`newton_jacobian`'s first output)."""
-        return self.newton_jacobian().sparsity_out(0)
+        return self._newton_jacobian_graph.sparsity_out(0)
 
     def jacobian_nz_from_fj(self, fj_nonzeros) -> np.ndarray:
         """dF/du's nonzeros in :attr:`jacobian_sparsity` from the nonzeros of FJ's Jacobian output (whose first nu

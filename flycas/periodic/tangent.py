@@ -22,7 +22,7 @@ tests/test_accuracy.py).  The factorisation is also what the Richardson error es
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,8 +65,7 @@ class BranchTangent:
     J : scipy CSC (nu, nu), dF/du;  lu : its SuperLU factorisation
     direction : (n_p,) the parameter direction e;  tangent : (nu,) du/ds along e
     curvature : (nu,) d2u/ds2 along e, or None (then the predictor is of first order)
-    jacobian_nz : dF/du's nonzeros in the sparsity of ``system.jacobian_sparsity``: the matrix the next warm
-        KINSOL solve iterates with (:class:`~flycas.periodic.solvers.Newton`), or None
+    fj_nonzeros : the nonzeros of FJ's Jacobian output at u (:meth:`jacobian_nz` maps them), or None
     """
 
     system: object
@@ -78,7 +77,18 @@ class BranchTangent:
     direction: np.ndarray
     tangent: np.ndarray
     curvature: np.ndarray | None = None
-    jacobian_nz: np.ndarray | None = None
+    fj_nonzeros: np.ndarray | None = None
+    _jacobian_nz: np.ndarray | None = field(default=None, repr=False)
+
+    def jacobian_nz(self) -> np.ndarray | None:
+        """dF/du's nonzeros in the sparsity of ``system.jacobian_sparsity``: the matrix the next warm KINSOL solve
+        iterates with (:class:`~flycas.periodic.solvers.Newton`); None without FJ's nonzeros.  Mapped on first
+        use, so that solves that never start a warm KINSOL solve (IPOPT) do not pay for it."""
+        if self.fj_nonzeros is None:
+            return None
+        if self._jacobian_nz is None:
+            self._jacobian_nz = self.system.jacobian_nz_from_fj(self.fj_nonzeros)
+        return self._jacobian_nz
 
     def belongs_to(self, system, T_scale: float) -> bool:
         return self.system is system and self.T_scale == float(T_scale)
@@ -130,9 +140,8 @@ def tangent_at(system, u, args, e) -> tuple[BranchTangent | None, dict, dict, di
         lu = splu(J, permc_spec="COLAMD")
     except (RuntimeError, ValueError):  # CasADi evaluation error; SuperLU: "singular matrix"
         return None, {}, {}, {}
-    jnz = system.jacobian_nz_from_fj(nz)
     tan = BranchTangent(system, np.array(u, dtype=float), np.asarray(args[0], dtype=float).copy(), float(args[3]),
-                        J, lu, np.asarray(e, dtype=float).copy(), -lu.solve(col), jacobian_nz=jnz)
+                        J, lu, np.asarray(e, dtype=float).copy(), -lu.solve(col), fj_nonzeros=nz)
     Fv = np.asarray(Fv).ravel()
     known = {"residual": float(np.max(np.abs(Fv))) if Fv.size else 0.0, "means": np.asarray(q).ravel()}
     return tan, {"jacobian_at_solution": time.perf_counter() - t0}, {"FJ": 1}, known
