@@ -179,7 +179,7 @@ class PeriodicSystem:
         pf = pfix + s * e_in[0] if with_direction else pfix
         w, Gm, _ = self._split_sym(u)
         P, Tr = self._interval_params(pf, Gm, Tscale)  # in H, which is differentiated in s by CasADi
-        P0, Tr0 = self._interval_params(pfix, Gm, Tscale)  # at s = 0, for the intervals
+        P0, Tr0 = self._interval_params(pfix, Gm, Tscale) if with_direction else (P, Tr)  # at s = 0, for the intervals
         # the directions in (p, T) of one interval at s = 0: d(p_k, T_k)/d(g_k, s)
         g1 = ca.MX.sym("g", ng)
         dirs = ca.vertcat(g1, s) if with_direction else g1

@@ -26,17 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["BranchTangent", "tangent_at", "to_csc"]
-
-
-def to_csc(J):
-    """A casadi.DM sparse matrix as a scipy.sparse CSC matrix (same structural nonzeros)."""
-    from scipy.sparse import csc_matrix
-
-    sp = J.sparsity()
-    colind, row = sp.get_ccs()
-    return csc_matrix((np.asarray(J.nonzeros(), dtype=float), np.asarray(row), np.asarray(colind)),
-                      shape=(sp.size1(), sp.size2()))
+__all__ = ["BranchTangent", "tangent_at"]
 
 
 def _split_columns(Jm, nu: int):
