@@ -56,6 +56,9 @@ __all__ = [
     "unpack_joint_solution",
     "state_derivative",
     "no_loads",
+    "wing_terms",
+    "wing_blocks",
+    "body_blocks",
 ]
 
 QUAT_STABILISATION = 1.0
@@ -169,7 +172,9 @@ def wing_states(bs: BodyState, t, P: ParamView, sides: Sequence[str] = SIDES, ki
     return out
 
 
-def _wing_terms(ws: WingState, P: ParamView, loads: WingLoads):
+def wing_terms(ws: WingState, P: ParamView, loads: WingLoads):
+    """(I_w, M_w, J_w, gyro) of one wing: inertia about its COM, mass and inertia with added mass (m_w 1 + M_add,
+    I_w + J_add), and the gyroscopic term w_w x I_w w_w (body components)."""
     I_w = wing_inertia_body(P, ws.motion)
     M_w = P.wing_mass * ca.SX.eye(3) + loads.added_mass
     J_w = I_w + loads.added_inertia
@@ -177,9 +182,9 @@ def _wing_terms(ws: WingState, P: ParamView, loads: WingLoads):
     return I_w, M_w, J_w, gyro
 
 
-def _wing_blocks(ws: WingState, ld: WingLoads, P: ParamView, g):
+def wing_blocks(ws: WingState, ld: WingLoads, P: ParamView, g):
     """One wing's contribution (A11, A12, A22, b1, b2) to the 6x6 body system of :func:`body_accelerations`."""
-    I_w, M_w, J_w, gyro = _wing_terms(ws, P, ld)
+    I_w, M_w, J_w, gyro = wing_terms(ws, P, ld)
     P_x = skew(ws.p)
     A11 = M_w
     A12 = -M_w @ P_x
@@ -189,7 +194,7 @@ def _wing_blocks(ws: WingState, ld: WingLoads, P: ParamView, g):
     return A11, A12, A22, b1, b2
 
 
-def _body_blocks(bs: BodyState, P: ParamView, g, body_loads: BodyLoadModel | None):
+def body_blocks(bs: BodyState, P: ParamView, g, body_loads: BodyLoadModel | None):
     """The body's own part (A11, A12, A22, b1, b2) of the 6x6 system: inertia, gravity of the whole fly, the
     body's gyroscopic term and, if given, the loads on the body itself."""
     I_b = body_inertia(P)
@@ -216,11 +221,11 @@ def body_accelerations(bs: BodyState, t, P: ParamView, load_model: LoadModel = n
     wings : list of (WingState, WingLoads)
     """
     g = gravity_body(bs.R, P)
-    A11, A12, A22, b1, b2 = _body_blocks(bs, P, g, body_loads)
+    A11, A12, A22, b1, b2 = body_blocks(bs, P, g, body_loads)
     wings = []
     for ws in wing_states(bs, t, P, kinematics=kinematics):
         ld = load_model(ws, P, bs.R)
-        a11, a12, a22, c1, c2 = _wing_blocks(ws, ld, P, g)
+        a11, a12, a22, c1, c2 = wing_blocks(ws, ld, P, g)
         A11, A12, A22, b1, b2 = A11 + a11, A12 + a12, A22 + a22, b1 + c1, b2 + c2
         wings.append((ws, ld))
     A = ca.vertcat(ca.horzcat(A11, A12), ca.horzcat(A12.T, A22))
@@ -252,10 +257,10 @@ def body_accelerations_mirror(bs: BodyState, t, P: ParamView, load_model: LoadMo
     Returns a_b, beta_b (3-vectors, lateral components exactly 0) and [(WingState, WingLoads)] of the right wing.
     """
     g = gravity_body(bs.R, P)
-    A11, A12, A22, b1, b2 = _body_blocks(bs, P, g, body_loads)
+    A11, A12, A22, b1, b2 = body_blocks(bs, P, g, body_loads)
     (ws,) = wing_states(bs, t, P, sides=("right",), kinematics=kinematics)
     ld = load_model(ws, P, bs.R)
-    a11, a12, a22, c1, c2 = _wing_blocks(ws, ld, P, g)
+    a11, a12, a22, c1, c2 = wing_blocks(ws, ld, P, g)
     A = ca.vertcat(ca.horzcat(A11 + 2 * a11, A12 + 2 * a12), ca.horzcat((A12 + 2 * a12).T, A22 + 2 * a22))
     b = ca.vertcat(b1 + 2 * c1, b2 + 2 * c2)
     rows = list(LONGITUDINAL_ROWS)
@@ -274,7 +279,7 @@ def joint_loads_from_accelerations(bs: BodyState, a_b, beta_b, wings, P: ParamVi
     g = gravity_body(bs.R, P)
     out = []
     for ws, ld in wings:
-        I_w, M_w, J_w, gyro = _wing_terms(ws, P, ld)
+        I_w, M_w, J_w, gyro = wing_terms(ws, P, ld)
         a_w, beta_w = wing_accelerations(ws, a_b, beta_b)
         F_c = M_w @ a_w - P.wing_mass * g - ld.force
         tau_c = J_w @ beta_w + gyro - ld.torque + cross(ws.motion.d, F_c)
@@ -283,7 +288,7 @@ def joint_loads_from_accelerations(bs: BodyState, a_b, beta_b, wings, P: ParamVi
 
 
 def joint_system(bs: BodyState, t, P: ParamView, load_model: LoadModel = no_loads, kinematics=None,
-                 body_loads: BodyLoadModel | None = None):
+                 body_loads: BodyLoadModel | None = None, wings: Sequence[WingState] | None = None):
     """Assemble and solve the paper's full system A x = B (section 2.1), body components.
 
     Unknowns x = [a_b, beta_b, a_w^R, beta_w^R, F_c^R, tau_c^R, a_w^L, beta_w^L, F_c^L, tau_c^L] (30).
@@ -291,11 +296,14 @@ def joint_system(bs: BodyState, t, P: ParamView, load_model: LoadModel = no_load
     about its COM (2.4, with r_w x F_c), the relative angular acceleration constraint (2.5 with the transport
     term) and the hinge match (2.6).
 
-    Returns a dict with the system 'A' (30x30), 'B' (30), the solution 'a_b', 'beta_b' and per side 'a_w_<side>', 'beta_w_<side>', 'F_c_<side>', 'tau_c_<side>'.
+    ``wings``: the wings' kinematic states (default :func:`wing_states` of the prescribed motion; the pitch-state
+    joints of :mod:`flycas.wing_pitch` pass theirs and extend the system).
+
+    Returns the system (A, B): A (30x30), B (30); :func:`unpack_joint_solution` names the parts of its solution.
     """
     g = gravity_body(bs.R, P)
     I_b = body_inertia(P)
-    ws_list = wing_states(bs, t, P, kinematics=kinematics)
+    ws_list = wing_states(bs, t, P, kinematics=kinematics) if wings is None else list(wings)
     n = 6 + 12 * len(ws_list)
     A = ca.SX.zeros(n, n)
     B = ca.SX.zeros(n, 1)
@@ -312,7 +320,7 @@ def joint_system(bs: BodyState, t, P: ParamView, load_model: LoadModel = no_load
         o = 6 + 12 * k
         ia, ib, iF, it = o, o + 3, o + 6, o + 9
         ld = load_model(ws, P, bs.R)
-        I_w, M_w, J_w, gyro = _wing_terms(ws, P, ld)
+        I_w, M_w, J_w, gyro = wing_terms(ws, P, ld)
         r_b = ws.motion.hinge
         r_w = -ws.motion.d
         # body equations: + sum F_c, + sum (tau_c + r_b x F_c)

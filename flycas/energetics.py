@@ -37,7 +37,8 @@ from .model import FlyModel, ModelOptions
 from .params import FlyParams
 from .states import long_to_full, poincare_to_long
 
-__all__ = ["ENERGETICS_KEYS", "orbit_energetics", "mean_pitch_deg"]
+__all__ = ["ENERGETICS_KEYS", "orbit_energetics", "mean_pitch_deg", "PITCH_ENERGETICS_KEYS", "pitch_energetics",
+           "orbit_pitch_energetics"]
 
 ENERGETICS_KEYS = ("mean_joint_power_mW", "mean_positive_joint_power_mW", "mean_aero_power_mW",
                    "mean_inertial_power_mW", "mean_positive_inertial_power_mW", "mean_body_aero_power_mW",
@@ -53,7 +54,7 @@ HOVER_SPEED = 1e-9
 def _power_samples(options: ModelOptions, n: int):
     """Power split at n longitudinal samples: (S[4, n], t[1, n], p[n_p, n]) -> 5 x n."""
     model = FlyModel.build(options)
-    s, t, p = ca.SX.sym("s", 4), ca.SX.sym("t"), ca.SX.sym("p", model.n_p)
+    s, t, p = ca.SX.sym("s", model.ny - 2), ca.SX.sym("t"), ca.SX.sym("p", model.n_p)  # 4, or 6 with psi, psi_dot
     x = long_to_full(poincare_to_long(s))
     return ca.Function("power_at_s", [s, t, p], [ca.vertcat(*model.power_split(x, t, p))]).map(n)
 
@@ -65,12 +66,14 @@ def orbit_energetics(params: FlyParams, options: ModelOptions, tau, S, weights, 
     Parameters
     ----------
     params, options : the orbit's parameters and model structure
-    tau : (n,) phases in [0, 1);  S : (n, 4) Poincare states (v_x, v_z, theta_b, w_y);  weights : (n,), sum 1
+    tau : (n,) phases in [0, 1);  S : (n, 4) Poincare states (v_x, v_z, theta_b, w_y) ((n, 6) with psi, psi_dot);
+        weights : (n,), sum 1
     mean_vx, mean_vz : the orbit's mean speeds [m/s]
 
     Returns
     -------
-    dict with the keys :data:`ENERGETICS_KEYS` (floats; ``cost_of_transport`` None in hover).
+    dict with the keys :data:`ENERGETICS_KEYS` (floats; ``cost_of_transport`` None in hover), and those of
+    :data:`PITCH_ENERGETICS_KEYS` when the wing pitch is a state.
     """
     tau, S, w = np.asarray(tau, float), np.asarray(S, float), np.asarray(weights, float)
     n = len(tau)
@@ -95,7 +98,64 @@ def orbit_energetics(params: FlyParams, options: ModelOptions, tau, S, weights, 
         "mean_speed_m_s": speed,
         "energy_balance_residual_mW": float(w @ (joint - aero - inertial - gravity - body)),
     }
+    if options.pitch_state:  # the wing pitch a state: the pitch-axis power by source, the springs
+        out.update(pitch_energetics(params, options, tau, S, w))
     return out
+
+
+PITCH_ENERGETICS_KEYS = ("mean_pitch_power_mW", "mean_positive_pitch_power_mW", "mean_pitch_aero_power_mW",
+                         "mean_pitch_added_mass_power_mW", "mean_pitch_inertial_power_mW",
+                         "mean_pitch_gravity_power_mW", "mean_stroke_power_mW", "mean_pitch_actuator_power_mW",
+                         "mean_pitch_damping_power_mW", "mean_spring_power_mW", "max_spring_energy_uJ")
+"""Keys of :func:`pitch_energetics`: period means [mW] of the pitch-axis power Q_psi psi_dot (both wings) and of its
+parts by origin (aerodynamic -- of which added mass --, inertial, gravitational; Bergou, Xu & Wang 2007), of the
+stroke and deviation actuators' power, the pitch actuator's (driven joint; the pitch-axis power itself for the
+prescribed joint), the damper's dissipation and the springs' energy rate (0 on a periodic orbit: a check), and the
+largest spring energy over the period [uJ = mg mm^2/ms^2] (:data:`flycas.model.PITCH_POWER_NAMES`)."""
+
+
+@functools.lru_cache(maxsize=32)
+def _pitch_samples(options: ModelOptions, n: int):
+    """pitch_power and spring_energy at n longitudinal samples: (S, t[1, n], p[n_p, n]) -> 10 x n."""
+    model = FlyModel.build(options)
+    s, t, p = ca.SX.sym("s", model.ny - 2), ca.SX.sym("t"), ca.SX.sym("p", model.n_p)
+    x = long_to_full(poincare_to_long(s))
+    return ca.Function("pitch_power_at_s", [s, t, p],
+                       [ca.vertcat(*model.pitch_power(x, t, p), model.spring_energy(x, t, p))]).map(n)
+
+
+def pitch_energetics(params: FlyParams, options: ModelOptions, tau, S, weights) -> dict:
+    """The pitch-axis energetics of a periodic orbit from its samples (any joint; arguments as for
+    :func:`orbit_energetics`).  Returns a dict with the keys :data:`PITCH_ENERGETICS_KEYS`."""
+    tau, S, w = np.asarray(tau, float), np.asarray(S, float), np.asarray(weights, float)
+    n = len(tau)
+    f = _pitch_samples(options, n)
+    vals = np.asarray(f(S.T, params.period * tau.reshape(1, -1), np.tile(params.to_vector().reshape(-1, 1), (1, n))))
+    pitch, inertial, aero, added, gravity, stroke, actuator, damping, spring, V = vals
+    return {
+        "mean_pitch_power_mW": float(w @ pitch),
+        "mean_positive_pitch_power_mW": float(w @ np.maximum(pitch, 0.0)),
+        "mean_pitch_aero_power_mW": float(w @ aero),
+        "mean_pitch_added_mass_power_mW": float(w @ added),
+        "mean_pitch_inertial_power_mW": float(w @ inertial),
+        "mean_pitch_gravity_power_mW": float(w @ gravity),
+        "mean_stroke_power_mW": float(w @ stroke),
+        "mean_pitch_actuator_power_mW": float(w @ actuator),
+        "mean_pitch_damping_power_mW": float(w @ damping),
+        "mean_spring_power_mW": float(w @ spring),
+        "max_spring_energy_uJ": float(np.max(V)),
+    }
+
+
+def orbit_pitch_energetics(orbit) -> dict:
+    """:func:`pitch_energetics` of a :class:`~flycas.orbit.PeriodicOrbit` (its transcription's quadrature samples;
+    the orbit must carry its solution) -- for the prescribed joint too: Bergou et al.'s question."""
+    if orbit.solution is None:
+        from .errors import FlycasError
+
+        raise FlycasError("orbit_pitch_energetics needs the orbit's solution (not an orbit loaded from a file)")
+    tau, S, weights = orbit.solution.quadrature_samples()
+    return pitch_energetics(orbit.params, orbit.model_options, tau, S, weights)
 
 
 def mean_pitch_deg(S, weights) -> float:

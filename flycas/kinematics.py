@@ -97,21 +97,40 @@ def _ddt(expr, t):
     return ca.jacobian(expr, t)
 
 
-def wing_motion(t, P: ParamView, side: str, angles=None) -> WingMotion:
+def _total_ddt(expr, t, pitch):
+    """d/dt of an expression of (t, psi, psi_dot) along psi' = psi_dot, psi_dot' = psi_ddot: the chain rule with
+    ``pitch = (psi, psi_dot, psi_ddot)`` symbols (docs/MODEL.md, "Kinematics with a pitch state")."""
+    psi, psi_dot, psi_ddot = pitch
+    return _ddt(expr, t) + ca.jacobian(expr, psi) * psi_dot + ca.jacobian(expr, psi_dot) * psi_ddot
+
+
+def wing_motion(t, P: ParamView, side: str, angles=None, pitch=None) -> WingMotion:
     """The prescribed motion of wing ``side`` at time ``t`` (an SX symbol), derivatives by AD.
 
     ``angles(t, P) -> (phi, theta, psi)`` gives the wing angles (default :func:`wing_angles`, eqs 2.17-2.19; the
     kinematics families of :mod:`flycas.kinematics_families` supply others).  The relative angular velocity follows
     from R_dot = [omega_r]x R as omega_r = 1/2 sum_i r_i x r_i_dot over the columns r_i of R (exact for any
     rotation matrix).
+
+    ``pitch = (psi, psi_dot, psi_ddot)`` (SX symbols) makes the wing pitch a state (:mod:`flycas.wing_pitch`): the
+    family's psi(t) is replaced by the symbol psi, and time derivatives are total derivatives along
+    psi' = psi_dot, psi_dot' = psi_ddot, so omega_r is linear in psi_dot and omega_r_dot, d_ddot affine in psi_ddot.
     """
     if not isinstance(t, ca.SX) or not t.is_symbolic():
         raise TypeError("wing_motion needs t as a scalar casadi.SX symbol (derivatives are taken w.r.t. it)")
     phi, theta, psi = (wing_angles if angles is None else angles)(t, P)
+    if pitch is None:
+        def ddt(e):
+            return _ddt(e, t)
+    else:
+        psi = pitch[0]
+
+        def ddt(e):
+            return _total_ddt(e, t, pitch)
     s, c, n = wing_axes(phi, theta, psi, side)
     R = ca.horzcat(s, c, n)
-    omega_r = 0.5 * sum((cross(R[:, i], _ddt(R[:, i], t)) for i in range(3)), ca.SX.zeros(3))
-    omega_r_dot = _ddt(omega_r, t)
+    omega_r = 0.5 * sum((cross(R[:, i], ddt(R[:, i])) for i in range(3)), ca.SX.zeros(3))
+    omega_r_dot = ddt(omega_r)
     sign_y = -1.0 if side == "right" else 1.0
     hinge = ca.vertcat(0 * t, sign_y * P.hinge_lateral, P.hinge_height)
     d = P.wing_com_span * s + P.wing_com_chord * c

@@ -27,8 +27,26 @@ from .kinematics_families import PaperKinematics, check_compatible, kinematics_f
 from .geometry import cross, rot_y
 from .params import PARAM_NAMES, FlyParams, ParamView
 from .states import LONG_STATE_NAMES, STATE_NAMES, full_to_long, long_to_full, rest_state
+from . import wing_pitch as wp
+from .wing_pitch import WingPitch, wing_pitch_from
 
-__all__ = ["ModelOptions", "FlyModel", "STATE_NAMES", "LONG_STATE_NAMES", "long_to_full", "full_to_long", "rest_state"]
+__all__ = ["ModelOptions", "FlyModel", "STATE_NAMES", "LONG_STATE_NAMES", "long_to_full", "full_to_long", "rest_state",
+           "PITCH_TORQUE_NAMES", "PITCH_POWER_NAMES"]
+
+PITCH_TORQUE_NAMES = ("Q_hinge", "Q_inertial", "Q_aero", "Q_added_mass", "Q_gravity", "psi", "psi_dot", "psi_ref",
+                      "psi_ref_dot")
+"""Outputs of ``FlyModel.pitch_torques`` (each a 2-vector: right, left wing): the hinge's pitch-axis couple on the
+wing and its parts by origin [mg mm^2/ms^2 = uN m] (:func:`flycas.wing_pitch.pitch_torques`; Q_added_mass is part
+of Q_aero), the pitch state [rad, rad/ms] and the spring's reference angle and rate (= psi, psi_dot for the
+prescribed joint)."""
+
+PITCH_POWER_NAMES = ("P_pitch", "P_pitch_inertial", "P_pitch_aero", "P_pitch_added_mass", "P_pitch_gravity",
+                     "P_stroke", "P_actuator", "P_damping", "P_spring")
+"""Outputs of ``FlyModel.pitch_power`` (both wings summed) [mW]: the pitch-axis power Q_hinge psi_dot and its parts
+by origin; the stroke and deviation actuators' power (the joint power minus the pitch-axis power); the pitch
+actuator's (Q psi_ref_dot for the driven joint, 0 for the passive one, the pitch-axis power for the prescribed
+joint); the damper's dissipation c (psi_dot - psi_ref_dot)^2; the rate of the springs' energy.  Per wing
+P_actuator = P_pitch + P_spring + P_damping (docs/MODEL.md, "Energy and power")."""
 
 
 @dataclass(frozen=True)
@@ -43,8 +61,11 @@ class ModelOptions:
     kinematics : wing-kinematics family (:mod:`flycas.kinematics_families`; default the paper's eqs 2.17-2.19)
     coefficients : translational force-coefficient model (:mod:`flycas.coefficients`; default Wang's)
     body : body aerodynamics (:mod:`flycas.body_aero`; default none, as in the paper)
+    wing_pitch : the wing-pitch joint (:class:`flycas.wing_pitch.WingPitch`: 'prescribed', the default and the
+        paper's, 'passive' or 'driven'); with a pitch state the model's states grow by (psi, psi_dot) per wing
+        (:mod:`flycas.states`)
 
-    ``kinematics``, ``coefficients`` and ``body`` also accept the dicts ``dataclasses.asdict`` writes (and names
+    ``kinematics``, ``coefficients``, ``body`` and ``wing_pitch`` also accept the dicts ``dataclasses.asdict`` writes (and names
     such as ``'dickinson'``), so ``ModelOptions(**asdict(options))`` round-trips through JSON.
     """
 
@@ -56,6 +77,7 @@ class ModelOptions:
     kinematics: Any = field(default_factory=PaperKinematics)
     coefficients: Any = field(default_factory=WangCoefficients)
     body: Any = field(default_factory=BodyAero)
+    wing_pitch: Any = field(default_factory=WingPitch)
 
     def __post_init__(self) -> None:
         if self.span_rule not in SPAN_RULES:
@@ -70,6 +92,12 @@ class ModelOptions:
         object.__setattr__(self, "kinematics", kinematics_from(self.kinematics))
         object.__setattr__(self, "coefficients", coefficients_from(self.coefficients))
         object.__setattr__(self, "body", body_aero_from(self.body))
+        object.__setattr__(self, "wing_pitch", wing_pitch_from(self.wing_pitch))
+
+    @property
+    def pitch_state(self) -> bool:
+        """Whether the wing pitch is a state (joint 'passive' or 'driven'; :mod:`flycas.wing_pitch`)."""
+        return self.wing_pitch.has_state
 
     def check_params(self, params, where: str = "") -> None:
         """Raise FlycasError unless ``params`` fits this structure (waveform coefficients of the family)."""
@@ -140,6 +168,11 @@ class FlyModel:
     def __init__(self, options: ModelOptions = ModelOptions()):
         self.options = options
         self.n_p = len(PARAM_NAMES) + len(options.kinematics.coefficient_names())  # SPECS + the family's own
+        self.nx, self.ny = 13, 6
+        if options.pitch_state:
+            # psi a state of each wing: the same attributes on 17 (3-D) and 8 (longitudinal) states
+            self._build_pitch(_load_model(options), make_body_load_model(options.body, options.speed_eps))
+            return
         x = ca.SX.sym("x", 13)
         t = ca.SX.sym("t")
         p = ca.SX.sym("p", self.n_p)
@@ -224,6 +257,156 @@ class FlyModel:
                                        [ca.vertcat(y[3], y[4], y[5], a_lab3[0], a_lab3[2], bb_3[1])],
                                        ["y", "t", "p"], ["dy"])
 
+    def _build_pitch(self, loads, body) -> None:
+        """The attributes of the class docstring for a joint with pitch states (docs/MODEL.md, "Wing pitch as a degree
+        of freedom"): x[17] = (13 body states, psi_R, psi_dot_R, psi_L, psi_dot_L), y[8] = (6, psi, psi_dot)."""
+        options = self.options
+        joint, family = options.wing_pitch.joint, options.kinematics
+        self.nx, self.ny = 17, 8
+        x, t, p = ca.SX.sym("x", 17), ca.SX.sym("t"), ca.SX.sym("p", self.n_p)
+        P = ParamView(p)
+        xin = ["x", "t", "p"]
+        bs = dyn.split_state(x)
+        pws = wp.pitch_wing_states(bs, t, P, [(x[13], x[14]), (x[15], x[16])], joint, family)
+        a_b, beta_b, dd, wings = wp.body_pitch_accelerations(bs, pws, P, loads, body)
+        dx = ca.vertcat(dyn.state_derivative(bs, a_b, beta_b), x[14], dd[0], x[16], dd[1])
+        self.rhs = ca.Function("flycas_rhs_pitch", [x, t, p], ca.cse([dx]), xin, ["dx"])
+        self.accelerations = ca.Function("flycas_accelerations_pitch", [x, t, p],
+                                         ca.cse([a_b, beta_b, ca.vertcat(*dd)]), xin, ["a_b", "beta_b", "psi_ddot"])
+
+        # the full system extended by psi_ddot (32x32), solved by LAPACK's pivoted LU as for the rigid joints
+        A_js, B_js = wp.pitch_joint_system(bs, t, pws, P, loads, body)
+        self.joint_system = ca.Function("flycas_joint_system_pitch", [x, t, p], [A_js, B_js], xin, ["A", "B"])
+        xm, tm, pm = ca.MX.sym("x", 17), ca.MX.sym("t"), ca.MX.sym("p", self.n_p)
+        Am, Bm = self.joint_system(xm, tm, pm)
+        sol = ca.solve(Am, Bm, "lapacklu")
+        js = dyn.unpack_joint_solution(sol)
+        names = ["a_b", "beta_b", "F_c_right", "tau_c_right", "F_c_left", "tau_c_left"]
+        self.joint_loads = ca.Function("flycas_joint_loads_pitch", [xm, tm, pm],
+                                       [js[k] for k in names] + [sol[30:32]], xin, names + ["psi_ddot"])
+        w_r = ca.horzcat(*[ws.motion.omega_r for ws, _ in wings])
+        w_rm = ca.Function("w_r", [x, t, p], [w_r])(xm, tm, pm)
+        power = sum(ca.dot(js[f"tau_c_{side}"], w_rm[:, k]) for k, side in enumerate(("right", "left")))
+        self.joint_power = ca.Function("flycas_joint_power_pitch", [xm, tm, pm], [power], xin, ["P"])
+        jl = dyn.joint_loads_from_accelerations(bs, a_b, beta_b, wings, P)
+        power_sx = sum(ca.dot(tau_c, ws.motion.omega_r) for (_, tau_c, _, _), (ws, _) in zip(jl, wings))
+        self.power = ca.Function("flycas_power_pitch", [x, t, p], ca.cse([power_sx]), xin, ["P"])
+        jl_names = [f"{q}_{ws.motion.side}" for ws, _ in wings for q in ("F_c", "tau_c")]
+        self.joint_loads_eliminated = ca.Function("flycas_joint_loads_6x6_pitch", [x, t, p],
+                                                  ca.cse([v for F_c, tau_c, _, _ in jl for v in (F_c, tau_c)]),
+                                                  xin, jl_names)
+
+        F_body, tau_body = body(bs, P) if body is not None else (ca.SX.zeros(3), ca.SX.zeros(3))
+        self.body_aero_loads = ca.Function("flycas_body_aero_loads_pitch", [x, t, p], [F_body, tau_body], xin,
+                                           ["F", "tau"])
+        split = self._power_split(bs, a_b, beta_b, wings, P, F_body, tau_body)
+        self.power_split = ca.Function("flycas_power_split_pitch", [x, t, p], ca.cse([power_sx] + split), xin,
+                                       ["P_joint", "P_aero", "P_inertial", "P_gravity", "P_body_aero"])
+        self.wing_angles = ca.Function("flycas_wing_angles", [t, p], list(family.angles(t, P)), ["t", "p"],
+                                       ["phi", "theta", "psi"])
+        kin, pot, P_lab, L_lab = self._energy_momenta(bs, [ws for ws, _ in wings], P)
+        self.energy = ca.Function("flycas_energy_pitch", [x, t, p], [kin, pot], xin, ["kinetic", "potential"])
+        self.momenta = ca.Function("flycas_momenta_pitch", [x, t, p], [P_lab, L_lab], xin, ["P_lab", "L_lab"])
+
+        # loads on the body for given body accelerations: psi_ddot then follows from the pitch rows alone
+        a_in, b_in = ca.SX.sym("a_b", 3), ca.SX.sym("beta_b", 3)
+        dd_given, wings_given = wp.pitch_accelerations_given_body(bs, pws, P, a_in, b_in, loads)
+        loads_out = self._body_loads(bs, t, P, loads, a_in, b_in, wings=wings_given)
+        names = list(loads_out)
+        self.body_loads = ca.Function("flycas_body_loads_pitch", [x, t, p, a_in, b_in], list(loads_out.values()),
+                                      xin + ["a_b", "beta_b"], names)
+        ab_, bb_, _ = self.accelerations(x, t, p)
+        self.body_loads_free = ca.Function("flycas_body_loads_free_pitch", [x, t, p],
+                                           self.body_loads(x, t, p, ab_, bb_), xin, names)
+        z3 = ca.SX.zeros(3)
+        self.pitch_rhs_tethered = ca.Function(
+            "flycas_pitch_rhs_tethered", [x, t, p],
+            ca.cse([ca.vertcat(x[14], ca.substitute(dd_given[0], ca.vertcat(a_in, b_in), ca.vertcat(z3, z3)),
+                               x[16], ca.substitute(dd_given[1], ca.vertcat(a_in, b_in), ca.vertcat(z3, z3)))]),
+            xin, ["dpitch"])
+        self._pitch_outputs(bs, a_b, beta_b, [(pw, ws, ld) for pw, (ws, ld) in zip(pws, wings)], P, x, t, p)
+
+        # longitudinal: the mirror-symmetric restriction, one wing evaluated (a 4x4 system)
+        y = ca.SX.sym("y", 8)
+        bs_y = dyn.split_state(long_to_full(y))
+        (pw_y,) = wp.pitch_wing_states(bs_y, t, P, [(y[6], y[7])], joint, family, sides=("right",))
+        ab_f, bb_f, dd_y, _ = wp.body_pitch_accelerations_mirror(bs_y, pw_y, P, loads, body)
+        a_lab = rot_y(y[2]) @ ab_f
+        dy = ca.vertcat(y[3], y[4], y[5], a_lab[0], a_lab[2], bb_f[1], y[7], dd_y)
+        self.rhs_long = ca.Function("flycas_rhs_long_pitch", [y, t, p], ca.cse([dy]), ["y", "t", "p"], ["dy"])
+        ab_3, bb_3, dd_3 = self.accelerations(long_to_full(y), t, p)
+        a_lab3 = rot_y(y[2]) @ ab_3
+        self.rhs_long_3d = ca.Function("flycas_rhs_long_3d_pitch", [y, t, p],
+                                       [ca.vertcat(y[3], y[4], y[5], a_lab3[0], a_lab3[2], bb_3[1], y[7], dd_3[0])],
+                                       ["y", "t", "p"], ["dy"])
+
+    def _pitch_outputs(self, bs, a_b, beta_b, wings, P, x, t, p) -> None:
+        """pitch_torques, pitch_power and spring_energy (class docstring) from [(PitchWing or None, WingState,
+        WingLoads)] per wing with the free-flight accelerations (None: the prescribed joint)."""
+        from .aero import added_mass_loads
+
+        g = dyn.gravity_body(bs.R, P)
+        cols = {k: [] for k in PITCH_TORQUE_NAMES}
+        power = {k: 0 for k in PITCH_POWER_NAMES}
+        V = 0
+        for pw, ws, ld in wings:
+            m = ws.motion
+            a_w, beta_w = dyn.wing_accelerations(ws, a_b, beta_b)
+            am = (added_mass_loads(ws.v, ws.w, m.s, m.c, m.n, P) if self.options.aero and self.options.added_mass
+                  else None)
+            if pw is None:
+                axis = wp.pitch_axis(m.phi, m.theta, m.psi, m.side)
+                psi, psi_dot = m.psi, ca.jacobian(m.psi, t)
+                psi_ref, psi_ref_dot = psi, psi_dot
+            else:
+                axis, psi, psi_dot, psi_ref, psi_ref_dot = pw.axis, pw.psi, pw.psi_dot, pw.psi_ref, pw.psi_ref_dot
+            Q = wp.pitch_torques(ws, ld, axis, P, g, a_w, beta_w, am)
+            for k, v in (("psi", psi), ("psi_dot", psi_dot), ("psi_ref", psi_ref), ("psi_ref_dot", psi_ref_dot)):
+                Q[k] = v
+            for k in PITCH_TORQUE_NAMES:
+                cols[k].append(Q[k])
+            _, tau_c, _, _ = dyn.joint_loads_from_accelerations(bs, a_b, beta_b, [(ws, ld)], P)[0]
+            P_pitch = Q["Q_hinge"] * psi_dot
+            power["P_pitch"] += P_pitch
+            for src in ("inertial", "aero", "added_mass", "gravity"):
+                power[f"P_pitch_{src}"] += Q[f"Q_{src}"] * psi_dot
+            power["P_stroke"] += ca.dot(tau_c, m.omega_r) - P_pitch
+            if pw is None:  # the hinge itself is the pitch actuator
+                power["P_actuator"] += P_pitch
+            else:
+                rate = psi_dot - psi_ref_dot
+                power["P_actuator"] += pw.couple * psi_ref_dot
+                power["P_damping"] += P.wing_pitch_damping * rate * rate
+                power["P_spring"] += P.wing_pitch_stiffness * (psi - psi_ref) * rate
+                V = V + wp.spring_energy(pw, P)
+        xin = ["x", "t", "p"]
+        self.pitch_torques = ca.Function("flycas_pitch_torques", [x, t, p],
+                                         ca.cse([ca.vertcat(*cols[k]) for k in PITCH_TORQUE_NAMES]), xin,
+                                         list(PITCH_TORQUE_NAMES))
+        self.pitch_power = ca.Function("flycas_pitch_power", [x, t, p],
+                                       ca.cse([power[k] + 0 * t for k in PITCH_POWER_NAMES]), xin,
+                                       list(PITCH_POWER_NAMES))
+        self.spring_energy = ca.Function("flycas_spring_energy", [x, t, p], [V + 0 * t], xin, ["V"])
+
+    def _build_prescribed_pitch(self) -> None:
+        """Build pitch_torques, pitch_power and spring_energy of a prescribed-pitch model on first use (they are not
+        part of the default graph, so building the model costs nothing more)."""
+        x, t, p = ca.SX.sym("x", 13), ca.SX.sym("t"), ca.SX.sym("p", self.n_p)
+        P = ParamView(p)
+        bs = dyn.split_state(x)
+        a_b, beta_b, wings = dyn.body_accelerations(bs, t, P, _load_model(self.options),
+                                                    kinematics=self.options.kinematics,
+                                                    body_loads=make_body_load_model(self.options.body,
+                                                                                    self.options.speed_eps))
+        self._pitch_outputs(bs, a_b, beta_b, [(None, ws, ld) for ws, ld in wings], P, x, t, p)
+
+    def __getattr__(self, name: str):
+        # pitch_torques / pitch_power / spring_energy of the prescribed joint are built when first asked for
+        if name in ("pitch_torques", "pitch_power", "spring_energy") and "options" in self.__dict__:
+            self._build_prescribed_pitch()
+            return self.__dict__[name]
+        raise AttributeError(name)
+
     @staticmethod
     @functools.lru_cache(maxsize=16)
     def build(options: ModelOptions = ModelOptions()) -> "FlyModel":
@@ -250,13 +433,16 @@ class FlyModel:
         return [P_aero, P_inertial, P_gravity, P_body]
 
     @staticmethod
-    def _body_loads(bs, t, P, load_model, a_b, beta_b, kinematics=None):
+    def _body_loads(bs, t, P, load_model, a_b, beta_b, kinematics=None, wings=None):
+        """Loads on the body by origin (class docstring); ``wings`` [(WingState, WingLoads)] replaces the prescribed
+        wings (the pitch-state joints pass theirs, with psi_ddot solved for the given body accelerations)."""
         g = dyn.gravity_body(bs.R, P)
         z = ca.SX.zeros(3)
         out = {k: z for k in ("F_aero", "tau_aero", "F_inertial", "tau_inertial", "F_wing_weight",
                               "tau_wing_weight")}
-        for ws in dyn.wing_states(bs, t, P, kinematics=kinematics):
-            ld = load_model(ws, P, bs.R)
+        if wings is None:
+            wings = [(ws, load_model(ws, P, bs.R)) for ws in dyn.wing_states(bs, t, P, kinematics=kinematics)]
+        for ws, ld in wings:
             I_w = dyn.wing_inertia_body(P, ws.motion)
             a_w, beta_w = dyn.wing_accelerations(ws, a_b, beta_b)
             F_a = ld.force - ld.added_mass @ a_w

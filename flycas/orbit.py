@@ -33,7 +33,7 @@ from .params import DESIGN_PARAMETERS, FlyParams, ParamView, is_design_parameter
 from .periodic import (Collocation, Ipopt, MultipleShooting, Newton, PeriodicSolution, solve_periodic,
                        solver_from, transcription_from)
 from .phase import AVERAGE_NAMES, STATE_SCALE, fly_ode
-from .states import LONG_STATE_NAMES, LONG_STATE_UNITS, POINCARE_NAMES, POINCARE_UNITS
+from .states import POINCARE_NAMES, long_state_names, long_state_units, poincare_names, poincare_units
 
 __all__ = [
     "Condition",
@@ -60,6 +60,11 @@ QUANTITIES = AVERAGE_NAMES
 
 PERIODICITY_TOL = 1e-7
 """An orbit is reported successful only if the independent CVODES check returns within this (state units)."""
+
+PITCH_TRANSCRIPTION = MultipleShooting(64, 8)
+"""The default transcription when the wing pitch is a state (:mod:`flycas.wing_pitch`): the pitch reversals are
+sharper than the body's motion, and RK4 with 20 x 8 steps leaves the passive hover 2.7e-6 from periodic, 64 x 8
+about 3e-8 (fourth order; measured on the passive hover at k = 6 uN mm/rad)."""
 
 
 # --- problem ----------------------------------------------------------------------------------------------------
@@ -148,12 +153,15 @@ class PeriodicOrbit:
     success : bool
         The solver converged **and** the independent periodicity check passed.
     status, message : solver status string and a human-readable summary
-    s0 : (4,) Poincare state (v_x, v_z, theta_b, w_y) at t = 0 [m/s, m/s, rad, rad/ms]
+    s0 : (4,) Poincare state (v_x, v_z, theta_b, w_y) at t = 0 [m/s, m/s, rad, rad/ms]; (6,) with the wing pitch
+        (psi, psi_dot) [rad, rad/ms] a state (:mod:`flycas.wing_pitch`)
     t : (n,) sample times [ms] over one period; states : (n, 6) longitudinal states (x, z, theta_b, v_x, v_z, w_y)
+        ((n, 8) with psi, psi_dot)
     mean_vx, mean_vz : mean speeds over the period [m/s]
     A_b_deg, delta_phi_deg : body-pitch oscillation amplitude 2|Theta_1| and phase arg Theta_1 - arg Phi_1 [deg]
     mean_pitch_deg : the period mean of the body pitch theta_b [deg] (positive: top tilted forward)
     multipliers : (4,) complex Floquet multipliers (sorted by modulus); eigenvectors : (4, 4) columns in s
+        ((6,) and (6, 6) with the pitch state: :func:`flycas.pitch_analysis.mode_labels` names the modes)
     max_abs_multiplier, stable
     periodicity_residual : max |s(T) - s(0)| of an independent CVODES integration (rtol 1e-12) from s0
     iterations, solve_time_s : solver iterations and wall time
@@ -230,6 +238,11 @@ class PeriodicOrbit:
     def model_options(self) -> ModelOptions:
         return ModelOptions(**self.model) if self.model else ModelOptions()
 
+    @property
+    def pitch_state(self) -> bool:
+        """Whether the wing pitch is a state of this orbit (s0 and states end with psi, psi_dot)."""
+        return len(self.s0) > 4
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (the keys of ``flycas orbit --json``)."""
         return {
@@ -251,8 +264,8 @@ class PeriodicOrbit:
             "solve_time_s": float(self.solve_time_s),
             "iterations": int(self.iterations),
             "s0": [float(v) for v in self.s0],
-            "s0_names": list(POINCARE_NAMES),
-            "s0_units": list(POINCARE_UNITS),
+            "s0_names": list(poincare_names(self.pitch_state)),
+            "s0_units": list(poincare_units(self.pitch_state)),
             "free": list(self.free),
             "params": self.params.to_dict(),
             "transcription": self.transcription,
@@ -263,8 +276,8 @@ class PeriodicOrbit:
             "error_estimate": self.error_estimate,
             "eigenvectors": [[[float(v.real), float(v.imag)] for v in col] for col in self.eigenvectors.T],
             "t": [float(v) for v in self.t],
-            "state_names": list(LONG_STATE_NAMES),
-            "state_units": list(LONG_STATE_UNITS),
+            "state_names": list(long_state_names(self.pitch_state)),
+            "state_units": list(long_state_units(self.pitch_state)),
             "states": [[float(v) for v in row] for row in self.states],
         }
 
@@ -369,7 +382,7 @@ def _period_map(options: ModelOptions, backend: str):
     """
     g = fly_ode(options).phase_rhs(backend)
     Sym = ca.SX if g.is_a("SXFunction") else ca.MX
-    x, tau, pa = Sym.sym("s", 4), Sym.sym("tau"), Sym.sym("p", g.size1_in(2) + 1)
+    x, tau, pa = Sym.sym("s", g.size1_in(0)), Sym.sym("tau"), Sym.sym("p", g.size1_in(2) + 1)
     ds = g(x, tau, pa[:-1], pa[-1])[0]
     opts = {"abstol": 1e-14, "reltol": 1e-12, "max_num_steps": 100000, "linear_multistep_method": "adams",
             "nonlinear_solver_iteration": "functional"}
@@ -398,7 +411,8 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
     Parameters
     ----------
     problem : PeriodicProblem (default: the model fly, nothing free)
-    transcription : MultipleShooting (default) or Collocation
+    transcription : MultipleShooting (default; :data:`PITCH_TRANSCRIPTION` with the wing pitch a state) or
+        Collocation
     solver : Ipopt (default), Newton, or the strings 'ipopt' / 'newton'
     guess : initial guess: None (cold start: a forward sweep of one period from rest), a (4,) Poincare state s0,
         or a PeriodicOrbit (warm start: its unknowns when the transcription matches, else its samples)
@@ -422,10 +436,16 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
     >>> orbit.params.get("stroke_amplitude_deg"), orbit.max_abs_multiplier   # doctest: +SKIP
     """
     problem = PeriodicProblem() if problem is None else problem
+    if transcription is None and problem.model.pitch_state:
+        transcription = PITCH_TRANSCRIPTION
     tr = transcription_from(transcription)
     sv = solver_from(solver)
     if isinstance(guess, PeriodicOrbit):
         guess = guess.solution if guess.solution is not None else guess.s0
+    if guess is None and problem.model.pitch_state:
+        from .pitch_analysis import orbit_guess
+
+        guess = orbit_guess(problem.params, problem.model)
     dirv = None
     if direction is not None:
         sp = spec(direction)
@@ -448,7 +468,8 @@ def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: 
         params = problem.params
         ok, message = False, f"{sol.status}; free parameter out of range: {err}"
     finite = bool(np.all(np.isfinite(sol.w)))
-    tau, S, weights = sol.quadrature_samples() if finite else (np.zeros(1), np.full((1, 4), np.nan), np.ones(1))
+    tau, S, weights = (sol.quadrature_samples() if finite
+                       else (np.zeros(1), np.full((1, sol.ode.ns), np.nan), np.ones(1)))
     if finite:
         A_b, dphi = body_oscillation(tau, S[:, 2], weights, params, problem.model.kinematics)
     else:
@@ -457,7 +478,7 @@ def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: 
     tt = T * tau
     x = np.concatenate([[0.0], np.cumsum(np.diff(tt) * 0.5 * (S[1:, 0] + S[:-1, 0]))])
     zz = np.concatenate([[0.0], np.cumsum(np.diff(tt) * 0.5 * (S[1:, 1] + S[:-1, 1]))])
-    states = np.column_stack([x, zz, S[:, 2], S[:, 0], S[:, 1], S[:, 3]])
+    states = np.column_stack([x, zz, S[:, 2], S[:, 0], S[:, 1], S[:, 3], S[:, 4:]])  # + (psi, psi_dot)
     residual = (periodicity_check(sol.x0, params, problem.model, sol.backend) if (check and finite and ok)
                 else float("nan"))
     success = bool(ok and finite and (not check or residual <= PERIODICITY_TOL))

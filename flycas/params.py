@@ -48,7 +48,8 @@ __all__ = [
 _DEG = math.pi / 180.0
 
 
-_INTERNAL_UNITS = {"deg": "rad", "Hz": "1/ms", "kg/m^3": "mg/mm^3", "m/s^2": "mm/ms^2"}
+_INTERNAL_UNITS = {"deg": "rad", "Hz": "1/ms", "kg/m^3": "mg/mm^3", "m/s^2": "mm/ms^2",
+                   "uN mm/rad": "mg mm^2/(ms^2 rad)", "uN mm ms/rad": "mg mm^2/(ms rad)"}
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,15 @@ SPECS: tuple[ParamSpec, ...] = (
        doc="K: linear (low-Reynolds-number) drag -mu K u of the attached surface (sphere: 6 pi a)"),
     _s("surface_height_mm", "morphology", "surface_height", "mm", 1.0, 0.0, -100.0, 100.0,
        doc="z_s: position of the attached surface along the body axis z_B, from the body COM"),
+    # --- the wing-pitch hinge (issue 29; used only when ModelOptions.wing_pitch makes psi a state) -------------
+    _s("wing_pitch_stiffness_uNmm_rad", "morphology", "wing_pitch_stiffness", "uN mm/rad", 1e-3, 3.0, 0.0, 1e6,
+       lo_open=True, doc="k: torsional stiffness of the wing-pitch hinge, 1 uN mm/rad = 1e-9 N m/rad (internal unit "
+                         "mg mm^2/(ms^2 rad) = uN m/rad)"),
+    _s("wing_pitch_rest_deg", "morphology", "wing_pitch_rest", "deg", _DEG, 90.0, 0.0, 180.0,
+       doc="psi_0: rest angle of the passive wing-pitch hinge (90 deg = vertical wing, trailing edge down)"),
+    _s("wing_pitch_damping_uNmm_ms_rad", "morphology", "wing_pitch_damping", "uN mm ms/rad", 1e-3, 0.0, 0.0, 1e6,
+       doc="c: linear damping of the wing-pitch hinge, 1 uN mm ms/rad = 1e-12 N m s/rad (internal unit "
+           "mg mm^2/(ms rad))"),
 )
 
 PARAM_NAMES: tuple[str, ...] = tuple(s.name for s in SPECS)
@@ -298,6 +308,9 @@ class Morphology(_Validated):
         Full axes of the body ellipsoid [mm], > 0 (semi-axes width/2, width/2, length/2 along x_B, y_B, z_B).
     wing_span, wing_chord, wing_thickness : float
         Full axes of the wing ellipsoid [mm], > 0, chord <= span.
+    wing_pitch_stiffness, wing_pitch_rest, wing_pitch_damping : float
+        k [mg mm^2/(ms^2 rad)], psi_0 [rad] and c [mg mm^2/(ms rad)] of the wing-pitch hinge (docs/MODEL.md, "Wing
+        pitch as a degree of freedom"); used only by the passive and driven joints of :mod:`flycas.wing_pitch`.
     """
 
     hinge_height: float = _default("hinge_height")
@@ -312,6 +325,9 @@ class Morphology(_Validated):
     wing_chord: float = _default("wing_chord")
     wing_thickness: float = _default("wing_thickness")
     surface_height: float = _default("surface_height")
+    wing_pitch_stiffness: float = _default("wing_pitch_stiffness")
+    wing_pitch_rest: float = _default("wing_pitch_rest")
+    wing_pitch_damping: float = _default("wing_pitch_damping")
 
     def _check_cross(self) -> None:
         if self.wing_chord > self.wing_span:

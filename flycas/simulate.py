@@ -166,7 +166,9 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
     ----------
     params : model parameters (default: the model fly)
     beats : number of wing beats (>= 1)
-    x0 : initial state; 6-vector for ``kind='longitudinal'``, 13-vector for ``'3d'``; default: at rest, upright
+    x0 : initial state; 6-vector for ``kind='longitudinal'``, 13-vector for ``'3d'``; default: at rest, upright.
+        With the wing pitch a state (``options.wing_pitch``) 8 and 17 states; a 6- or 13-vector gets the wings at
+        their spring's reference angle at rest (:func:`flycas.wing_pitch.pitch_reference`)
     kind : ``'longitudinal'`` (x, z, theta_b, v_x, v_z, w_y) or ``'3d'`` (13 states)
     samples_per_beat : output samples per wing beat
     t0 : start time [ms] (the wing phase at the start is 2 pi f t0)
@@ -191,6 +193,13 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
     nx = 13 if kind == "3d" else 6
     if x0 is None:
         x0 = rest_state() if kind == "3d" else np.zeros(6)
+    if options.pitch_state:  # the wing pitch a state: (psi, psi_dot) per wing after the body's states
+        from .wing_pitch import pitch_reference
+
+        nx += 4 if kind == "3d" else 2
+        if np.size(x0) == nx - (4 if kind == "3d" else 2):
+            x0 = np.concatenate([np.asarray(x0, float).ravel(), list(pitch_reference(params, options, t0))
+                                 * (2 if kind == "3d" else 1)])
     x0 = np.asarray(x0, dtype=float).ravel()
     if x0.shape != (nx,):
         raise FlycasError(f"x0 has {x0.size} entries, expected {nx} for kind={kind!r}")

@@ -68,9 +68,11 @@ DEFAULTS = dict(
 # ----------------------------------------------------------------------------------------------------------
 
 INERT = dict(air_viscosity_Pa_s=None, body_drag_coefficient=0.0, surface_drag_area_mm2=0.0,
-             surface_stokes_length_mm=0.0, surface_height_mm=None)
-"""Parameters of flycas's body aerodynamics (beyond the paper), accepted only where they change nothing: the drag
-coefficients must be 0 (None: any value, inert without drag).  This reference implements the paper's model."""
+             surface_stokes_length_mm=0.0, surface_height_mm=None, wing_pitch_stiffness_uNmm_rad=None,
+             wing_pitch_rest_deg=None, wing_pitch_damping_uNmm_ms_rad=None)
+"""Parameters of flycas's body aerodynamics and wing-pitch hinge (beyond the paper), accepted only where they change
+nothing: the drag coefficients must be 0 (None: any value, inert without drag; the hinge's only act on a wing whose
+pitch is a state).  This reference implements the paper's model, with the wing pitch prescribed."""
 
 
 def _p(params):
