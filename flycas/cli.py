@@ -264,13 +264,22 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
     if args.full_3d and orbit.success:
         from .stability3d import full_model_multipliers
 
-        full = full_model_multipliers(orbit, backend=orbit.backend).multipliers
+        result = full_model_multipliers(orbit, backend=orbit.backend)
+        full = result.multipliers
         labels = _classify_3d(full, getattr(orbit, "open_loop_multipliers", orbit.multipliers))
+        if orbit.pitch_state:  # name the wings' pitch modes (flycas.pitch_analysis)
+            from .pitch_analysis import BODY_MODE, mode_labels_3d
+
+            labels = [lab if pl == BODY_MODE else pl for lab, pl in zip(labels, mode_labels_3d(result))]
         d["multipliers_3d"] = [[float(m.real), float(m.imag)] for m in full]
         d["multipliers_3d_modes"] = labels
         lateral = [abs(m) for m, lab in zip(full, labels) if lab != "heading"]
         d["max_abs_multiplier_3d"] = float(max(lateral))
         d["stable_3d"] = bool(max(lateral) < 1.0)
+    if orbit.pitch_state and orbit.success:
+        from .pitch_analysis import pitch_response
+
+        d["wing_pitch_response"] = pitch_response(orbit)
     if args.out:
         orbit.save(args.out)
     if args.json:
@@ -280,7 +289,7 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
     else:
         print(_orbit_summary(source, description, orbit, overrides))
         if full is not None:
-            print("  3-D multipliers (9 minimal coordinates): " + ", ".join(
+            print(f"  3-D multipliers ({len(full)} minimal coordinates): " + ", ".join(
                 f"{_format_multipliers([m])} ({lab})" for m, lab in zip(full, d["multipliers_3d_modes"])))
             verdict = "stable" if d["stable_3d"] else "unstable"
             print(f"  in 3-D: max |mu| = {d['max_abs_multiplier_3d']:.5f} (heading mode excluded) -> {verdict}")
@@ -307,12 +316,28 @@ def _orbit_summary(source, description, orbit, overrides) -> str:
     if hasattr(orbit, "controller"):
         lines.extend(_controller_lines(orbit))
         return "\n".join(lines)
+    if orbit.pitch_state:
+        lines.extend(_pitch_lines(orbit))
     lines.append(f"  Floquet multipliers mu (longitudinal): {_format_multipliers(orbit.multipliers)}")
     lines.append(f"  max |mu| = {orbit.max_abs_multiplier:.5f} -> {'stable' if orbit.stable else 'unstable'} "
                  f"(longitudinal); paper's alpha = exp(mu - 1): max |alpha| = {max(abs(orbit.paper_alpha)):.4f}")
     lines.append(f"  periodicity residual (independent CVODES check): {orbit.periodicity_residual:.2e}")
     lines.extend(_energetics_lines(orbit))
     return "\n".join(lines)
+
+
+def _pitch_lines(orbit) -> list[str]:
+    """The wing pitch of an orbit whose pitch is a state (flycas.pitch_analysis; text output)."""
+    from .pitch_analysis import PITCH_MODE, mode_labels, pitch_response
+
+    r = pitch_response(orbit)
+    joint = orbit.model_options.wing_pitch.joint
+    lead = r["rotation_lead_deg"]
+    pitch_modes = [m for m, lab in zip(orbit.multipliers, mode_labels(orbit)) if lab == PITCH_MODE]
+    return [f"  wing pitch ({joint} joint): mean {r['psi_mean_deg']:.3f} deg, amplitude {r['psi_amplitude_deg']:.3f} "
+            f"deg (range {r['psi_min_deg']:.2f} .. {r['psi_max_deg']:.2f} deg), delta_psi = {r['delta_psi_deg']:.2f} "
+            f"deg: rotation {'leads' if lead >= 0 else 'lags'} the stroke reversal by {abs(lead):.2f} deg",
+            f"  wing-pitch modes among the multipliers: {_format_multipliers(pitch_modes) if pitch_modes else 'none'}"]
 
 
 def _controller_lines(orbit) -> list[str]:
@@ -356,6 +381,14 @@ def _energetics_lines(orbit) -> list[str]:
            f"{e['mean_aero_power_mW'] * 1e3:.4f} uW, inertial {e['mean_positive_inertial_power_mW'] * 1e3:.4f} uW "
            f"(positive part; mean {e['mean_inertial_power_mW'] * 1e3:+.1e} uW)",
            f"  cost of transport {'undefined (hover)' if cot is None else f'{cot:.4g}'}"]
+    if "mean_pitch_power_mW" in e:  # the wing pitch a state: the pitch axis (flycas.energetics)
+        out.append(f"  pitch axis: mean power {e['mean_pitch_power_mW'] * 1e3:+.4f} uW = aerodynamic "
+                   f"{e['mean_pitch_aero_power_mW'] * 1e3:+.4f} (added mass {e['mean_pitch_added_mass_power_mW'] * 1e3:+.4f})"
+                   f" + inertial {e['mean_pitch_inertial_power_mW'] * 1e3:+.4f} + gravity "
+                   f"{e['mean_pitch_gravity_power_mW'] * 1e3:+.4f} uW; stroke actuators "
+                   f"{e['mean_stroke_power_mW'] * 1e3:.4f} uW, pitch actuator {e['mean_pitch_actuator_power_mW'] * 1e3:.4f}"
+                   f" uW, damper {e['mean_pitch_damping_power_mW'] * 1e3:.4f} uW, spring energy up to "
+                   f"{e['max_spring_energy_uJ'] * 1e3:.4f} nJ")
     out += [f"  warning (plausibility): {m}" for m in orbit.plausibility]
     return out
 

@@ -34,7 +34,7 @@ from .phase import FIELD_NAMES, PITCH_STATE_SCALE, STATE_SCALE, fly_ode
 
 __all__ = ["pitch_inertia", "pitch_natural_frequency_hz", "stiffness_for_frequency", "tethered_pitch_ode",
            "TetheredPitchResponse", "tethered_pitch_response", "orbit_guess", "pitch_response",
-           "mode_labels", "PITCH_MODE", "BODY_MODE"]
+           "mode_labels", "mode_labels_3d", "PITCH_MODE", "BODY_MODE"]
 
 PITCH_MODE = "wing pitch"
 BODY_MODE = "body"
@@ -122,7 +122,8 @@ def tethered_pitch_response(params: FlyParams | None = None, options: ModelOptio
     params : the fly's parameters (k, psi_0, c of the hinge; the stroke of the kinematics family)
     options : model structure with ``wing_pitch`` 'passive' or 'driven' (default passive)
     times_ms : times in [0, T) [ms] to sample (default 200 uniform samples)
-    transcription : of the periodic solve (default 128 RK4 intervals x 8 steps)
+    transcription : of the periodic solve; default RK4 multiple shooting with 128 x 8 steps, the intervals doubled
+        (up to 1024) until the CVODES check passes (a stiff driven spring needs more)
     guess : initial (psi, psi_dot) (default the spring's reference at t = 0, at rest)
     check_tol : the CVODES periodicity check [rad] that ``success`` requires
 
@@ -139,32 +140,36 @@ def tethered_pitch_response(params: FlyParams | None = None, options: ModelOptio
     if np.any(times < 0) or np.any(times >= T) or not np.all(np.isfinite(times)):
         raise FlycasError(f"times_ms: expected times in [0, {T:g}) ms (one period)")
     ode = tethered_pitch_ode(options)
-    tr = MultipleShooting(128, 8) if transcription is None else transcription
     if guess is None:
         guess = (pitch_reference(params, options)[0], 0.0)
-    sol = solve_periodic(ode, params.to_vector(), guess=np.asarray(guess, float), transcription=tr, solver=Newton(),
-                         error_estimate=False)
-    nan = np.full(len(times), np.nan)
-    if not sol.success:
-        return TetheredPitchResponse(False, times, nan, nan, T, float("nan"), sol.multipliers,
-                                     f"periodic solve failed: {sol.message}", sol)
-    # CVODES from the periodic state through the requested phases (sorted), then once round the period
-    order = np.argsort(times)
-    tau = times[order] / T
+    guess = np.asarray(guess, float)
     pv = np.concatenate([params.to_vector(), [T]])
-    x0 = np.asarray(sol.x0, float)
+    nan = np.full(len(times), np.nan)
+    for tr in ([transcription] if transcription is not None else [MultipleShooting(n, 8) for n in (128, 256, 512,
+                                                                                                  1024)]):
+        sol = solve_periodic(ode, params.to_vector(), guess=guess, transcription=tr, solver=Newton(),
+                             error_estimate=False)
+        if not sol.success:
+            return TetheredPitchResponse(False, times, nan, nan, T, float("nan"), sol.multipliers,
+                                         f"periodic solve failed: {sol.message}", sol)
+        x0 = np.asarray(sol.x0, float)
+        xT = _advance(options, x0, 0.0, 1.0, pv)
+        res = float(max(abs(xT[0] - x0[0]), T * abs(xT[1] - x0[1])))
+        if res <= check_tol:
+            break
+        guess = sol
+    # CVODES from the periodic state through the requested phases (in increasing order)
+    order = np.argsort(times)
     psi, psi_dot = np.empty(len(times)), np.empty(len(times))
     x, t_prev = x0, 0.0
-    for i, tk in zip(order, tau):
+    for i, tk in zip(order, times[order] / T):
         if tk > t_prev:
             x = _advance(options, x, t_prev, tk, pv)
             t_prev = tk
         psi[i], psi_dot[i] = x
-    xT = _advance(options, x0, 0.0, 1.0, pv)
-    res = float(max(abs(xT[0] - x0[0]), T * abs(xT[1] - x0[1])))
     ok = res <= check_tol
-    msg = (f"periodic response, CVODES periodicity check {res:.1e} rad" if ok else
-           f"rejected: CVODES periodicity check {res:.2e} rad > {check_tol:g} (refine the transcription)")
+    msg = (f"periodic response ({sol.transcription}), CVODES periodicity check {res:.1e} rad" if ok else
+           f"rejected: CVODES periodicity check {res:.2e} rad > {check_tol:g} ({sol.transcription}; refine it)")
     return TetheredPitchResponse(ok, times, psi, psi_dot, T, res, sol.multipliers, msg, sol)
 
 
@@ -187,21 +192,18 @@ def _advance(options, x, tau0, tau1, pv):
 
 def orbit_guess(params: FlyParams, options: ModelOptions, samples: int = 64) -> np.ndarray:
     """A cold-start guess for a free-flight orbit with the pitch a state: (samples, 6) states at uniform phase,
-    the body at rest and the wings on their tethered periodic response (falling back to the spring's reference
-    angle when that response is not found)."""
+    the body at rest and the wings on their tethered periodic response (or, when that is not found, on the
+    spring's reference psi_ref(t) at rest)."""
     _require_pitch(options)
     T = params.period
     times = np.arange(samples) * T / samples
-    try:
-        r = tethered_pitch_response(params, options, times_ms=times, check_tol=1e-6)
-        ok = r.success
-    except (FlycasError, RuntimeError):
-        ok = False
     S = np.zeros((samples, 6))
-    if ok:
+    r = tethered_pitch_response(params, options, times_ms=times, transcription=MultipleShooting(128, 8),
+                                check_tol=math.inf)
+    if r.solution is not None and r.solution.success:
         S[:, 4], S[:, 5] = r.psi, r.psi_dot
     else:
-        S[:, 4] = pitch_reference(params, options)[0]
+        S[:, 4:6] = [pitch_reference(params, options, t) for t in times]
     return S
 
 
@@ -272,3 +274,30 @@ def mode_labels(orbit, threshold: float = 0.5) -> tuple[str, ...]:
     W = np.abs(V / scale.reshape(-1, 1)) ** 2
     frac = W[4:].sum(axis=0) / W.sum(axis=0)
     return tuple(PITCH_MODE if f > threshold else BODY_MODE for f in frac)
+
+
+MINIMAL_3D_SCALE = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.02, 0.02, 0.02])
+"""Typical magnitudes of the 9 body coordinates of :data:`flycas.stability3d.MINIMAL_3D_NAMES` (m/s, rad, rad/ms),
+as :data:`flycas.phase.STATE_SCALE` for the longitudinal ones."""
+
+
+def mode_labels_3d(result, threshold: float = 0.5) -> tuple[str, ...]:
+    """Labels of the 3-D multipliers of :func:`flycas.stability3d.full_model_multipliers` (13 with the pitch states):
+    'wing pitch (symmetric)' or 'wing pitch (antisymmetric)' when more than ``threshold`` of the scaled
+    eigenvector lies on the wings' (psi, psi_dot) -- both wings alike or opposite --, else 'body'."""
+    V = np.asarray(result.eigenvectors)
+    n = V.shape[0]
+    if n == 9:
+        return (BODY_MODE,) * V.shape[1]
+    scale = np.concatenate([MINIMAL_3D_SCALE, np.tile(PITCH_STATE_SCALE, 2)])
+    W = np.abs(V / scale.reshape(-1, 1)) ** 2
+    frac = W[9:].sum(axis=0) / W.sum(axis=0)
+    out = []
+    for j, f in enumerate(frac):
+        if f <= threshold:
+            out.append(BODY_MODE)
+            continue
+        right, left = V[9:11, j], V[11:13, j]
+        sym = np.linalg.norm(right + left) >= np.linalg.norm(right - left)
+        out.append(f"{PITCH_MODE} ({'symmetric' if sym else 'antisymmetric'})")
+    return tuple(out)

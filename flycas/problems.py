@@ -77,6 +77,12 @@ Layout (every section optional except where a ``kind`` needs it)::
 
     [kinematics] / [aero] / [body] / [scale]   # model structure: see flycas.problem_sections
     family = "fourier"                  # wing kinematics: "paper" (default), "fourier" (orders = [...]), "measured"
+
+    [wing_pitch]                        # the wing-pitch joint (flycas.wing_pitch; docs/MODEL.md)
+    joint = "passive"                   # "prescribed" (default), "passive" (psi a state, torsional spring of
+                                        # [params] wing_pitch_stiffness_uNmm_rad, wing_pitch_rest_deg,
+                                        # wing_pitch_damping_uNmm_ms_rad) or "driven" (the rest angle follows psi(t))
+                                        # without [transcription] intervals: 64 (flycas.orbit.PITCH_TRANSCRIPTION)
 """
 
 from __future__ import annotations
@@ -92,7 +98,7 @@ from typing import Any, Callable, Mapping
 
 from .errors import FlycasError
 from .model import ModelOptions
-from .orbit import QUANTITIES, Condition, PeriodicProblem
+from .orbit import PITCH_TRANSCRIPTION, QUANTITIES, Condition, PeriodicProblem
 from .periodic import Collocation, Ipopt, MultipleShooting, Newton
 from .params import DESIGN_PARAMETERS, PARAM_NAMES, FlyParams, is_coefficient_name, is_design_parameter, spec
 from .control.actuators import ACTUATORS
@@ -102,6 +108,9 @@ from .control.controller import CONTROLLER_PARAMETERS, CONTROLLER_SPECS, Control
 __all__ = ["Problem", "load_problem", "parse_problem", "SCHEMA", "find_problem", "shipped_problems"]
 
 KINDS = ("orbit", "optimize", "sweep", "continue")
+
+_HINGE_PARAMETERS = ("wing_pitch_stiffness_uNmm_rad", "wing_pitch_rest_deg", "wing_pitch_damping_uNmm_ms_rad")
+"""[params] that act only with [wing_pitch] joint = 'passive' or 'driven' (so setting them otherwise is an error)."""
 
 
 @dataclass(frozen=True)
@@ -351,6 +360,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "actuator": Key(str, "what the controller moves", _one_of(*ACTUATORS)),
         **{sp.name: Key(NUMBER, f"{sp.doc} [{sp.unit}]", _controller_value(sp)) for sp in CONTROLLER_SPECS},
     },
+    "wing_pitch": {
+        "joint": Key(str, "the wing-pitch joint: 'prescribed' (psi(t) of [kinematics]), 'passive' (a torsional "
+                          "spring, [params] wing_pitch_*) or 'driven' (the spring's rest angle follows psi(t))",
+                     _one_of("prescribed", "passive", "driven"), required=True),
+    },
     "scale": {
         "factor": Key(NUMBER, "length scale factor s (masses x s^3)", _float_range(0.0, 1e4, open_lo=True),
                       required=True),
@@ -429,6 +443,10 @@ class Problem:
 
         where = f"{self.source}: --set "
         fly = {k: v for k, v in overrides.items() if not is_controller_parameter(k)}
+        hinge = sorted(k for k in fly if k in _HINGE_PARAMETERS)
+        if hinge and not self.model.pitch_state:
+            raise FlycasError(f"{where}{hinge[0]}: has no effect with the wing pitch prescribed (this problem has no "
+                              "[wing_pitch] joint = 'passive' or 'driven')")
         ctl = {k: v for k, v in overrides.items() if is_controller_parameter(k)}
         controller = self.controller
         if ctl:
@@ -515,12 +533,23 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
             raise FlycasError(f"{source}: [trim] {len(free)} free parameter(s) need as many conditions "
                               f"({' or '.join(QUANTITIES)}), got {len(conditions)}")
     # transcription
+    pitch = _validate_section(source, "wing_pitch", doc["wing_pitch"]) if "wing_pitch" in doc else {}
+    joint = pitch.get("joint", "prescribed")
+    hinge = sorted(k for k in ptab if k in _HINGE_PARAMETERS)
+    if hinge and joint == "prescribed":
+        raise FlycasError(f"{source}: [params] {hinge[0]} has no effect with the wing pitch prescribed; set "
+                          "[wing_pitch] joint = 'passive' or 'driven'")
+    if joint == "driven" and "wing_pitch_rest_deg" in ptab:
+        raise FlycasError(f"{source}: [params] wing_pitch_rest_deg has no effect with [wing_pitch] joint = 'driven' "
+                          "(its rest angle follows the kinematics' psi(t)); it applies to joint = 'passive'")
     tr = _validate_section(source, "transcription", doc.get("transcription", {}))
     method = tr.get("method", "shooting")
     if method == "shooting":
         bad = {"degree", "scheme"} & set(tr)
         if bad:
             raise FlycasError(f"{source}: [transcription] key {sorted(bad)[0]!r} applies to method = 'collocation'")
+        if joint != "prescribed" and "intervals" not in tr:  # the pitch reversals need a finer mesh
+            tr = {**tr, "intervals": PITCH_TRANSCRIPTION.intervals}
         transcription = MultipleShooting(**{k: tr[k] for k in ("intervals", "steps") if k in tr})
     else:
         if "steps" in tr:
@@ -582,9 +611,12 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
             raise FlycasError(f"{source}: [controller] applies to kind = 'orbit' or 'sweep', not {head['kind']!r}")
         ctl = _validate_section(source, "controller", doc["controller"])
         controller = Controller.from_dict(ctl, where=f"{source}: [controller] ")
+        if joint != "prescribed":
+            raise FlycasError(f"{source}: [controller] needs the wing pitch prescribed; controllers of a fly with "
+                              f"[wing_pitch] joint = {joint!r} are not implemented")
     fl = _validate_section(source, "floquet", doc.get("floquet", {}))
     mo = _validate_section(source, "model", doc.get("model", {}))
-    model = ModelOptions(**mo, kinematics=kinematics, coefficients=coefficients, body=body)
+    model = ModelOptions(**mo, kinematics=kinematics, coefficients=coefficients, body=body, wing_pitch=joint)
     problem = Problem(kind=head["kind"], source=source, description=head.get("description", ""), params=params,
                       free=free, conditions=conditions, transcription=transcription, solver=solver,
                       floquet_method=fl.get("method", "schur"), model=model, backend=backend,

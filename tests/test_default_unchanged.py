@@ -82,3 +82,19 @@ def test_body_aerodynamics_with_zero_coefficients_changes_nothing(body):
         x = np.array(row["x"])
         a, b = on.eval_rhs(x, row["t"], p), off.eval_rhs(x, row["t"], p)
         assert np.max(np.abs(a - b)) <= 1e-15 * max(1.0, np.max(np.abs(b)))
+
+
+def test_prescribed_wing_pitch_is_the_default_and_ignores_the_hinge(old_model):
+    """Issue 29: the wing-pitch joint defaults to 'prescribed', which is the same structure (the same memoised
+    model), and the hinge parameters it does not use change no bit of the right-hand sides or powers."""
+    explicit = ModelOptions(n_span=32, span_rule="midpoint", wing_pitch="prescribed")
+    assert explicit == OLD_QUADRATURE and FlyModel.build(explicit) is old_model
+    assert old_model.nx == 13 and old_model.ny == 6
+    p = FlyParams().with_values(wing_pitch_stiffness_uNmm_rad=250.0, wing_pitch_rest_deg=30.0,
+                                wing_pitch_damping_uNmm_ms_rad=7.0)
+    for row in REF["rhs"]:
+        x = np.array(row["x"])
+        assert [float(v) for v in old_model.eval_rhs(x, row["t"], p)] == row["dx"]
+        assert float(old_model.power(x, row["t"], p.to_vector())) == row["power"]
+    force = tethered_force(p, n_time=500, options=OLD_QUADRATURE).mean_force
+    assert [float(v) for v in force] == REF["tethered_force"]

@@ -258,3 +258,61 @@ def test_linear_frequency_with_full_aerodynamics_is_the_added_mass_one():
     omega_n = math.sqrt(prm.morphology.wing_pitch_stiffness / (I_p + I_a))
     lam = _tethered_jacobian(model, prm, prm.morphology.wing_pitch_rest)
     assert np.max(np.abs(np.abs(lam) - omega_n)) <= 1e-6 * omega_n
+
+
+# --- problem files ----------------------------------------------------------------------------------------------
+def _problem(text):
+    import tomllib
+
+    from flycas.problems import parse_problem
+
+    return parse_problem(tomllib.loads(text), source="p.toml")
+
+
+def test_problem_file_selects_the_joint_and_a_finer_default_mesh():
+    prob = _problem('kind = "orbit"\n[wing_pitch]\njoint = "passive"\n[params]\nwing_pitch_stiffness_uNmm_rad = 7.5\n')
+    assert prob.model.wing_pitch == wp.WingPitch("passive") and prob.model.pitch_state
+    assert prob.params.get("wing_pitch_stiffness_uNmm_rad") == 7.5
+    assert prob.transcription.intervals == 64
+    assert _problem('kind = "orbit"\n[wing_pitch]\njoint = "driven"\n[transcription]\nintervals = 30\n'
+                    ).transcription.intervals == 30
+    assert not _problem('kind = "orbit"\n').model.pitch_state
+    from flycas.problems import load_problem
+
+    shipped = load_problem("passive_hover")
+    assert shipped.model.wing_pitch.joint == "passive" and shipped.free == ("stroke_amplitude_deg",)
+
+
+@pytest.mark.parametrize("text, words", [
+    ('kind = "orbit"\n[params]\nwing_pitch_rest_deg = 80.0\n', "wing_pitch_rest_deg has no effect"),
+    ('kind = "orbit"\n[wing_pitch]\njoint = "driven"\n[params]\nwing_pitch_rest_deg = 80.0\n', "joint = 'passive'"),
+    ('kind = "orbit"\n[wing_pitch]\njoint = "springy"\n', "joint = 'springy': expected one of"),
+    ('kind = "orbit"\n[wing_pitch]\n', "missing required key 'joint'"),
+    ('kind = "orbit"\n[wing_pitch]\njoint = "passive"\n[controller]\nactuator = "stroke_mean"\n',
+     "needs the wing pitch prescribed"),
+])
+def test_problem_file_errors_name_the_key(text, words):
+    from flycas.errors import FlycasError
+
+    with pytest.raises(FlycasError, match=words):
+        _problem(text)
+
+
+def test_set_of_a_hinge_parameter_needs_a_pitch_joint():
+    from flycas.errors import FlycasError
+
+    with pytest.raises(FlycasError, match="has no effect with the wing pitch prescribed"):
+        _problem('kind = "orbit"\n').with_overrides({"wing_pitch_stiffness_uNmm_rad": 4.0})
+    assert _problem('kind = "orbit"\n[wing_pitch]\njoint = "passive"\n').with_overrides(
+        {"wing_pitch_stiffness_uNmm_rad": 4.0}).params.get("wing_pitch_stiffness_uNmm_rad") == 4.0
+
+
+def test_model_options_round_trip_and_bad_joint():
+    from dataclasses import asdict
+
+    from flycas.errors import FlycasError
+
+    o = ModelOptions(n_span=8, wing_pitch="driven")
+    assert ModelOptions(**asdict(o)) == o
+    with pytest.raises(FlycasError, match="wing_pitch joint = 'free'"):
+        ModelOptions(wing_pitch="free")
