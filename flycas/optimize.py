@@ -13,7 +13,8 @@ The paper scans h; this finds h* in one solve.
 Objectives: ``"max_vz"`` (mean climb speed), ``"min_A_b"`` (body-oscillation amplitude 2|Theta_1|, the Fourier
 coefficient evaluated on the transcription's samples, so that it is differentiable), ``"max_vz_fixed_power"``
 (mean climb speed with the mean mechanical power -- the joint couples times the relative wing rates, averaged on
-the transcription's samples -- held at its value for the initial design; :func:`mean_power`).
+the transcription's samples -- held at its value for the initial design; :func:`mean_power`), ``"min_power_hover"``
+(that mean power, minimised with hovering, mean v_z = 0, as a constraint).
 
 Sensitivities of the optimum to fixed parameters are computed by parametric continuation: the NLP is re-solved,
 warm-started, at p -/+ delta and central differences are taken (d objective*/dp and d z*/dp).
@@ -40,19 +41,19 @@ from .states import long_to_full
 
 __all__ = ["OBJECTIVES", "DesignResult", "optimize_design", "optimize_hinge", "continue_optimum", "mean_power"]
 
-OBJECTIVES = ("max_vz", "min_A_b", "max_vz_fixed_power")
+OBJECTIVES = ("max_vz", "min_A_b", "max_vz_fixed_power", "min_power_hover")
 
-_OBJ_SCALE = {"max_vz": 0.1, "min_A_b": 0.01, "max_vz_fixed_power": 0.1}
+_OBJ_SCALE = {"max_vz": 0.1, "min_A_b": 0.01, "max_vz_fixed_power": 0.1, "min_power_hover": 0.01}
 
 
 def _mean_power_expr(disc, w, p, model_options):
     """Mean mechanical power over the period (sum tau_c . w_r of both joints), from the transcription's samples."""
     model = FlyModel.build(model_options)
     T = disc.ode.period_function(p)
-    S = disc.dense(w, p, T)  # ns x n: (v_x, v_z, theta, w_y)
+    S = disc.dense(w, p, T)  # ns x n: (v_x, v_z, theta, w_y) (+ psi, psi_dot with the wing pitch a state)
     n = len(disc.dense_tau)
-    ys = ca.vertcat(ca.DM.zeros(2, n), S[2, :], S[0, :], S[1, :], S[3, :])
-    y = ca.MX.sym("y", 6)
+    ys = ca.vertcat(ca.DM.zeros(2, n), S[2, :], S[0, :], S[1, :], S[3, :], S[4:, :])
+    y = ca.MX.sym("y", model.ny)
     t = ca.MX.sym("t")
     pp = ca.MX.sym("p", model.n_p)
     pw = ca.Function("power_long", [y, t, pp], [model.power(long_to_full(y), t, pp)])
@@ -152,7 +153,12 @@ class _DesignNLP:
             # the mean power is held at its value for the parameters given (an extra equality, target in p_aux)
             g = ca.vertcat(g, _mean_power_expr(disc, w, p, model_options) / ca.fabs(paux[0]) - 1.0)
             self.n_extra = 1
-        if objective in ("max_vz", "max_vz_fixed_power"):
+        if objective == "min_power_hover":
+            # hovering is a constraint (mean v_z = 0, in units of 0.1 m/s); the mean joint power the objective
+            g = ca.vertcat(g, disc.averages(w, p, T)[ode.average_names.index("mean_vz")] / 0.1)
+            self.n_extra = 1
+            f = _mean_power_expr(disc, w, p, model_options) / _OBJ_SCALE[objective]
+        elif objective in ("max_vz", "max_vz_fixed_power"):
             f = -disc.averages(w, p, T)[ode.average_names.index("mean_vz")] / _OBJ_SCALE[objective]
         elif objective == "min_A_b":
             S = disc.dense(w, p, T)  # ns x n samples
@@ -200,7 +206,9 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
     params : values of all parameters (design parameters: initial guesses)
     design : user-facing names of the design parameters (default: the hinge height)
     bounds : {name: (lo, hi)} in user units; default for the hinge height [-2, 8] mm, else the parameter's range
-    objective : 'max_vz' or 'min_A_b'
+    objective : 'max_vz', 'min_A_b', 'max_vz_fixed_power' or 'min_power_hover' (the mean joint power with
+        mean v_z = 0 a constraint: include a parameter that trims the flight, e.g. the stroke amplitude, in
+        ``design``; e.g. the passive hinge's stiffness that hovers at least power, issue 29)
     transcription : MultipleShooting (default) or Collocation
     guess : a PeriodicOrbit (warm start) or None (a periodic orbit at ``params`` is solved first)
     backend : 'c' or 'vm' (default: c when a compiler exists)
@@ -280,7 +288,7 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
         design_vals = {n: orbit.params.get(n) for n in design}
     except ValueError:
         design_vals = {n: float("nan") for n in design}
-    value = orbit.A_b_deg if objective == "min_A_b" else orbit.mean_vz
+    value = _objective_value(orbit, objective)
     success = bool(converged and orbit.success)
     message = f"{status}; {orbit.message}" if not success else f"{status}: optimum found"
     at_bound = [n for n in design if min(abs(design_vals[n] - bnds[n][0]), abs(design_vals[n] - bnds[n][1]))
@@ -309,11 +317,23 @@ def _sensitivity(res: DesignResult, name: str, step, design, bnds, objective, tr
         if not r.success:
             return {f"d{objective}/d{name}": float("nan")}
         vals.append(r)
-    q = "A_b_deg" if objective == "min_A_b" else "mean_vz"  # the quantity the objective optimises
-    out = {f"d{q}/d{name}": (getattr(vals[0].orbit, q) - getattr(vals[1].orbit, q)) / (2 * d)}
+    q = _OBJECTIVE_QUANTITY.get(objective, "mean_vz")  # the quantity the objective optimises
+    out = {f"d{q}/d{name}": (vals[0].objective_value - vals[1].objective_value) / (2 * d)}
     for n in design:
         out[f"d{n}/d{name}"] = (vals[0].design[n] - vals[1].design[n]) / (2 * d)
     return out
+
+
+_OBJECTIVE_QUANTITY = {"min_A_b": "A_b_deg", "min_power_hover": "mean_joint_power_mW"}
+
+
+def _objective_value(orbit, objective: str) -> float:
+    """What the objective optimises, at an orbit: A_b [deg], the mean joint power [mW] or mean v_z [m/s]."""
+    if objective == "min_A_b":
+        return float(orbit.A_b_deg)
+    if objective == "min_power_hover":
+        return float(orbit.energetics["mean_joint_power_mW"])
+    return float(orbit.mean_vz)
 
 
 def optimize_hinge(params: FlyParams | None = None, **kw) -> DesignResult:

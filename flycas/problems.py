@@ -303,8 +303,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "backend": Key(str, "'c' (compiled dynamics) or 'vm' (CasADi virtual machine)", _one_of("c", "vm")),
     },
     "optimize": {
-        "objective": Key(str, "'max_vz', 'min_A_b' or 'max_vz_fixed_power'",
-                         _one_of("max_vz", "min_A_b", "max_vz_fixed_power")),
+        "objective": Key(str, "'max_vz', 'min_A_b', 'max_vz_fixed_power' or 'min_power_hover'",
+                         _one_of("max_vz", "min_A_b", "max_vz_fixed_power", "min_power_hover")),
         "design": Key(list, "design parameters (default: hinge_height_mm)", _free_list),
         "bounds": Key(dict, "bounds per design parameter, e.g. { hinge_height_mm = [-2, 8] }", _bounds_table),
         "sensitivities": Key(list, "fixed parameters for d(optimum)/dp by continuation", _param_list),
