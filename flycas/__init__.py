@@ -18,6 +18,7 @@ WangCoefficients, DickinsonCoefficients,
 ExpressionCoefficients                                 force-coefficient models
 BodyAero, Surface                                      body drag and attached surfaces
 scale_params, check_plausibility                       geometric scaling, validity warnings
+WingPitch, tethered_pitch_response, pitch_response     wing pitch as a degree of freedom: passive or driven hinges
 """
 
 from .version import __version__  # noqa: E402
@@ -39,6 +40,8 @@ from .coefficients import DickinsonCoefficients, ExpressionCoefficients, WangCoe
 from .body_aero import BodyAero, Surface  # noqa: E402
 from .scaling import scale_params  # noqa: E402
 from .plausibility import check_plausibility  # noqa: E402
+from .wing_pitch import WingPitch  # noqa: E402
+from .pitch_analysis import pitch_response, tethered_pitch_response  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -82,4 +85,7 @@ __all__ = [
     "Surface",
     "scale_params",
     "check_plausibility",
+    "WingPitch",
+    "tethered_pitch_response",
+    "pitch_response",
 ]

@@ -382,12 +382,13 @@ def _energetics_lines(orbit) -> list[str]:
            f"(positive part; mean {e['mean_inertial_power_mW'] * 1e3:+.1e} uW)",
            f"  cost of transport {'undefined (hover)' if cot is None else f'{cot:.4g}'}"]
     if "mean_pitch_power_mW" in e:  # the wing pitch a state: the pitch axis (flycas.energetics)
-        out.append(f"  pitch axis: mean power {e['mean_pitch_power_mW'] * 1e3:+.4f} uW = aerodynamic "
-                   f"{e['mean_pitch_aero_power_mW'] * 1e3:+.4f} (added mass {e['mean_pitch_added_mass_power_mW'] * 1e3:+.4f})"
-                   f" + inertial {e['mean_pitch_inertial_power_mW'] * 1e3:+.4f} + gravity "
-                   f"{e['mean_pitch_gravity_power_mW'] * 1e3:+.4f} uW; stroke actuators "
-                   f"{e['mean_stroke_power_mW'] * 1e3:.4f} uW, pitch actuator {e['mean_pitch_actuator_power_mW'] * 1e3:.4f}"
-                   f" uW, damper {e['mean_pitch_damping_power_mW'] * 1e3:.4f} uW, spring energy up to "
+        uw = {k: 1e3 * v for k, v in e.items() if k.endswith("_mW")}
+        out.append(f"  pitch axis: mean power {uw['mean_pitch_power_mW']:+.4f} uW = aerodynamic "
+                   f"{uw['mean_pitch_aero_power_mW']:+.4f} (added mass {uw['mean_pitch_added_mass_power_mW']:+.4f}) + "
+                   f"inertial {uw['mean_pitch_inertial_power_mW']:+.4f} + gravity "
+                   f"{uw['mean_pitch_gravity_power_mW']:+.4f} uW; stroke actuators {uw['mean_stroke_power_mW']:.4f} "
+                   f"uW, pitch actuator {uw['mean_pitch_actuator_power_mW']:.4f} uW, damper "
+                   f"{uw['mean_pitch_damping_power_mW']:.4f} uW, spring energy up to "
                    f"{e['max_spring_energy_uJ'] * 1e3:.4f} nJ")
     out += [f"  warning (plausibility): {m}" for m in orbit.plausibility]
     return out

@@ -5,9 +5,10 @@ orbit (amplitude, mean, phase against the stroke) and which Floquet modes are wi
 * :func:`pitch_inertia`, :func:`pitch_natural_frequency_hz`, :func:`stiffness_for_frequency` -- I_pitch =
   m_w (b^2 + t^2)/5 + m_w s_y^2 and I_added = m44 + m33 s_y^2; the natural frequency sqrt(k/I)/(2 pi).
 * :func:`tethered_pitch_response` -- the T-periodic pitch response of the (right) wing on the body held upright at
-  rest (a_b = beta_b = 0): a 2-state forced ODE (:func:`tethered_pitch_ode`) solved by :func:`flycas.periodic.
-  solve_periodic`, then sampled by an independent CVODES integration from the periodic state (the check that it is
-  periodic).  The independent NumPy/SciPy implementation ``tests/independent/passive_pitch.py`` computes the same.
+  rest (a_b = beta_b = 0): a 2-state forced ODE (:func:`tethered_pitch_ode`) solved by
+  :func:`flycas.periodic.solve_periodic`, then sampled by an independent CVODES integration from the periodic state
+  (the check that it is periodic).  The independent NumPy/SciPy implementation ``tests/independent/passive_pitch.py``
+  computes the same.
 * :func:`pitch_response` -- of a free-flight orbit with the pitch a state: the pitch's mean, amplitude (half its
   peak-to-peak), first-harmonic amplitude, and its phase relative to the stroke, delta_psi = arg Phi_1 - arg Psi_1
   (the paper's wing_pitch_phase_deg of the same first harmonic; rotation leads the stroke reversal by
@@ -34,7 +35,7 @@ from .phase import FIELD_NAMES, PITCH_STATE_SCALE, STATE_SCALE, fly_ode
 
 __all__ = ["pitch_inertia", "pitch_natural_frequency_hz", "stiffness_for_frequency", "tethered_pitch_ode",
            "TetheredPitchResponse", "tethered_pitch_response", "orbit_guess", "pitch_response",
-           "mode_labels", "mode_labels_3d", "PITCH_MODE", "BODY_MODE"]
+           "pitch_phase_deg", "pitch_fractions", "mode_labels", "mode_labels_3d", "PITCH_MODE", "BODY_MODE"]
 
 PITCH_MODE = "wing pitch"
 BODY_MODE = "body"
@@ -233,6 +234,15 @@ def _peak(x: np.ndarray, largest: bool) -> float:
     return float(b - 0.125 * (c - a) ** 2 / den) if den != 0 else float(b)
 
 
+def pitch_phase_deg(psi: np.ndarray, phi: np.ndarray) -> float:
+    """delta_psi = arg Phi_1 - arg Psi_1 [deg] in (-180, 180] from uniform samples of one period of psi and phi:
+    the paper's ``wing_pitch_phase_deg`` of the first harmonic (72.4 deg for eq 2.19 itself)."""
+    d = math.degrees(np.angle(_first_harmonic(np.asarray(phi, float))) - np.angle(_first_harmonic(np.asarray(psi,
+                                                                                                            float))))
+    d = (d + 180.0) % 360.0 - 180.0
+    return 180.0 if d == -180.0 else d
+
+
 def pitch_response(orbit, samples: int = 720) -> dict:
     """The wing pitch of a periodic orbit with the pitch a state (module docstring).
 
@@ -250,11 +260,8 @@ def pitch_response(orbit, samples: int = 720) -> dict:
     phi = np.asarray(model.wing_angles.map(len(tau))(T * tau.reshape(1, -1),
                                                      np.tile(orbit.params.to_vector().reshape(-1, 1),
                                                              (1, len(tau))))[0]).ravel()
-    Ps, Ph = _first_harmonic(psi), _first_harmonic(phi)
-    dpsi = math.degrees(np.angle(Ph) - np.angle(Ps))
-    dpsi = (dpsi + 180.0) % 360.0 - 180.0
-    if dpsi == -180.0:
-        dpsi = 180.0
+    Ps = _first_harmonic(psi)
+    dpsi = pitch_phase_deg(psi, phi)
     hi, lo = _peak(psi, True), _peak(psi, False)
     return {"psi_mean_deg": math.degrees(float(np.mean(psi))), "psi_amplitude_deg": math.degrees(0.5 * (hi - lo)),
             "psi_max_deg": math.degrees(hi), "psi_min_deg": math.degrees(lo),
@@ -262,18 +269,24 @@ def pitch_response(orbit, samples: int = 720) -> dict:
             "rotation_lead_deg": 90.0 - dpsi}
 
 
-def mode_labels(orbit, threshold: float = 0.5) -> tuple[str, ...]:
-    """'wing pitch' or 'body' per Floquet multiplier of ``orbit`` (in its order): a mode is a wing-pitch mode when
-    more than ``threshold`` of its eigenvector's scaled norm lies on (psi, psi_dot) (scales
-    :data:`flycas.phase.STATE_SCALE`, :data:`~flycas.phase.PITCH_STATE_SCALE`).  All 'body' for prescribed pitch."""
+def pitch_fractions(orbit) -> np.ndarray:
+    """Per Floquet multiplier of ``orbit`` (in its order), the fraction of its eigenvector's scaled squared norm on
+    (psi, psi_dot) (scales :data:`flycas.phase.STATE_SCALE`, :data:`~flycas.phase.PITCH_STATE_SCALE`); zeros for
+    prescribed pitch."""
     V = np.asarray(orbit.eigenvectors)
     n = V.shape[0]
     if n == 4:
-        return (BODY_MODE,) * V.shape[1]
+        return np.zeros(V.shape[1])
     scale = np.concatenate([STATE_SCALE, PITCH_STATE_SCALE])[:n]
     W = np.abs(V / scale.reshape(-1, 1)) ** 2
-    frac = W[4:].sum(axis=0) / W.sum(axis=0)
-    return tuple(PITCH_MODE if f > threshold else BODY_MODE for f in frac)
+    return W[4:].sum(axis=0) / W.sum(axis=0)
+
+
+def mode_labels(orbit, threshold: float = 0.5) -> tuple[str, ...]:
+    """'wing pitch' or 'body' per Floquet multiplier of ``orbit`` (in its order): a mode is a wing-pitch mode when
+    more than ``threshold`` of its eigenvector lies on (psi, psi_dot) (:func:`pitch_fractions`); modes that share
+    body and pitch motion evenly are 'body'.  All 'body' for prescribed pitch."""
+    return tuple(PITCH_MODE if f > threshold else BODY_MODE for f in pitch_fractions(orbit))
 
 
 MINIMAL_3D_SCALE = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.02, 0.02, 0.02])

@@ -377,6 +377,80 @@ if path.is_file():
 else:
     print("run benchmarks/control_study.py to produce", path)"""),
     ],
+    "09_passive_pitch.ipynb": [
+        ("md", """# 9. Wing pitch as a degree of freedom: a passive torsional hinge (issue 29)
+
+In the paper the wing pitch ψ(t) is prescribed. Here each wing pitches on a torsional spring in its hinge
+(stiffness k, rest angle ψ₀, optional damping), driven only by its inertia and the air, while the stroke stays
+prescribed (`ModelOptions(wing_pitch="passive")`; problem files `[wing_pitch] joint = "passive"`; the derivation is
+in `docs/MODEL.md`, "Wing pitch as a degree of freedom"). The full-resolution studies are
+`benchmarks/passive_pitch_study.py` (docs/results.md); here the same computations run in quick mode."""),
+        ("code", SETUP),
+        ("code", """from flycas import FlyParams, ModelOptions
+from flycas.pitch_analysis import (pitch_inertia, pitch_natural_frequency_hz, stiffness_for_frequency,
+                                   tethered_pitch_response)
+params = FlyParams().with_values(wing_pitch_stiffness_uNmm_rad=6.0)
+I_pitch, I_added = pitch_inertia(params)
+print(f"I_pitch = {I_pitch:.4g} mg mm^2, added inertia of the air {I_added:.4g} mg mm^2")
+print(f"natural frequency at k = 6 uN mm/rad: {pitch_natural_frequency_hz(params):.1f} Hz "
+      f"({pitch_natural_frequency_hz(params, added_mass=False):.1f} Hz in vacuum); "
+      f"k for 500 Hz: {stiffness_for_frequency(params, 500.0):.3f} uN mm/rad")"""),
+        ("md", """**The wing on a tethered body.** The body held upright at rest, the stroke prescribed: the wing settles on a
+periodic pitch response (an independent NumPy/SciPy implementation written from MODEL.md alone agrees with it to
+better than 1e-6 rad, `tests/test_passive_pitch_independent.py`)."""),
+        ("code", """import casadi as ca
+from flycas.model import FlyModel
+passive = ModelOptions(wing_pitch="passive")
+model = FlyModel.build(ModelOptions())
+ts = np.linspace(0, params.period, 200, endpoint=False)
+fig, ax = plt.subplots(figsize=(5.5, 3.2))
+psi_paper = [float(model.wing_angles(t, params.to_vector())[2]) for t in ts]
+ax.plot(ts / params.period, np.degrees(psi_paper), "k", label="prescribed (paper)")
+for k in ((6.0,) if QUICK else (3.0, 6.0, 12.0)):
+    r = tethered_pitch_response(params.with_values(wing_pitch_stiffness_uNmm_rad=k), passive, times_ms=ts)
+    print(f"k = {k}: {r.message}; multipliers {np.round(r.multipliers, 4)}")
+    ax.plot(ts / params.period, np.degrees(r.psi), label=f"passive, k = {k} uN mm/rad")
+ax.set_xlabel("t / T"); ax.set_ylabel("wing pitch (deg)"); ax.legend(fontsize=8); plt.show()"""),
+        ("md", """**Free hovering flight with passive wings.** The shipped problem `passive_hover` trims the stroke amplitude
+for zero mean climb; the orbit has six Floquet multipliers, two of them the wing-pitch modes (labelled from their
+eigenvectors), and its energetics split the power about the pitch axis by origin."""),
+        ("code", """from flycas.problems import load_problem
+from flycas.orbit import solve_orbit
+from flycas.pitch_analysis import mode_labels, pitch_response
+prob = load_problem("passive_hover")
+hover = solve_orbit(prob.periodic_problem(), prob.transcription, prob.solver)
+print(hover.message)
+print("stroke amplitude to hover:", round(hover.params.get("stroke_amplitude_deg"), 4), "deg")
+for m, lab in zip(hover.multipliers, mode_labels(hover)):
+    print(f"  mu = {m:.5f}  |mu| = {abs(m):.5f}  ({lab})")
+print({k: round(v, 3) for k, v in pitch_response(hover).items()})
+e = hover.energetics
+print({k: f"{1e3 * v:+.4f} uW" for k, v in e.items() if k.startswith("mean_pitch") or k == "mean_stroke_power_mW"})"""),
+        ("md", """**Bergou, Xu & Wang's question for the paper's fly.** With the pitch prescribed, the hinge must deliver the
+couple Q_ψ about the pitch axis; its mean power, split into aerodynamic (of which added mass) and inertial parts,
+says whether pitch reversal could be passive (negative: the wing's loads deliver the energy)."""),
+        ("code", """from flycas.orbit import PeriodicProblem, Condition
+from flycas.energetics import orbit_pitch_energetics
+presc = solve_orbit(PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),)))
+pe = orbit_pitch_energetics(presc)
+for k in ("mean_pitch_power_mW", "mean_pitch_aero_power_mW", "mean_pitch_added_mass_power_mW",
+          "mean_pitch_inertial_power_mW", "mean_pitch_gravity_power_mW"):
+    print(f"{k:34s} {1e3 * pe[k]:+.4f} uW")
+print("prescribed hover multipliers:", np.round(presc.multipliers, 5))"""),
+        ("md", """**Along the hinge stiffness.** Stiffer hinges pitch less, so the fly needs a different stroke amplitude to
+hover; continuation in k with the amplitude trimmed (`flycas.branches`, or a sweep of warm-started trims)."""),
+        ("code", """rows, prev = [], hover
+for k in ((5.5, 6.5) if QUICK else (3.0, 4.0, 6.0, 9.0, 14.0, 20.0)):
+    o = solve_orbit(PeriodicProblem(prev.params.with_values(wing_pitch_stiffness_uNmm_rad=k), prob.free,
+                                    prob.conditions, prob.model), prob.transcription, "newton", guess=prev)
+    r = pitch_response(o)
+    rows.append((k, o.params.get("stroke_amplitude_deg"), r["psi_amplitude_deg"], r["rotation_lead_deg"],
+                 o.max_abs_multiplier))
+    prev = o
+for row in rows:
+    print("k = %5.2f uN mm/rad: hover at %.3f deg, pitch amplitude %.3f deg, rotation lead %.2f deg, max|mu| %.4f"
+          % row)"""),
+    ],
 }
 
 

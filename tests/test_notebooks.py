@@ -9,10 +9,10 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((pathlib.Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 
-def test_all_eight_notebooks_present():
+def test_all_nine_notebooks_present():
     assert [p.name for p in NOTEBOOKS] == ["01_model.ipynb", "02_stability.ipynb", "03_hinge_sweep.ipynb",
                                            "04_optimal_hinge.ipynb", "05_reduced_model.ipynb", "06_speed.ipynb",
-                                           "07_continuation.ipynb", "07_control.ipynb"]
+                                           "07_continuation.ipynb", "07_control.ipynb", "09_passive_pitch.ipynb"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)

@@ -134,7 +134,8 @@ def _energy_rate(model):
     pw = dict(zip(model.pitch_power.name_out(), model.pitch_power(x, t, p)))
     ps = dict(zip(model.power_split.name_out(), model.power_split(x, t, p)))
     supplied = pw["P_stroke"] + pw["P_actuator"] - ps["P_aero"] - ps["P_body_aero"] - pw["P_damping"]
-    return ca.Function("dE", [x, t, p], [dE, supplied, ps["P_joint"], ps["P_inertial"] + ps["P_gravity"] + pw["P_spring"]])
+    rates = ps["P_inertial"] + ps["P_gravity"] + pw["P_spring"]
+    return ca.Function("dE", [x, t, p], [dE, supplied, ps["P_joint"], rates])
 
 
 @pytest.mark.parametrize("aero", [False, True])
@@ -316,3 +317,31 @@ def test_model_options_round_trip_and_bad_joint():
     assert ModelOptions(**asdict(o)) == o
     with pytest.raises(FlycasError, match="wing_pitch joint = 'free'"):
         ModelOptions(wing_pitch="free")
+
+
+def test_pitch_phase_of_the_papers_waveform_is_its_phase_parameter():
+    """delta_psi = arg Phi_1 - arg Psi_1 of eq 2.19 against eq 2.17 is the paper's wing_pitch_phase_deg (the first
+    harmonic of tanh(C sin(wt - d)) has phase -d - 90 deg, that of asin(K sin wt) -90 deg), whatever C and K."""
+    from flycas.pitch_analysis import pitch_phase_deg
+
+    model = FlyModel.build(ModelOptions(aero=False))
+    for d, C, K in ((72.4, 2.4, 0.7), (100.0, 0.5, 0.2), (-30.0, 5.0, 0.95)):
+        prm = FlyParams().with_values(wing_pitch_phase_deg=d, wing_pitch_shape_C=C, stroke_shape_K=K)
+        ts = np.arange(256) * prm.period / 256
+        ang = np.array([[float(v) for v in model.wing_angles(t, prm.to_vector())] for t in ts])
+        assert pitch_phase_deg(ang[:, 2], ang[:, 0]) == pytest.approx(d, abs=1e-9)
+
+
+def test_added_mass_part_of_the_pitch_torque():
+    """With the blade-element coefficients zero, the aerodynamic pitch torque is the added mass's alone:
+    Q_aero = Q_added_mass at random states (and the split adds up to the hinge's couple)."""
+    model = FlyModel.build(ModelOptions(n_span=8, wing_pitch="passive"))
+    rng = np.random.default_rng(8)
+    for _ in range(5):
+        prm = pitch_params(rng).with_values(C_T=0.0, C_R=0.0, drag_A=0.0, drag_B=0.0)
+        x, t = pitch_state(rng), rng.uniform(0, 5)
+        Q = dict(zip(model.pitch_torques.name_out(), (np.asarray(v).ravel() for v in
+                                                       model.pitch_torques(x, t, prm.to_vector()))))
+        assert np.max(np.abs(Q["Q_added_mass"])) > 1e-6
+        assert np.allclose(Q["Q_aero"], Q["Q_added_mass"], rtol=1e-12, atol=1e-18)
+        assert np.allclose(Q["Q_inertial"] + Q["Q_aero"] + Q["Q_gravity"], Q["Q_hinge"], rtol=1e-12, atol=1e-18)

@@ -186,3 +186,17 @@ def test_min_power_hover_objective_is_the_hover_trim():
     assert abs(r.design["stroke_amplitude_deg"] - trim.params.get("stroke_amplitude_deg")) <= 1e-6
     assert r.objective_value == pytest.approx(trim.energetics["mean_joint_power_mW"], rel=1e-6)
     assert abs(r.orbit.mean_vz) <= 1e-9
+
+
+def test_orbit_file_round_trip_names_the_pitch_states(passive_orbit, tmp_path):
+    from flycas.orbit import PeriodicOrbit
+
+    d = passive_orbit.to_dict()
+    assert d["s0_names"][4:] == ["psi", "psi_dot"] and d["s0_units"][4:] == ["rad", "rad/ms"]
+    assert d["state_names"][6:] == ["psi", "psi_dot"] and len(d["states"][0]) == 8
+    assert d["model"]["wing_pitch"] == {"joint": "passive"}
+    passive_orbit.save(tmp_path / "o.json")
+    back = PeriodicOrbit.load(tmp_path / "o.json")
+    assert back.pitch_state and back.model_options == PASSIVE
+    assert np.array_equal(back.s0, passive_orbit.s0) and np.array_equal(back.multipliers, passive_orbit.multipliers)
+    assert back.energetics["mean_stroke_power_mW"] == passive_orbit.energetics["mean_stroke_power_mW"]

@@ -189,6 +189,9 @@ def controlled_orbit(orbit: PeriodicOrbit, controller: Controller, steps: int | 
     """
     if isinstance(orbit, ControlledOrbit):
         raise FlycasError("controlled_orbit needs the open-loop orbit, got a ControlledOrbit")
+    if len(orbit.s0) != 4:
+        raise FlycasError("controlled_orbit needs the wing pitch prescribed; controllers of a fly whose wing pitch is "
+                          "a state (flycas.wing_pitch) are not implemented")
     law = controller.law()
     base = {f: getattr(orbit, f) for f in PeriodicOrbit.__dataclass_fields__}
     mu_open = np.asarray(orbit.multipliers)
