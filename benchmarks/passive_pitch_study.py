@@ -1,7 +1,11 @@
 """Issue 29: wing pitch as a degree of freedom -- the studies of docs/results.md, "Passive wing pitch".
 
-    python benchmarks/passive_pitch_study.py      # writes docs/data/passive_pitch_study.json and
-                                                  # docs/figures/passive_pitch_*.png (compiled backend; ~10-20 min)
+    python benchmarks/passive_pitch_study.py           # writes docs/data/passive_pitch_study.json and
+                                                       # docs/figures/passive_pitch_*.png (compiled backend)
+    python benchmarks/passive_pitch_study.py --report  # the results page's tables from that file
+    python benchmarks/passive_pitch_study.py --figures # the figures again from that file (two orbits re-solved)
+    python benchmarks/passive_pitch_study.py --refine  # its k rows again by trims chained in k, then the figures
+    python benchmarks/passive_pitch_study.py --first-harmonic  # the hinge matching the paper's first harmonic
 
 1. Bergou, Xu & Wang's (2007) question for the paper's fly: the mean power about the pitch axis of the
    prescribed-pitch hover, split into aerodynamic (of which added mass), inertial and gravitational parts.
@@ -43,8 +47,9 @@ from flycas.states import long_to_full
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PRESCRIBED = ModelOptions()
 PASSIVE = ModelOptions(wing_pitch="passive")
-MESH = PITCH_TRANSCRIPTION            # 64 x 8 RK4 steps
-FINE = MultipleShooting(128, 8)
+BRANCH_MESH = PITCH_TRANSCRIPTION     # 64 x 8 RK4 steps: the continuation along k (every point checked)
+MESH = MultipleShooting(96, 8)        # the reported orbits: at stroke amplitudes above 90 deg 64 x 8 misses the
+FINE = MultipleShooting(192, 8)       # 1e-7 periodicity check; the fine mesh's difference is the error estimate
 HOVER = (("stroke_amplitude_deg",), (Condition("mean_vz", 0.0),))
 PAPER_AMPLITUDE_DEG = FlyParams().get("wing_pitch_amplitude_deg")
 
@@ -101,7 +106,8 @@ def bergou(o_presc):
     pv = o_presc.params.to_vector()
     X = np.array([np.asarray(long_to_full(y)).ravel() for y in o_presc.states])
     n = len(o_presc.t)
-    P = np.asarray(model.pitch_power.map(n)(X.T, o_presc.t.reshape(1, -1), np.tile(pv.reshape(-1, 1), (1, n))))
+    P = [np.asarray(v).ravel() for v in
+         model.pitch_power.map(n)(X.T, o_presc.t.reshape(1, -1), np.tile(pv.reshape(-1, 1), (1, n)))]
     series = {k: P[i].tolist() for i, k in enumerate(model.pitch_power.name_out())}
     series["t_ms"] = o_presc.t.tolist()
     return e, series
@@ -111,11 +117,39 @@ def k_branch(start, stop):
     """The passive hover continued in k from the orbit ``start`` to ``stop`` (pseudo-arclength, stroke amplitude
     trimmed; :mod:`flycas.branches`), as checked orbits."""
     spec = ContinuationSpec("wing_pitch_stiffness_uNmm_rad", stop, start.params, free=HOVER[0], conditions=HOVER[1],
-                            max_steps=300, transcription=MESH, model=PASSIVE)
+                            max_steps=300, transcription=BRANCH_MESH, model=PASSIVE)
     res = run_continuation(spec)
     log(f"  continuation to k = {stop}: {res.message}")
     prob = PeriodicProblem(start.params, *HOVER, PASSIVE)
-    return [orbit_from_solution(prob, sol) for sol in res.branch.points], res.message
+    # (the bifurcations by hand: ContinuationResult.to_dict raises if a free parameter left its range on the branch)
+    bifs = [{"kind": b.kind, "k": b.solution.params["wing_pitch_stiffness"] / 1e-3,
+             "stroke_amplitude_deg": math.degrees(b.solution.params["stroke_amplitude"]),
+             "critical": cplx(b.critical), "multipliers": cplx(b.multipliers)}
+            for b in (res.branch.bifurcations if res.branch is not None else [])]
+    orbits = []
+    for sol in res.branch.points:
+        try:
+            orbits.append(orbit_from_solution(prob, sol))
+        except ValueError as err:  # a point whose trimmed amplitude left its range: not an orbit of the model
+            log(f"  skipped a branch point: {err}")
+    return orbits, res.message, bifs
+
+
+def k_grid(branch, n):
+    """Hover trims on MESH at n stiffnesses log-spaced over the branch's range, each warm-started from the nearest
+    branch point (the branch's own mesh misses the periodicity check at stroke amplitudes above ~95 deg)."""
+    ks = np.geomspace(branch[0].params.get("wing_pitch_stiffness_uNmm_rad"),
+                      branch[-1].params.get("wing_pitch_stiffness_uNmm_rad"), n)
+    kb = np.array([o.params.get("wing_pitch_stiffness_uNmm_rad") for o in branch])
+    out = []
+    for k in ks:
+        near = branch[int(np.argmin(np.abs(np.log(kb / k))))]
+        try:
+            out.append(hover(near.params.with_values(wing_pitch_stiffness_uNmm_rad=float(k)), PASSIVE, MESH,
+                             guess=near.s0))
+        except RuntimeError as err:
+            log(f"  k = {k:.4g}: {str(err)[-200:]}")
+    return out
 
 
 def k_row(o):
@@ -127,6 +161,7 @@ def k_row(o):
             "periodicity_residual": o.periodicity_residual,
             "stroke_amplitude_deg": o.params.get("stroke_amplitude_deg"),
             "psi_amplitude_deg": r["psi_amplitude_deg"], "rotation_lead_deg": r["rotation_lead_deg"],
+            "psi_first_harmonic_deg": r["psi_first_harmonic_deg"],
             "delta_psi_deg": r["delta_psi_deg"], "max_abs_multiplier": o.max_abs_multiplier,
             "max_abs_pitch_multiplier": float(max(abs(m) for m in pitch_mu)),
             "pitch_fraction_of_pitch_modes": float(min(np.sort(frac)[-2:])),
@@ -221,15 +256,22 @@ def figures(out, k_rows, series, o_presc, o53):
     axs[1, 1].axhline(1e3 * out["prescribed_hover"]["mean_joint_power_mW"], color="k", ls=":", lw=0.8)
     axs[1, 1].set_ylabel("mean hover power [uW]")
     axs[1, 1].legend(fontsize=8)
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    for a in axs.ravel():
+        a.set_xticks([2, 3, 5, 10, 20, 40])
+        a.xaxis.set_major_formatter(ScalarFormatter())
+        a.xaxis.set_minor_formatter(NullFormatter())
+        a.axvline(out["passive_53"]["k_uNmm_rad"], color="0.6", lw=0.6, ls="--")
     for a in axs[1]:
-        a.set_xlabel("hinge stiffness k [uN mm/rad]")
+        a.set_xlabel("hinge stiffness k [uN mm/rad] (dashed: k_53)")
     fig.suptitle("Passive wing pitch: hover against the hinge stiffness (dotted: prescribed pitch)", fontsize=9)
     save(fig, figdir / "passive_pitch_stiffness.png")
 
 
 def main(quick: bool = False):
     start = time.perf_counter()
-    out = {"mesh": MESH.describe() if hasattr(MESH, "describe") else str(MESH)}
+    out = {"mesh": MESH.describe(), "fine_mesh": FINE.describe(), "branch_mesh": BRANCH_MESH.describe()}
     # 1. Bergou's question: the prescribed hover (and on the fine mesh, the error estimate)
     log("1. prescribed-pitch hover and its pitch-axis power")
     o_presc = hover(FlyParams(), PRESCRIBED, MESH)
@@ -243,13 +285,16 @@ def main(quick: bool = False):
     # 2. the passive hover along k, and the k of the paper's 53 deg amplitude
     log("2. passive hover along the hinge stiffness")
     p6 = FlyParams().with_values(wing_pitch_stiffness_uNmm_rad=6.0, stroke_amplitude_deg=86.0)
-    o6 = hover(p6, PASSIVE)
-    down, msg_down = k_branch(o6, 1.5 if quick else 1.2)
-    up, msg_up = k_branch(o6, 12.0 if quick else 40.0)
-    orbits = sorted([o for o in down + up if o.success], key=lambda o: o.params.get("wing_pitch_stiffness_uNmm_rad"))
+    o6 = hover(p6, PASSIVE, BRANCH_MESH)
+    down, msg_down, bifs_down = k_branch(o6, 2.0)
+    up, msg_up, bifs_up = k_branch(o6, 12.0 if quick else 40.0)
+    bifs = bifs_down + bifs_up
+    branch = sorted(down + up, key=lambda o: o.params.get("wing_pitch_stiffness_uNmm_rad"))
+    out["k_branch"] = {"message_down": msg_down, "message_up": msg_up,
+                       "failed_on_branch_mesh": sum(not o.success for o in branch)}
+    orbits = k_grid(branch, 8 if quick else 36)
     rows = [k_row(o) for o in orbits]
-    out["k_branch"] = {"rows": rows, "message_down": msg_down, "message_up": msg_up,
-                       "failed_points": len(down) + len(up) - len(orbits)}
+    out["k_branch"]["rows"] = rows
     amps = np.array([r["psi_amplitude_deg"] for r in rows])
     cross = np.flatnonzero((amps[:-1] - PAPER_AMPLITUDE_DEG) * (amps[1:] - PAPER_AMPLITUDE_DEG) <= 0)
     if not len(cross):
@@ -258,7 +303,8 @@ def main(quick: bool = False):
                            f"{amps.max():.2f}")
     i = int(cross[0])
     bracket = (rows[i]["k"], rows[i + 1]["k"])
-    o6 = orbits[i]
+    o6 = hover(orbits[i].params, PASSIVE, MESH, guess=orbits[i].s0)
+    out["k_branch"]["bifurcations"] = bifs
     k53, o53 = k_for_amplitude(PAPER_AMPLITUDE_DEG, bracket, o6, MESH)
     k53_fine, o53_fine = k_for_amplitude(PAPER_AMPLITUDE_DEG, bracket, o53, FINE)
     out["passive_53"] = {"k_uNmm_rad": k53, "k_fine_mesh_uNmm_rad": k53_fine, "k_error_estimate": k53_fine - k53,
@@ -266,6 +312,7 @@ def main(quick: bool = False):
                          "stroke_amplitude_fine_mesh_deg": o53_fine.params.get("stroke_amplitude_deg"),
                          **summary(o53)}
     log(json.dumps({k: v for k, v in out["passive_53"].items() if not isinstance(v, (list, dict))}, indent=1))
+    first_harmonic_match(out)
     # the rest angle: trimmed with mean v_x = 0 as well, from 85 deg
     prob = PeriodicProblem(o53.params.with_values(wing_pitch_rest_deg=85.0), ("stroke_amplitude_deg",
                                                                               "wing_pitch_rest_deg"),
@@ -328,5 +375,169 @@ def main(quick: bool = False):
     return out
 
 
+def _mu(pairs, n=None):
+    return ", ".join(f"{a:.5f}{b:+.5f}i" if abs(b) > 5e-6 else f"{a:.5f}" for a, b in pairs[:n])
+
+
+def report(out=None) -> str:
+    """The results page's tables (Markdown) from docs/data/passive_pitch_study.json (``--report``)."""
+    if out is None:
+        out = json.loads((ROOT / "docs" / "data" / "passive_pitch_study.json").read_text())
+    uw = 1e3
+    b, bm = out["bergou"]["mean"], out["bergou"]["fine_mesh_difference"]
+    ph, p53, lp = out["prescribed_hover"], out["passive_53"], out["least_power"]
+    lines = ["| mean power about the pitch axes (both wings), prescribed-pitch hover | uW | fine-mesh difference |",
+             "|---|---|---|"]
+    for key, lab in (("mean_pitch_power_mW", "hinges, total (P_psi = Q_psi psi_dot)"),
+                     ("mean_pitch_aero_power_mW", "aerodynamic (lift, drag, added mass)"),
+                     ("mean_pitch_added_mass_power_mW", "of which added mass"),
+                     ("mean_pitch_inertial_power_mW", "inertial (the wing's own inertia)"),
+                     ("mean_pitch_gravity_power_mW", "gravity"),
+                     ("mean_positive_pitch_power_mW", "positive part of P_psi (no elastic storage)"),
+                     ("mean_stroke_power_mW", "stroke actuators, for comparison")):
+        lines.append(f"| {lab} | {uw * b[key]:+.4f} | {uw * bm[key]:.1e} |")
+    lines.append(f"| the fly's mean aerodynamic power, for comparison | {uw * out['bergou']['mean_aero_power_mW']:.4f} | |")
+    lines += ["", "| hover | prescribed pitch | passive, k_53 | passive, least power |", "|---|---|---|---|"]
+    rows = [
+        ("hinge stiffness k [uN mm/rad]", "—", f"{p53['k_uNmm_rad']:.4f} (fine mesh {p53['k_fine_mesh_uNmm_rad']:.4f})",
+         f"{lp['design']['wing_pitch_stiffness_uNmm_rad']:.4f}"),
+        ("hinge natural frequency [Hz]", "—", f"{p53['pitch_natural_frequency_hz']:.1f}",
+         f"{lp['pitch_natural_frequency_hz']:.1f}"),
+        ("rest angle psi_0 [deg]", "—", f"{p53['wing_pitch_rest_deg']:.1f}", f"{lp['wing_pitch_rest_deg']:.1f}"),
+        ("stroke amplitude to hover [deg]", f"{ph['stroke_amplitude_deg']:.4f}",
+         f"{p53['stroke_amplitude_deg']:.4f} (fine {p53['stroke_amplitude_fine_mesh_deg']:.4f})",
+         f"{lp['stroke_amplitude_deg']:.4f}"),
+        ("pitch amplitude (half peak-to-peak) [deg]", f"{FlyParams().get('wing_pitch_amplitude_deg'):.1f} (prescribed)",
+         f"{p53['wing_pitch']['psi_amplitude_deg']:.4f}", f"{lp['wing_pitch']['psi_amplitude_deg']:.4f}"),
+        ("mean pitch [deg]", "90.0 (prescribed)", f"{p53['wing_pitch']['psi_mean_deg']:.4f}",
+         f"{lp['wing_pitch']['psi_mean_deg']:.4f}"),
+        ("delta_psi of the first harmonic [deg]", f"{FlyParams().get('wing_pitch_phase_deg'):.1f} (prescribed)",
+         f"{p53['wing_pitch']['delta_psi_deg']:.3f}", f"{lp['wing_pitch']['delta_psi_deg']:.3f}"),
+        ("rotation leads the stroke reversal by [deg]", f"{90 - FlyParams().get('wing_pitch_phase_deg'):.1f}",
+         f"{p53['wing_pitch']['rotation_lead_deg']:.3f}", f"{lp['wing_pitch']['rotation_lead_deg']:.3f}"),
+        ("longitudinal multipliers", _mu(ph["multipliers"]), _mu(p53["multipliers"]), _mu(lp["multipliers"])),
+        ("max abs multiplier", f"{ph['max_abs_multiplier']:.5f}", f"{p53['max_abs_multiplier']:.5f}",
+         f"{lp['max_abs_multiplier']:.5f}"),
+        ("3-D: max abs multiplier (heading excluded)", f"{ph['max_abs_multiplier_3d']:.5f}",
+         f"{p53['max_abs_multiplier_3d']:.5f}", "—"),
+        ("mean joint power [uW] (with / without elastic storage)",
+         f"{uw * ph['mean_joint_power_mW']:.4f} / {uw * ph['mean_positive_joint_power_mW']:.4f}",
+         f"{uw * p53['mean_joint_power_mW']:.4f} / {uw * p53['mean_positive_joint_power_mW']:.4f}",
+         f"{uw * lp['mean_joint_power_mW']:.4f} / {uw * lp['mean_positive_joint_power_mW']:.4f}"),
+        ("periodicity residual (CVODES)", f"{ph['periodicity_residual']:.1e}", f"{p53['periodicity_residual']:.1e}",
+         f"{lp['periodicity_residual']:.1e}"),
+    ]
+    lines += [f"| {' | '.join(r)} |" for r in rows]
+    lines += ["", "3-D multipliers of the passive hover at k_53: " + ", ".join(
+        f"{_mu([m])} ({lab})" for m, lab in zip(p53["multipliers_3d"], p53["multipliers_3d_modes"])),
+        "", "| fastest climb (design NLP over h) | stroke amplitude [deg] | h* [mm] | v_z* [m/s] | max abs mu |",
+        "|---|---|---|---|---|"]
+    for key, c in out["fastest_climb"].items():
+        lines.append(f"| {key.replace('_', ' ')} | {c['stroke_amplitude_deg']:.4f} | {c['h_star_mm']:.4f} | "
+                     f"{c['mean_vz']:+.5f} | {c['max_abs_multiplier']:.5f} |" + ("" if c["success"] else " FAILED"))
+    lines += ["", f"rest angle trimmed with mean v_x = 0: {out['rest_angle_trim']}",
+              f"drift with other rest angles: {out['rest_angle_drift']}",
+              f"least-power check either side: {lp['check_either_side']}",
+              f"k branch: {len(out['k_branch']['rows'])} orbits; {out['k_branch']['message_down']}; "
+              f"{out['k_branch']['message_up']}; bifurcations {out['k_branch'].get('bifurcations')}",
+              f"wall time {out['wall_time_s']:.0f} s"]
+    return "\n".join(lines)
+
+
+def paper_first_harmonic_deg() -> float:
+    """2 |Psi_1| of the paper's prescribed psi(t) (eq 2.19) [deg], from 720 uniform samples (spectral)."""
+    prm = FlyParams()
+    model = FlyModel.build(PRESCRIBED)
+    ts = np.arange(720) * prm.period / 720
+    psi = np.array([float(model.wing_angles(t, prm.to_vector())[2]) for t in ts])
+    return math.degrees(2 * abs(np.mean(psi * np.exp(-2j * np.pi * np.arange(720) / 720))))
+
+
+def first_harmonic_match(out=None):
+    """The passive hinge whose hover pitch has the paper's first harmonic 2|Psi_1| (a second reading of 'the paper's
+    pitch amplitude': the peak amplitude of a waveform distorted by harmonics is not the same thing); added to
+    docs/data/passive_pitch_study.json (``--first-harmonic``)."""
+    path = ROOT / "docs" / "data" / "passive_pitch_study.json"
+    save = out is None
+    out = json.loads(path.read_text()) if out is None else out
+    target = paper_first_harmonic_deg()
+    rows = out["k_branch"]["rows"]
+    h = np.array([r["psi_first_harmonic_deg"] for r in rows])
+    i = int(np.flatnonzero((h[:-1] - target) * (h[1:] - target) <= 0)[0])
+    cache = {"orbit": hover(FlyParams().with_values(wing_pitch_stiffness_uNmm_rad=rows[i]["k"],
+                                                    stroke_amplitude_deg=rows[i]["stroke_amplitude_deg"]),
+                            PASSIVE, MESH)}
+
+    def f(k):
+        o = hover(cache["orbit"].params.with_values(wing_pitch_stiffness_uNmm_rad=float(k)), PASSIVE, MESH,
+                  guess=cache["orbit"])
+        cache["orbit"] = o
+        return pitch_response(o)["psi_first_harmonic_deg"] - target
+
+    k = brentq(f, rows[i]["k"], rows[i + 1]["k"], xtol=1e-10, rtol=1e-12)
+    o = hover(cache["orbit"].params.with_values(wing_pitch_stiffness_uNmm_rad=float(k)), PASSIVE, MESH,
+              guess=cache["orbit"])
+    fine = hover(o.params, PASSIVE, FINE, guess=o.s0)
+    out["passive_first_harmonic"] = {"paper_first_harmonic_deg": target, "k_uNmm_rad": k,
+                                     "stroke_amplitude_fine_mesh_deg": fine.params.get("stroke_amplitude_deg"),
+                                     "plausibility": list(o.plausibility), **summary(o)}
+    if save:
+        path.write_text(json.dumps(out, indent=1, default=str))
+    log(json.dumps({q: v for q, v in out["passive_first_harmonic"].items() if not isinstance(v, (list, dict))},
+                   indent=1))
+    return out
+
+
+def refine_rows():
+    """Recompute the k rows of docs/data/passive_pitch_study.json by a chain of hover trims on MESH (steps of
+    ~9 %, each from the previous orbit), then redraw: the cheap repair when the branch's mesh missed points."""
+    path = ROOT / "docs" / "data" / "passive_pitch_study.json"
+    out = json.loads(path.read_text())
+    ks = np.geomspace(2.0, 40.0, 36)
+    start = hover(FlyParams().with_values(wing_pitch_stiffness_uNmm_rad=6.0, stroke_amplitude_deg=86.0), PASSIVE,
+                  MESH)
+    orbits = []
+    for part in ([k for k in ks if k <= 6.0][::-1], [k for k in ks if k > 6.0]):
+        prev = start
+        chain = []
+        for k in part:
+            prm = prev.params.with_values(wing_pitch_stiffness_uNmm_rad=float(k))
+            try:
+                prev = hover(prm, PASSIVE, MESH, guess=prev)
+            except RuntimeError:
+                try:  # the stroke amplitude grows with k: past ~120 deg the pitch reversals need the fine mesh
+                    prev = hover(prm, PASSIVE, FINE, guess=prev.s0)
+                except RuntimeError as err:
+                    log(f"  the chain stops at k = {k:.4g}: {str(err)[-160:]}")
+                    out["k_branch"]["rows_stop"] = f"k = {k:.4g}: {str(err)[-160:]}"
+                    break
+            chain.append(prev)
+        orbits += chain
+    orbits.sort(key=lambda o: o.params.get("wing_pitch_stiffness_uNmm_rad"))
+    out["k_branch"]["rows"] = [k_row(o) for o in orbits]
+    out["k_branch"]["rows_from"] = "hover trims chained in k on MESH (benchmarks/passive_pitch_study.py --refine)"
+    path.write_text(json.dumps(out, indent=1, default=str))
+    redraw()
+
+
+def redraw():
+    """The figures again from docs/data/passive_pitch_study.json, re-solving only the two hover orbits they show."""
+    out = json.loads((ROOT / "docs" / "data" / "passive_pitch_study.json").read_text())
+    o_presc = hover(FlyParams(), PRESCRIBED, MESH)
+    p53 = FlyParams().with_values(wing_pitch_stiffness_uNmm_rad=out["passive_53"]["k_uNmm_rad"],
+                                  stroke_amplitude_deg=out["passive_53"]["stroke_amplitude_deg"])
+    o53 = hover(p53, PASSIVE, MESH)
+    figures(out, out["k_branch"]["rows"], bergou(o_presc)[1], o_presc, o53)
+
+
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    if "--report" in sys.argv:
+        print(report())
+    elif "--figures" in sys.argv:
+        redraw()
+    elif "--refine" in sys.argv:
+        refine_rows()
+    elif "--first-harmonic" in sys.argv:
+        first_harmonic_match()
+    else:
+        main(quick="--quick" in sys.argv)

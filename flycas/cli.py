@@ -337,7 +337,9 @@ def _pitch_lines(orbit) -> list[str]:
     return [f"  wing pitch ({joint} joint): mean {r['psi_mean_deg']:.3f} deg, amplitude {r['psi_amplitude_deg']:.3f} "
             f"deg (range {r['psi_min_deg']:.2f} .. {r['psi_max_deg']:.2f} deg), delta_psi = {r['delta_psi_deg']:.2f} "
             f"deg: rotation {'leads' if lead >= 0 else 'lags'} the stroke reversal by {abs(lead):.2f} deg",
-            f"  wing-pitch modes among the multipliers: {_format_multipliers(pitch_modes) if pitch_modes else 'none'}"]
+            f"  wing-pitch modes among the multipliers: {_format_multipliers(pitch_modes) if pitch_modes else 'none'}"
+            ] + (["  warning (plausibility): the wing pitches beyond horizontal (psi outside 0 .. 180 deg), where the "
+                  "quasi-steady coefficients' data end"] if r["past_horizontal"] else [])
 
 
 def _controller_lines(orbit) -> list[str]:

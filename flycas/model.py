@@ -163,6 +163,18 @@ class FlyModel:
         of the kinetic energy of body and wings; that of the potential energy; and the power the body delivers to
         the air.  By the work-energy theorem P_joint = P_inertial + P_gravity + P_aero + P_body_aero (the hinge
         forces do no net work), which the tests check.
+    pitch_torques(x, t, p) -> (Q_hinge, Q_inertial, Q_aero, Q_added_mass, Q_gravity, psi, psi_dot, psi_ref, ...)
+        The hinges' couples about the wings' pitch axes and their parts by origin (:data:`PITCH_TORQUE_NAMES`, each
+        a 2-vector: right, left), free flight.  ``pitch_power(x, t, p)`` (:data:`PITCH_POWER_NAMES`) the powers
+        about the pitch axes and the stroke actuators', ``spring_energy(x, t, p)`` the hinge springs' energy [uJ].
+        For the prescribed joint they are built when first used.
+
+    With the wing pitch a state (``options.wing_pitch`` 'passive' or 'driven'; :mod:`flycas.wing_pitch`) the same
+    attributes take x[17] = (the 13 states, psi_R, psi_dot_R, psi_L, psi_dot_L) and y[8] = (the 6, psi, psi_dot)
+    (``nx``, ``ny``: 13 and 6, or 17 and 8); ``accelerations`` has a third output psi_ddot (right, left),
+    ``joint_loads`` (from the full 32x32 system) too, ``body_loads`` solves the pitch rows for the given body
+    accelerations, and ``pitch_rhs_tethered(x, t, p)`` is d/dt of the pitch states on a body whose accelerations are
+    zero (the tethered wing), at the body state in x.
     """
 
     def __init__(self, options: ModelOptions = ModelOptions()):
@@ -204,29 +216,7 @@ class FlyModel:
         w_rm = ca.Function("w_r", [x, t, p], [w_r])(xm, tm, pm)
         power = sum(ca.dot(js[f"tau_c_{w.motion.side}"], w_rm[:, k]) for k, w in enumerate(ws_list))
         self.joint_power = ca.Function("flycas_joint_power", [xm, tm, pm], [power], xin, ["P"])
-        # the same power from the 6x6 elimination, as an SX graph (cheap, differentiable, code-generatable)
-        jl = dyn.joint_loads_from_accelerations(bs, a_b, beta_b, wings, P)
-        power_sx = sum(ca.dot(tau_c, ws.motion.omega_r) for (_, tau_c, _, _), (ws, _) in zip(jl, wings))
-        self.power = ca.Function("flycas_power", [x, t, p], ca.cse([power_sx]), xin, ["P"])
-        jl_names = [f"{q}_{ws.motion.side}" for ws, _ in wings for q in ("F_c", "tau_c")]
-        self.joint_loads_eliminated = ca.Function("flycas_joint_loads_6x6", [x, t, p],
-                                                  ca.cse([v for F_c, tau_c, _, _ in jl for v in (F_c, tau_c)]),
-                                                  xin, jl_names)
-
-        F_body, tau_body = body(bs, P) if body is not None else (ca.SX.zeros(3), ca.SX.zeros(3))
-        self.body_aero_loads = ca.Function("flycas_body_aero_loads", [x, t, p], [F_body, tau_body], xin,
-                                           ["F", "tau"])
-        split = self._power_split(bs, a_b, beta_b, wings, P, F_body, tau_body)
-        self.power_split = ca.Function("flycas_power_split", [x, t, p], ca.cse([power_sx] + split), xin,
-                                       ["P_joint", "P_aero", "P_inertial", "P_gravity", "P_body_aero"])
-        self.wing_angles = ca.Function("flycas_wing_angles", [t, p], list(family.angles(t, P)), ["t", "p"],
-                                       ["phi", "theta", "psi"])
-
-        kin, pot, P_lab, L_lab = self._energy_momenta(bs, ws_list, P)
-        self.energy = ca.Function("flycas_energy", [x, t, p], [kin, pot],
-                                  xin, ["kinetic", "potential"])
-        self.momenta = ca.Function("flycas_momenta", [x, t, p], [P_lab, L_lab],
-                                   xin, ["P_lab", "L_lab"])
+        self._export_loads(x, t, p, P, bs, a_b, beta_b, wings, body, "")
 
         # Loads on the body, split by origin, for given body accelerations (free flight: from `accelerations`;
         # tethered: zero).  Body components; torques about the body COM.
@@ -256,6 +246,30 @@ class FlyModel:
         self.rhs_long_3d = ca.Function("flycas_rhs_long_3d", [y, t, p],
                                        [ca.vertcat(y[3], y[4], y[5], a_lab3[0], a_lab3[2], bb_3[1])],
                                        ["y", "t", "p"], ["dy"])
+
+    def _export_loads(self, x, t, p, P, bs, a_b, beta_b, wings, body, suffix: str) -> None:
+        """power, joint_loads_eliminated, body_aero_loads, power_split, wing_angles, energy and momenta (class
+        docstring) from the free-flight accelerations and the wings [(WingState, WingLoads)] of either joint."""
+        xin = ["x", "t", "p"]
+        # the power from the 6x6 elimination, as an SX graph (cheap, differentiable, code-generatable)
+        jl = dyn.joint_loads_from_accelerations(bs, a_b, beta_b, wings, P)
+        power_sx = sum(ca.dot(tau_c, ws.motion.omega_r) for (_, tau_c, _, _), (ws, _) in zip(jl, wings))
+        self.power = ca.Function(f"flycas_power{suffix}", [x, t, p], ca.cse([power_sx]), xin, ["P"])
+        jl_names = [f"{q}_{ws.motion.side}" for ws, _ in wings for q in ("F_c", "tau_c")]
+        self.joint_loads_eliminated = ca.Function(f"flycas_joint_loads_6x6{suffix}", [x, t, p],
+                                                  ca.cse([v for F_c, tau_c, _, _ in jl for v in (F_c, tau_c)]),
+                                                  xin, jl_names)
+        F_body, tau_body = body(bs, P) if body is not None else (ca.SX.zeros(3), ca.SX.zeros(3))
+        self.body_aero_loads = ca.Function(f"flycas_body_aero_loads{suffix}", [x, t, p], [F_body, tau_body], xin,
+                                           ["F", "tau"])
+        split = self._power_split(bs, a_b, beta_b, wings, P, F_body, tau_body)
+        self.power_split = ca.Function(f"flycas_power_split{suffix}", [x, t, p], ca.cse([power_sx] + split), xin,
+                                       ["P_joint", "P_aero", "P_inertial", "P_gravity", "P_body_aero"])
+        self.wing_angles = ca.Function("flycas_wing_angles", [t, p], list(self.options.kinematics.angles(t, P)),
+                                       ["t", "p"], ["phi", "theta", "psi"])
+        kin, pot, P_lab, L_lab = self._energy_momenta(bs, [ws for ws, _ in wings], P)
+        self.energy = ca.Function(f"flycas_energy{suffix}", [x, t, p], [kin, pot], xin, ["kinetic", "potential"])
+        self.momenta = ca.Function(f"flycas_momenta{suffix}", [x, t, p], [P_lab, L_lab], xin, ["P_lab", "L_lab"])
 
     def _build_pitch(self, loads, body) -> None:
         """The attributes of the class docstring for a joint with pitch states (docs/MODEL.md, "Wing pitch as a degree
@@ -288,25 +302,7 @@ class FlyModel:
         w_rm = ca.Function("w_r", [x, t, p], [w_r])(xm, tm, pm)
         power = sum(ca.dot(js[f"tau_c_{side}"], w_rm[:, k]) for k, side in enumerate(("right", "left")))
         self.joint_power = ca.Function("flycas_joint_power_pitch", [xm, tm, pm], [power], xin, ["P"])
-        jl = dyn.joint_loads_from_accelerations(bs, a_b, beta_b, wings, P)
-        power_sx = sum(ca.dot(tau_c, ws.motion.omega_r) for (_, tau_c, _, _), (ws, _) in zip(jl, wings))
-        self.power = ca.Function("flycas_power_pitch", [x, t, p], ca.cse([power_sx]), xin, ["P"])
-        jl_names = [f"{q}_{ws.motion.side}" for ws, _ in wings for q in ("F_c", "tau_c")]
-        self.joint_loads_eliminated = ca.Function("flycas_joint_loads_6x6_pitch", [x, t, p],
-                                                  ca.cse([v for F_c, tau_c, _, _ in jl for v in (F_c, tau_c)]),
-                                                  xin, jl_names)
-
-        F_body, tau_body = body(bs, P) if body is not None else (ca.SX.zeros(3), ca.SX.zeros(3))
-        self.body_aero_loads = ca.Function("flycas_body_aero_loads_pitch", [x, t, p], [F_body, tau_body], xin,
-                                           ["F", "tau"])
-        split = self._power_split(bs, a_b, beta_b, wings, P, F_body, tau_body)
-        self.power_split = ca.Function("flycas_power_split_pitch", [x, t, p], ca.cse([power_sx] + split), xin,
-                                       ["P_joint", "P_aero", "P_inertial", "P_gravity", "P_body_aero"])
-        self.wing_angles = ca.Function("flycas_wing_angles", [t, p], list(family.angles(t, P)), ["t", "p"],
-                                       ["phi", "theta", "psi"])
-        kin, pot, P_lab, L_lab = self._energy_momenta(bs, [ws for ws, _ in wings], P)
-        self.energy = ca.Function("flycas_energy_pitch", [x, t, p], [kin, pot], xin, ["kinetic", "potential"])
-        self.momenta = ca.Function("flycas_momenta_pitch", [x, t, p], [P_lab, L_lab], xin, ["P_lab", "L_lab"])
+        self._export_loads(x, t, p, P, bs, a_b, beta_b, wings, body, "_pitch")
 
         # loads on the body for given body accelerations: psi_ddot then follows from the pitch rows alone
         a_in, b_in = ca.SX.sym("a_b", 3), ca.SX.sym("beta_b", 3)

@@ -248,8 +248,9 @@ def pitch_response(orbit, samples: int = 720) -> dict:
 
     Returns {"psi_mean_deg", "psi_amplitude_deg" (half of max - min), "psi_max_deg", "psi_min_deg",
     "psi_first_harmonic_deg" (2 |Psi_1|), "delta_psi_deg" (arg Phi_1 - arg Psi_1 in (-180, 180]),
-    "rotation_lead_deg" (90 - delta_psi: positive = advanced rotation)}, from ``samples`` uniform samples of an
-    independent CVODES integration of the orbit from s0.
+    "rotation_lead_deg" (90 - delta_psi: positive = advanced rotation), "past_horizontal" (psi leaves [0, 180] deg:
+    the wing turns over beyond horizontal, where the quasi-steady model's data end)}, from ``samples`` uniform samples
+    of an independent CVODES integration of the orbit from s0.
     """
     if len(orbit.s0) != 6:
         raise FlycasError("pitch_response: the orbit's wing pitch is prescribed (no pitch state)")
@@ -266,7 +267,7 @@ def pitch_response(orbit, samples: int = 720) -> dict:
     return {"psi_mean_deg": math.degrees(float(np.mean(psi))), "psi_amplitude_deg": math.degrees(0.5 * (hi - lo)),
             "psi_max_deg": math.degrees(hi), "psi_min_deg": math.degrees(lo),
             "psi_first_harmonic_deg": math.degrees(2 * abs(Ps)), "delta_psi_deg": dpsi,
-            "rotation_lead_deg": 90.0 - dpsi}
+            "rotation_lead_deg": 90.0 - dpsi, "past_horizontal": bool(lo < 0.0 or hi > math.pi)}
 
 
 def pitch_fractions(orbit) -> np.ndarray:

@@ -96,6 +96,7 @@ def test_pitch_response_and_energetics_of_the_passive_orbit(passive_orbit):
     assert abs(r["psi_mean_deg"] - 90.0) <= 1e-6
     assert 20.0 < r["psi_amplitude_deg"] < 85.0 and r["rotation_lead_deg"] > 0
     assert r["psi_max_deg"] - r["psi_min_deg"] == pytest.approx(2 * r["psi_amplitude_deg"], rel=1e-12)
+    assert not r["past_horizontal"] and 0 < r["psi_min_deg"] < r["psi_max_deg"] < 180
     e = passive_orbit.energetics
     scale = e["mean_positive_pitch_power_mW"]  # the pitch power's own size: the mean of an exact rate is 0 to the
     assert scale > 1e-4                         # quadrature's accuracy (measured 1e-10 of it)
