@@ -203,9 +203,9 @@ def test_compiled_chain_rule_jacobian_of_the_fly_is_casadis_ad_jacobian():
     Jacobian -- against CasADi's AD of the whole residual on the virtual machine: equal to round-off (1e-12
     relative: the same partial derivatives summed in another order)."""
     hover = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
-    tan = solve_orbit(hover, solver=Newton(), direction="hinge_height_mm").solution.tangent
-    system = tan.system
-    args = (tan.u + 1e-3 * np.sin(np.arange(system.nu)), tan.p, np.zeros(1), np.zeros(0), tan.T_scale, tan.direction)
+    sol = solve_orbit(hover, solver=Newton(), direction="hinge_height_mm").solution
+    tan, system = sol.tangent, sol.system
+    args = (tan.u + 1e-3 * np.sin(np.arange(system.nu)), *sol.inputs.args(), tan.direction)
     chain, ad = system.jacobian_at_solution()(*args), system.FJ_ad(*args)
     for name, a, b in zip(("F", "J", "q"), chain, ad):
         a, b = a.full(), b.full()

@@ -383,13 +383,13 @@ def _period_error(tr, mu=1.0):
 
 @pytest.mark.parametrize("family,expected", [
     (lambda n: MultipleShooting(n, 4), 4),
-    (lambda n: Collocation(n, 2), 4),
-    (lambda n: Collocation(n, 3), 6),
-    (lambda n: Collocation(n, 2, "radau"), 3),
-    (lambda n: Collocation(n, 3, "radau"), 5),
+    (lambda n: Collocation(n, 2, adapt=False), 4),
+    (lambda n: Collocation(n, 3, adapt=False), 6),
+    (lambda n: Collocation(n, 2, "radau", adapt=False), 3),
+    (lambda n: Collocation(n, 3, "radau", adapt=False), 5),
 ], ids=["rk4", "legendre2", "legendre3", "radau2", "radau3"])
 def test_measured_convergence_order(family, expected):
-    """The period error against mesh refinement falls at the order of the transcription (+-0.5)."""
+    """The period error against uniform mesh refinement falls at the order of the transcription (+-0.5)."""
     ns = [40, 80, 160]  # asymptotic range: the errors are well above round-off (>= 1e-10)
     errs = [_period_error(family(n)) for n in ns]
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
@@ -443,20 +443,21 @@ def test_failed_solve_is_a_result_not_an_exception(vdp_ode, guess, period, max_i
 
 
 # --- the system Jacobian by the chain rule through the intervals = CasADi's AD ------------------------------------
-def _system_and_inputs(ode, free, conditions, phase, seed=3):
-    """A multiple-shooting system and arbitrary inputs (the identity of the two Jacobians holds at every point)."""
+def _system_and_inputs(ode, free, conditions, phase, seed=3, tr=MultipleShooting(7, 3)):
+    """A system and arbitrary inputs (the identity of the two Jacobians holds at every point)."""
     from flycas.periodic.conditions import check_free_conditions
     from flycas.periodic.system import periodic_system
 
     free_idx, cond_names, _ = check_free_conditions(ode, free, conditions)
-    system = periodic_system(ode, MultipleShooting(7, 3), BACKEND, free_idx, cond_names, phase)
+    system = periodic_system(ode, tr, BACKEND, free_idx, cond_names, phase)
     rng = np.random.default_rng(seed)
     p = 1.0 + 0.3 * rng.standard_normal(ode.n_p)
     e = rng.standard_normal(ode.n_p)
     e[list(free_idx)] = 0.0  # as solve_periodic passes it: free entries are unknowns, not a direction
-    args = (0.5 * rng.standard_normal(system.nu), p, rng.standard_normal(len(cond_names)),
-            rng.standard_normal(system.n_ref), 1.3)
-    return system, args, e
+    mesh = np.r_[0.0, np.sort(rng.uniform(0.0, 1.0, system.N - 1)), 1.0]  # non-uniform: the mesh is an input too
+    inputs = system.inputs(p, rng.standard_normal(len(cond_names)), rng.standard_normal(system.n_ref), (), 1.3,
+                           (), (), mesh)
+    return system, (0.5 * rng.standard_normal(system.nu), *inputs.args()), e
 
 
 CHAIN_RULE_CASES = {
@@ -468,13 +469,14 @@ CHAIN_RULE_CASES = {
 }
 
 
+@pytest.mark.parametrize("tr", [MultipleShooting(7, 3), Collocation(6, 3, adapt=False)], ids=["shooting", "collocation"])
 @pytest.mark.parametrize("case", CHAIN_RULE_CASES)
-def test_chain_rule_jacobian_is_casadis_ad_jacobian(case):
+def test_chain_rule_jacobian_is_casadis_ad_jacobian(case, tr):
     """FJ and the Newton Jacobian (assembled from the intervals' hand-differentiated RK4 steps and the block-sparse
     chain rule) against CasADi's AD of the whole residual, with one direction column: the same partial derivatives
     summed in another order, so equal to round-off (1e-12 relative; a wrong term, sign or column is O(1))."""
     ode, free, conditions, phase = CHAIN_RULE_CASES[case]
-    system, args, e = _system_and_inputs(ode, free, conditions, phase)
+    system, args, e = _system_and_inputs(ode, free, conditions, phase, tr=tr)
     chain, ad = system.FJ(*args, e), system.FJ_ad(*args, e)
     for name, a, b in zip(("F", "J", "q"), chain, ad):
         a, b = np.asarray(ca.DM(a).full()), np.asarray(ca.DM(b).full())

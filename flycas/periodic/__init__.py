@@ -24,9 +24,10 @@ transcription), :mod:`~flycas.periodic.shooting`, :mod:`~flycas.periodic.colloca
 :mod:`~flycas.periodic.solvers`, :mod:`~flycas.periodic.solve`, :mod:`~flycas.periodic.floquet` (multipliers by
 periodic Schur decomposition), :mod:`~flycas.periodic.diagnostics` (Liouville's identity),
 :mod:`~flycas.periodic.continuation` (pseudo-arclength continuation), :mod:`~flycas.periodic.bifurcation` (test
-functions), :mod:`~flycas.periodic.variational` (the orbit with its Floquet eigenfunction),
-:mod:`~flycas.periodic.augmented` (the augmented systems), :mod:`~flycas.periodic.curves` (two-parameter curves,
-branch switching).
+functions), :mod:`~flycas.periodic.variational` (the orbit with its Floquet eigenfunction), :mod:`~flycas.periodic.curves`
+(two-parameter curves, branch switching), :mod:`~flycas.periodic.session` (warm starts), :mod:`~flycas.periodic.guards`
+(degenerate solutions), :mod:`~flycas.periodic.accuracy` (error estimates), :mod:`~flycas.periodic.mesh` (mesh
+adaptation), :mod:`~flycas.periodic.events` (detection of bifurcations).
 """
 
 from .bifurcation import Bifurcation

@@ -18,13 +18,13 @@ theorem), so the monodromy is that of the collocation polynomial's flow.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
 from ..errors import FlycasError
-from .transcription import Discretisation, check_count, check_mesh, periodic_interpolant
+from .transcription import Discretisation, check_count, check_mesh, mesh_symbols, periodic_interpolant
 
 __all__ = ["Collocation", "CollocationDiscretisation", "SCHEMES", "collocation_coefficients"]
 
@@ -78,10 +78,19 @@ class Collocation:
 
     Parameters
     ----------
-    intervals : int >= 1
+    intervals : int >= 1, the (initial) number of intervals
     degree : int in [1, 9]
     scheme : 'legendre' (order 2d) or 'radau' (order 2d - 1)
     mesh : optional interval boundaries (intervals + 1 phases from 0 to 1); default uniform
+    adapt : adapt the mesh to the orbit (default True): the interval boundaries are moved so that a monitor of the
+        local error is equidistributed, between Newton solves of :func:`~flycas.periodic.solve_periodic` and between
+        continuation steps (:mod:`flycas.periodic.mesh`); False keeps ``mesh`` (or the uniform mesh)
+    tol : optional bound on the estimated discretisation error (:mod:`flycas.periodic.accuracy`: the largest of
+        the estimated errors of the period, relative to the period, of the states at the mesh points and of the
+        multipliers, in scaled units); with ``adapt`` the number of intervals is raised until the estimate is
+        within it, and a solve that cannot reach it within ``max_intervals`` fails with status
+        'accuracy_not_reached'.  None (default): the mesh is adapted at the given number of intervals
+    max_intervals : the largest number of intervals that ``tol`` may ask for
 
     The default 80 x 4 Legendre returns the model fly's orbit to 4e-11 (independent CVODES check) and its
     multipliers to 6e-9.
@@ -91,6 +100,9 @@ class Collocation:
     degree: int = 4
     scheme: str = "legendre"
     mesh: tuple[float, ...] | None = None
+    adapt: bool = True
+    tol: float | None = None
+    max_intervals: int = 2000
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "intervals", check_count("Collocation", "intervals", self.intervals))
@@ -98,30 +110,67 @@ class Collocation:
         if self.scheme not in SCHEMES:
             raise FlycasError(f"Collocation.scheme = {self.scheme!r}: expected 'legendre' or 'radau'")
         object.__setattr__(self, "mesh", check_mesh(self.mesh, self.intervals, "Collocation"))
+        if not isinstance(self.adapt, (bool, np.bool_)):
+            raise FlycasError(f"Collocation.adapt = {self.adapt!r}: expected True or False")
+        object.__setattr__(self, "adapt", bool(self.adapt))
+        if self.tol is not None:
+            t = self.tol
+            if isinstance(t, bool) or not isinstance(t, (int, float)) or not (0 < t < 1):
+                raise FlycasError(f"Collocation.tol = {t!r}: expected None or a number in (0, 1)")
+            object.__setattr__(self, "tol", float(t))
+        object.__setattr__(self, "max_intervals",
+                           check_count("Collocation", "max_intervals", self.max_intervals, hi=100000))
+        if self.max_intervals < self.intervals:
+            raise FlycasError(f"Collocation.max_intervals = {self.max_intervals}: expected at least intervals = "
+                              f"{self.intervals}")
 
     @property
     def key(self) -> tuple:
-        return ("collocation", self.intervals, self.degree, self.scheme, self.mesh)
+        return ("collocation", self.intervals, self.degree, self.scheme, self.mesh, self.adapt, self.tol,
+                self.max_intervals)
+
+    def structural(self) -> "Collocation":
+        """The transcription without its mesh and adaptation settings: what its symbolic Functions depend on (the
+        mesh is an input)."""
+        return Collocation(self.intervals, self.degree, self.scheme, adapt=False)
+
+    def with_mesh(self, mesh) -> "Collocation":
+        """The same transcription on another mesh (``intervals + 1`` phases), or uniform for None."""
+        return replace(self, mesh=None if mesh is None else tuple(float(v) for v in np.asarray(mesh).ravel()))
+
+    def with_intervals(self, intervals: int, mesh=None) -> "Collocation":
+        """The same transcription with another number of intervals (on ``mesh``, default uniform)."""
+        m = None if mesh is None else tuple(float(v) for v in np.asarray(mesh).ravel())
+        return replace(self, intervals=int(intervals), mesh=m, max_intervals=max(self.max_intervals, int(intervals)))
 
     @property
     def order(self) -> int:
         """Convergence order at the interval ends: 2d (Gauss-Legendre) or 2d - 1 (Radau)."""
         return 2 * self.degree if self.scheme == "legendre" else 2 * self.degree - 1
 
+    @property
+    def stage_order(self) -> int:
+        """Convergence order of the states between the interval ends: d + 1 (Gauss-Legendre), d (Radau)."""
+        return self.degree + 1 if self.scheme == "legendre" else self.degree
+
     def describe(self) -> dict:
-        d = {"type": "Collocation", "intervals": self.intervals, "degree": self.degree, "scheme": self.scheme}
+        d = {"type": "Collocation", "intervals": self.intervals, "degree": self.degree, "scheme": self.scheme,
+             "adapt": self.adapt}
+        if self.tol is not None:
+            d["tol"] = self.tol
+            d["max_intervals"] = self.max_intervals
         if self.mesh is not None:
             d["mesh"] = list(self.mesh)
         return d
 
     def refined(self, factor: int = 2) -> "Collocation":
-        """The same transcription with each interval split into ``factor`` equal parts (for error estimates)."""
-        if self.mesh is None:
-            return Collocation(self.intervals * factor, self.degree, self.scheme)
-        m = np.asarray(self.mesh)
+        """The same transcription with each interval split into ``factor`` equal parts, not adapted (for error
+        estimates)."""
+        m = np.linspace(0.0, 1.0, self.intervals + 1) if self.mesh is None else np.asarray(self.mesh)
         fine = np.concatenate([m[k] + (m[k + 1] - m[k]) * np.arange(factor) / factor for k in range(len(m) - 1)]
                               + [[1.0]])
-        return Collocation(self.intervals * factor, self.degree, self.scheme, tuple(fine))
+        return Collocation(self.intervals * factor, self.degree, self.scheme,
+                           None if self.mesh is None else tuple(fine), adapt=False)
 
     def discretise(self, ode, backend: str = "vm") -> "CollocationDiscretisation":
         return CollocationDiscretisation(ode, self, backend)
@@ -152,75 +201,141 @@ class CollocationDiscretisation(Discretisation):
         ins = [x0, Xc, tau0, h, ps, Ts]
         outs = [eqs, end, dq]
         interval_eqs = ca.Function("colloc_interval", ins, ca.cse(outs) if Sym is ca.SX else outs)
+        self._interval_eqs = interval_eqs
+        self._chain: dict[int, ca.Function] = {}
         # condensed interval Jacobian d end / d x0 with the collocation equations eliminated
         Jc = ca.jacobian(end, x0) - ca.jacobian(end, Xc) @ ca.solve(ca.jacobian(eqs, Xc), ca.jacobian(eqs, x0))
         interval_jac = ca.Function("colloc_jac", ins, [Jc])
         nper = ns * (d + 1)
         self.nw = nper * N
         self.phase_per_interval = d
+        self.points_per_interval = d + 1
         w = ca.MX.sym("w", self.nw)
+        mesh = ca.MX.sym("mesh", N + 1)
+        tau0, dtau = mesh_symbols(mesh)
         W = ca.reshape(w, nper, N)
         S0 = W[0:ns, :] * self.scale
         SC = [W[ns * (j + 1):ns * (j + 2), :] * self.scale for j in range(d)]
         nxt = ca.horzcat(S0[:, 1:], S0[:, 0])
-        cols = ca.horzcat(*[SC[j][:, k] for k in range(N) for j in range(d)])
+        # the collocation points' states, interval by interval (k major, j minor): a reshape of w's blocks
+        cols = ca.reshape(W[ns:, :], ns, d * N) * ca.repmat(self.scale, 1, d * N)
 
         def mapped(P, T):
-            return interval_eqs.map(N)(S0, ca.vertcat(*SC), ca.DM(self.mesh[:-1]).T, ca.DM(self.dtau).T, P, T)
+            return interval_eqs.map(N)(S0, ca.vertcat(*SC), tau0, dtau, P, T)
 
         def residual_of(eq_all, ends):
             return ca.reshape(ca.vertcat(eq_all, (ends - nxt) / self.scale), -1, 1)
 
         Pm, Tm = ca.MX.sym("P", n_p, N), ca.MX.sym("T", 1, N)
         eq_all, ends, dqs = mapped(Pm, Tm)
-        wPT, names_n = [w, Pm, Tm], ["w", "P", "T"]
-        r_n, parts_n = residual_of(eq_all, ends), dqs / ca.repmat(Tm, nq, 1)
-        self.residual_n = ca.Function("residual_n", wPT, [r_n], names_n, ["r"])
-        self.average_parts = ca.Function("average_parts", wPT, [parts_n], names_n, ["mean"])
-        self.residual_parts_n = ca.Function("residual_parts_n", wPT, [r_n, parts_n], names_n, ["r", "mean"])
+        self.residual_parts_m = ca.Function("residual_parts_m", [w, Pm, Tm, mesh],
+                                            [residual_of(eq_all, ends), dqs / ca.repmat(Tm, nq, 1)],
+                                            ["w", "P", "T", "mesh"], ["r", "mean"])
         p, Tn = ca.MX.sym("p", n_p), ca.MX.sym("T")
         Pr, Tr = ca.repmat(p, 1, N), ca.repmat(Tn, 1, N)
         eq_all, ends, dqs = mapped(Pr, Tr)
-        wpT, names = [w, p, Tn], ["w", "p", "T"]
-        self.residual = ca.Function("residual", wpT, [residual_of(eq_all, ends)], names, ["r"])
-        self.averages = ca.Function("averages", wpT, [ca.sum2(dqs) / Tn], names, ["mean"])
-        args = (S0, ca.vertcat(*SC), ca.DM(self.mesh[:-1]).T, ca.DM(self.dtau).T, Pr, Tr)
-        self.interval_jacobians = ca.Function("interval_jacobians", wpT, [interval_jac.map(N)(*args)], names,
-                                              ["J"])
-        self.dense = ca.Function("dense", wpT, [cols], names, ["x"])
-        self.dense_tau = np.array([self.mesh[k] + r[j] * self.dtau[k] for k in range(N) for j in range(d)])
-        self.dense_weights = np.array([self.B[j] * self.dtau[k] for k in range(N) for j in range(d)])
+        wpT, names = [w, p, Tn, mesh], ["w", "p", "T", "mesh"]
+        self.residual_m = ca.Function("residual_m", wpT, [residual_of(eq_all, ends)], names, ["r"])
+        self.averages_m = ca.Function("averages_m", wpT, [ca.sum2(dqs) / Tn], names, ["mean"])
+        args = (S0, ca.vertcat(*SC), tau0, dtau, Pr, Tr)
+        Jm = interval_jac.map(N)(*args)
+        self.interval_jacobians_m = ca.Function("interval_jacobians_m", wpT, [Jm], names, ["J"])
+        self.interval_jacobians_averages_m = ca.Function("interval_jacobians_averages_m", wpT,
+                                                         [Jm, ca.sum2(dqs) / Tn], names, ["J", "mean"])
+        self.dense_m = ca.Function("dense_m", wpT, [cols], names, ["x"])
         self.phase_points = ca.Function("phase_points", [w], [cols], ["w"], ["x"])
-        self.phase_tau = self.dense_tau
-        self.phase_weights = self.dense_weights
-        self.point_tau = self._points()
+
+    # --- the chain-rule Jacobian's blocks -------------------------------------------------------------------
+    def residual_from_outputs(self, w, R, E, Q, Tm):
+        """(r, parts) from the intervals' outputs (:meth:`chain_blocks`): the collocation equations R (d ns, N), the
+        polynomials' ends E (ns, N) and the integrals Q (nq, N) -- the residual in the order of ``residual_m``."""
+        ns, N = self.ns, self.N
+        W = ca.reshape(w, ns * len(self.r), N)
+        S0 = W[0:ns, :] * self.scale
+        nxt = ca.horzcat(S0[:, 1:], S0[:, 0])
+        return ca.reshape(ca.vertcat(R, (E - nxt) / self.scale), -1, 1), Q / ca.repmat(Tm, self.nq, 1)
+
+    def chain_blocks(self, nd: int) -> ca.Function:
+        """One interval's outputs and their derivatives for the chain-rule Jacobian of the square system:
+        (W_k, tau0, dtau, p, T, D) -> (R, E, Q, R_w, R_d, E_w, E_d, Q_w, Q_d) with W_k = [x_k, X_k1 ... X_kd] the
+        interval's block of unknowns in physical units, R its collocation equations, E the polynomial's end, Q its
+        integrals, and their derivatives in W_k and along the nd directions D of (p, T) -- by AD of the one
+        interval (small, and the same for every interval), so that the square system's Jacobian is assembled from
+        N such blocks instead of by AD of the whole residual."""
+        if nd not in self._chain:
+            ns, d, n_p = self.ns, len(self.r) - 1, self.n_p
+            Sym = self.Sym
+            Wk, t0, h, p, T = (Sym.sym("W", ns * (d + 1)), Sym.sym("tau0"), Sym.sym("dtau"), Sym.sym("p", n_p),
+                               Sym.sym("T"))
+            D = Sym.sym("D", n_p + 1, nd)
+            R, E, Q = self._interval_eqs(Wk[:ns], Wk[ns:], t0, h, p, T)
+            pT = ca.vertcat(p, T)
+            outs = [R, E, Q]
+            for y in (R, E, Q):
+                outs += [ca.jacobian(y, Wk), ca.mtimes(ca.jacobian(y, pT), D)]
+            outs = [ca.densify(o) for o in outs]
+            if Sym is ca.SX:
+                outs = ca.cse(outs)
+            self._chain[nd] = ca.Function("chain_blocks", [Wk, t0, h, p, T, D], outs,
+                                          ["W", "tau0", "dtau", "p", "T", "D"],
+                                          ["R", "E", "Q", "R_w", "R_d", "E_w", "E_d", "Q_w", "Q_d"])
+        return self._chain[nd]
+
+    def interval_starts(self, w, mesh):
+        """The intervals' blocks of unknowns in physical units as columns ((d + 1) ns, N) and the phases tau_k,
+        dtau_k (1, N) of the (symbolic) mesh."""
+        tau0, dtau = mesh_symbols(mesh)
+        scale = ca.repmat(self.scale, len(self.r), 1)
+        return ca.reshape(w, self.ns * len(self.r), self.N) * ca.repmat(scale, 1, self.N), tau0, dtau
+
+    # --- mesh-dependent quadrature data ------------------------------------------------------------------------
+    def phase_tau_of(self, mesh) -> np.ndarray:
+        m = np.asarray(mesh, dtype=float)
+        return np.array([m[k] + self.r[j + 1] * (m[k + 1] - m[k]) for k in range(self.N) for j in range(len(self.r) - 1)])
+
+    def phase_weights_of(self, mesh) -> np.ndarray:
+        h = np.diff(np.asarray(mesh, dtype=float))
+        return np.array([self.B[j] * h[k] for k in range(self.N) for j in range(len(self.r) - 1)])
+
+    def phase_weights_sym(self, mesh):
+        """:meth:`phase_weights_of` of a symbolic (N + 1) x 1 mesh, as a 1 x K row."""
+        return ca.reshape(ca.mtimes(ca.DM(self.B), mesh_symbols(mesh)[1]), 1, -1)
+
+    dense_tau_of = phase_tau_of
+    dense_weights_of = phase_weights_of
+
+    def point_tau_of(self, mesh) -> np.ndarray:
+        """Phases of all unknowns, interval by interval: tau_k + r_j h_k, j = 0..d."""
+        m = np.asarray(mesh, dtype=float)
+        return np.array([m[k] + self.r[j] * (m[k + 1] - m[k]) for k in range(self.N) for j in range(len(self.r))])
 
     # --- numeric ---------------------------------------------------------------------------------------------
-    def _points(self) -> np.ndarray:
-        """Phases of all unknowns, interval by interval: tau_k + r_j h_k, j = 0..d."""
-        return np.array([self.mesh[k] + self.r[j] * self.dtau[k] for k in range(self.N)
-                         for j in range(len(self.r))])
-
     def guess_from_state(self, x0, p, T) -> np.ndarray:
         """A fine RK4 sweep of one period (8 steps per interval) from ``x0``, interpolated at the points."""
         from .shooting import MultipleShooting
+        from .system import discretisation
 
-        sweep = MultipleShooting(self.N, 8, self.transcription.mesh).discretise(self.ode, self.backend)
+        sweep = discretisation(self.ode, MultipleShooting(self.N, 8), self.backend).with_mesh(self.mesh)
         pts = np.asarray(sweep.dense(sweep.guess_from_state(x0, p, T), p, T)).T  # (8N, ns) on [0, 1)
         tgrid = sweep.dense_tau
         sc = self.ode.state_scale
-        out = [np.array([np.interp(tk, tgrid, pts[:, i]) for i in range(self.ns)]) / sc for tk in self._points()]
+        out = [np.array([np.interp(tk, tgrid, pts[:, i]) for i in range(self.ns)]) / sc for tk in self.point_tau]
         return np.array(out).ravel()
 
     def guess_from_samples(self, tau, X) -> np.ndarray:
         tau, X = self._check_samples(tau, X)
-        return (periodic_interpolant(tau, X)(self._points()) / self.ode.state_scale).ravel()
+        return (periodic_interpolant(tau, X)(self.point_tau) / self.ode.state_scale).ravel()
 
     def sample(self, w, p, T, n: int) -> np.ndarray:
-        """The collocation polynomials (Lagrange form through [x_k, X_k1 ... X_kd]) at n uniform phases."""
+        """The orbit at n uniform phases k/n (:meth:`evaluate`)."""
+        return self.evaluate(w, p, T, np.arange(n) / n)
+
+    def evaluate(self, w, p, T, tau) -> np.ndarray:
+        """The collocation polynomials (Lagrange form through [x_k, X_k1 ... X_kd]) at the phases ``tau``."""
         sc = self.ode.state_scale
         Z = np.asarray(w, dtype=float).reshape(self.N, len(self.r), self.ns) * sc
-        s = np.arange(n) / n
+        s = np.asarray(tau, dtype=float).ravel()
+        n = len(s)
         k = np.clip(np.searchsorted(self.mesh, s, side="right") - 1, 0, self.N - 1)
         u = (s - self.mesh[k]) / self.dtau[k]
         L = np.ones((n, len(self.r)))

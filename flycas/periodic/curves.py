@@ -40,14 +40,14 @@ import numpy as np
 
 from ..errors import FlycasError
 from . import bifurcation as bf
-from .augmented import augmented_system
 from .collocation import Collocation
 from .conditions import check_free_conditions
 from .continuation import (ContinuationOptions, Point, Track, check_steps, check_value, make_branch, oriented,
                            run_track, start_point)
 from .ode import PeriodicODE
 from .shooting import MultipleShooting
-from .system import discretisation
+from .conditions import IntegralPhase
+from .system import discretisation, periodic_system
 from .transcription import periodic_interpolant
 from .variational import EIGEN, EIGEN_NORM, KAPPA, THETA, eigen_ode, jordan_ode
 
@@ -202,14 +202,15 @@ def continue_bifurcation(ode: PeriodicODE, bifurcation, parameter: str, stop: fl
         p_ext = np.r_[sol.param_vector, theta0]
         idx = (i1, i2, ode.n_p) + tuple(free_idx)
         names = (p1, p2, THETA) + free
-    system = augmented_system(ext, tr, backend, ode.ns, idx, cond_names, ext.extension, True)
-    track = Track(ode, system, tr, backend, p_ext, targets, T_scale, opts, names, dict(zip(cond_names, targets)))
-    ref = system.phase_reference(w_ext, sol.param_vector, sol.period, track.base_disc)
-    qref = system.eigen_reference(w_ext)
+    system = periodic_system(ext, tr, backend, idx, cond_names, IntegralPhase() if ode.autonomous_kind else None,
+                             ext.extension, ode.ns, arclength=True)
+    track = Track(ode, system, tr, backend, p_ext, targets, T_scale, opts, names, dict(zip(cond_names, targets)),
+                  mesh=sol.mesh)
     border = np.zeros(system.ny)
     border[system.nw + system.nT + 1] = 1.0  # the second parameter fixed at its start: the bifurcation re-solved
     z0 = p_ext[list(idx)]
-    pt = start_point(track, w_ext, 1.0 if ode.autonomous_kind else None, z0, border, ref, qref, "bifurcation")
+    pt = start_point(track, w_ext, 1.0 if ode.autonomous_kind else None, z0, border, sol.param_vector, sol.period,
+                     "bifurcation")
     pt = oriented(pt, direction * np.sign(pt.t[system.nw + system.nT + 1]))
     res = run_track(track, pt, names, max_steps, stop=None if stop is None else (1, stop), bounds=bnds,
                     user_values=uv, detect=(), callback=callback)
@@ -296,11 +297,12 @@ def switch_period_doubling(ode: PeriodicODE, bifurcation, stop: float | None = N
     backend = sol.backend
     idx = (ip,) + tuple(free_idx)
     names = (name,) + free
-    system = augmented_system(ode2, tr2, backend, ode.ns, idx, cond_names, None, True)
+    system = periodic_system(ode2, tr2, backend, idx, cond_names, IntegralPhase() if ode.autonomous_kind else None,
+                             arclength=True)
     T_scale = 2 * float(sol.period) if ode.autonomous_kind else 1.0
     p = sol.param_vector
     track = Track(ode2, system, tr2, backend, p, targets, T_scale, opts, names, dict(zip(cond_names, targets)))
-    disc2 = track.base_disc
+    disc2 = discretisation(ode2, tr2, backend)
     w2 = np.tile(np.asarray(sol.w, dtype=float), 2)
     # the period-doubling eigenfunction over two periods (real: the critical multiplier is -1)
     crit, _ = bf.critical_multipliers(bf.PERIOD_DOUBLING, sol)
@@ -314,21 +316,25 @@ def switch_period_doubling(ode: PeriodicODE, bifurcation, stop: float | None = N
     Ts = 1.0 if ode.autonomous_kind else None
     z = p[list(idx)]
     T2 = 2 * float(sol.period)
-    ref = system.phase_reference(w2, p, T2, disc2)
+    ref = system.phase_reference(w2, p, T2, track.mesh)
     y_star = np.r_[w2, [Ts] if ode.autonomous_kind else [], z / system.zscale]
     border = system.weights * phi
-    u1, ok, it, res = track.correct(y_star + amplitude * phi, border, ref, np.zeros(0))
-    if not ok:
-        raise FlycasError(f"branch switching: the corrector did not converge at amplitude {amplitude:g} "
-                          f"(residual {res:.2e}); try a smaller amplitude")
+    y1p = y_star + amplitude * phi
+    inputs = system.inputs(p, targets, ref, (), T_scale, border, y1p, track.mesh)
+    got = track.correct(y1p, inputs)
+    if got is None:
+        raise FlycasError(f"branch switching: the corrector did not converge to the tolerance "
+                          f"{opts.newton_tol:g} at amplitude {amplitude:g}; try a smaller amplitude")
+    u1, at1, it = got
     w1 = system.split(u1)[0]
     halves = w1.reshape(2, -1)
     if np.sqrt(np.mean((halves[0] - halves[1]) ** 2)) < 0.1 * amplitude:
         raise FlycasError("branch switching: the corrector returned to the period-1 orbit; try another amplitude")
     y1 = system.y_of(u1)
     secant = y1 - y_star
-    pt = track.point(u1, system.weights * secant / np.sqrt(np.sum(system.weights * secant ** 2)), it, res,
-                     float(amplitude))
+    orient = secant / np.sqrt(np.sum(system.weights * secant ** 2))
+    pt = track.point(u1, at1, track.inputs_at(u1, track.mesh, border, y1p), it, float(amplitude),
+                     orient=orient)
     res_ = run_track(track, pt, names, max_steps, stop=None if stop is None else (0, stop),
                      bounds=None if bounds is None else {0: bounds}, detect=opts.detect, callback=callback)
     return make_branch(res_, track, (name,), ode2, time.perf_counter() - t0)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["LiouvilleCheck", "liouville_check"]
+__all__ = ["LiouvilleCheck", "liouville_check", "trace_integral"]
 
 
 @dataclass(frozen=True)
@@ -48,3 +48,18 @@ def liouville_check(sol, rtol: float = 1e-12, atol: float = 1e-14) -> LiouvilleC
     ref = math.exp(integral)
     return LiouvilleCheck(prod, ref, integral, abs(prod - ref) / abs(ref),
                           float(np.max(np.abs(np.asarray(out["xf"]).ravel() - sol.x0))))
+
+
+def trace_integral(sol) -> float:
+    """T int_0^1 tr f_x(x(tau)) dtau by the transcription's own quadrature (its dense points and weights), i.e.
+    log |det M| by Liouville's formula: what :meth:`~flycas.periodic.solve.PeriodicSolution.liouville` compares with
+    the product of the computed multipliers."""
+    ode = sol.ode
+    f = ode.phase_rhs("vm")
+    x, tau, p, T = ca.SX.sym("x", ode.ns), ca.SX.sym("tau"), ca.SX.sym("p", ode.n_p), ca.SX.sym("T")
+    tr = ca.Function("trace", [x, tau, p, T], [ca.trace(ca.jacobian(f(x, tau, p, T)[0], x))])
+    tau_q, X, wts = sol.quadrature_samples()
+    n = len(tau_q)
+    vals = np.asarray(tr.map(n)(X.T, np.reshape(tau_q, (1, -1)), np.tile(np.reshape(sol.param_vector, (-1, 1)),
+                                                                       (1, n)), np.full((1, n), sol.period))).ravel()
+    return float(np.sum(wts * vals))

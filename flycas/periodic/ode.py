@@ -220,6 +220,14 @@ class PeriodicODE:
     def __hash__(self) -> int:
         return hash(self.digest)
 
+    def __getstate__(self):
+        # results are plain data: a pickled ODE carries its Functions (serialised by CasADi) and names, not the
+        # compiled right-hand sides of this process (rebuilt, or found in the library cache, on first use)
+        state = dict(self.__dict__)
+        state["_phase_rhs"] = {}
+        state.pop("_compiled_rhs", None)
+        return state
+
     def __eq__(self, other) -> bool:
         return isinstance(other, PeriodicODE) and other.digest == self.digest
 

@@ -15,12 +15,12 @@ tests on Van der Pol).  Cost per residual: 4 N M right-hand-side evaluations; th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
-from .transcription import Discretisation, check_count, check_mesh, periodic_interpolant
+from .transcription import Discretisation, check_count, check_mesh, mesh_symbols, periodic_interpolant
 
 __all__ = ["MultipleShooting", "ShootingDiscretisation"]
 
@@ -55,10 +55,21 @@ class MultipleShooting:
     def key(self) -> tuple:
         return ("shooting", self.intervals, self.steps, self.mesh)
 
+    def structural(self) -> "MultipleShooting":
+        """The same transcription without its mesh: what its symbolic Functions depend on (the mesh is an input)."""
+        return self if self.mesh is None else MultipleShooting(self.intervals, self.steps)
+
+    def with_mesh(self, mesh) -> "MultipleShooting":
+        """The same transcription on another mesh (``intervals + 1`` phases), or uniform for None."""
+        return replace(self, mesh=None if mesh is None else tuple(float(v) for v in np.asarray(mesh).ravel()))
+
     @property
     def order(self) -> int:
         """Convergence order of the transcription in the step size."""
         return 4
+
+    stage_order = order
+    adapt = False
 
     def describe(self) -> dict:
         d = {"type": "MultipleShooting", "intervals": self.intervals, "steps": self.steps}
@@ -105,37 +116,31 @@ class ShootingDiscretisation(Discretisation):
         interval_jac = ca.Function("interval_jac", ins, [ca.jacobian(xs, X)])
         self.nw = ns * N
         self.phase_per_interval = 1
+        self.points_per_interval = 1
         w, Pm, Tm = ca.MX.sym("w", self.nw), ca.MX.sym("P", n_p, N), ca.MX.sym("T", 1, N)
+        mesh = ca.MX.sym("mesh", N + 1)
+        tau0, dtau = mesh_symbols(mesh)
         Xk = ca.reshape(w, ns, N) * self.scale
-        args = (Xk, ca.DM(self.mesh[:-1]).T, ca.DM(self.dtau).T, Pm, Tm)
-        ends, dqs = self.interval.map(N)(*args)
-        nxt = ca.horzcat(Xk[:, 1:], Xk[:, 0])
-        wPT, names_n = [w, Pm, Tm], ["w", "P", "T"]
+        ends, dqs = self.interval.map(N)(Xk, tau0, dtau, Pm, Tm)
         r_n, parts_n = self.residual_from_ends(w, ends, dqs, Tm)
-        self.residual_n = ca.Function("residual_n", wPT, [r_n], names_n, ["r"])
-        self.average_parts = ca.Function("average_parts", wPT, [parts_n], names_n, ["mean"])
-        self.residual_parts_n = ca.Function("residual_parts_n", wPT, [r_n, parts_n], names_n, ["r", "mean"])
+        self.residual_parts_m = ca.Function("residual_parts_m", [w, Pm, Tm, mesh], [r_n, parts_n],
+                                            ["w", "P", "T", "mesh"], ["r", "mean"])
         # the same with one parameter vector and period for all intervals
         p, T = ca.MX.sym("p", n_p), ca.MX.sym("T")
-        wpT, names = [w, p, T], ["w", "p", "T"]
-        Pr, Tr = ca.repmat(p, 1, N), ca.repmat(T, 1, N)
-        args = (Xk, ca.DM(self.mesh[:-1]).T, ca.DM(self.dtau).T, Pr, Tr)
+        wpT, names = [w, p, T, mesh], ["w", "p", "T", "mesh"]
+        args = (Xk, tau0, dtau, ca.repmat(p, 1, N), ca.repmat(T, 1, N))
         ends, dqs = self.interval.map(N)(*args)
-        self.residual = ca.Function("residual", wpT, [ca.reshape((ends - nxt) / self.scale, -1, 1)], names, ["r"])
-        self.averages = ca.Function("averages", wpT, [ca.sum2(dqs) / T], names, ["mean"])
-        self.interval_jacobians = ca.Function("interval_jacobians", wpT, [interval_jac.map(N)(*args)], names,
-                                              ["J"])
+        nxt = ca.horzcat(Xk[:, 1:], Xk[:, 0])
+        self.residual_m = ca.Function("residual_m", wpT, [ca.reshape((ends - nxt) / self.scale, -1, 1)], names, ["r"])
+        self.averages_m = ca.Function("averages_m", wpT, [ca.sum2(dqs) / T], names, ["mean"])
+        self.interval_jacobians_m = ca.Function("interval_jacobians_m", wpT, [interval_jac.map(N)(*args)], names,
+                                                ["J"])
         jac_q = ca.Function("interval_jac_q", ins, [ca.jacobian(xs, X), qs])
         Jq, dq_ = jac_q.map(N)(*args)
-        self.interval_jacobians_averages = ca.Function("interval_jacobians_averages", wpT, [Jq, ca.sum2(dq_) / T],
-                                                       names, ["J", "mean"])
-        self.dense = ca.Function("dense", wpT, [interval_samples.map(N)(*args)], names, ["x"])  # ns x (N M)
-        self.dense_tau = np.concatenate([self.mesh[k] + self.dtau[k] * np.arange(M) / M for k in range(N)])
-        self.dense_weights = np.repeat(self.dtau / M, M)  # the periodic trapezoid rule on the step points
+        self.interval_jacobians_averages_m = ca.Function("interval_jacobians_averages_m", wpT,
+                                                         [Jq, ca.sum2(dq_) / T], names, ["J", "mean"])
+        self.dense_m = ca.Function("dense_m", wpT, [interval_samples.map(N)(*args)], names, ["x"])  # ns x (N M)
         self.phase_points = ca.Function("phase_points", [w], [Xk], ["w"], ["x"])
-        self.phase_tau = self.mesh[:-1].copy()
-        self.phase_weights = self.dtau.copy()
-        self.point_tau = self.mesh[:-1].copy()
 
         self._sensitivities: dict[int, ca.Function] = {}
 
@@ -147,9 +152,57 @@ class ShootingDiscretisation(Discretisation):
         nxt = ca.horzcat(Xk[:, 1:], Xk[:, 0])
         return ca.reshape((ends - nxt) / self.scale, -1, 1), dqs / ca.repmat(Tm, self.nq, 1)
 
-    def interval_starts(self, w):
-        """The interval start states x_k = scale * w_k as columns (ns, N) and the phases tau_k, dtau_k (1, N)."""
-        return ca.reshape(w, self.ns, self.N) * self.scale, ca.DM(self.mesh[:-1]).T, ca.DM(self.dtau).T
+    def residual_from_outputs(self, w, R, E, Q, Tm):
+        """(r, parts) from the intervals' outputs (:meth:`chain_blocks`): no local equations R, the ends E (ns, N)
+        and the integrals Q (nq, N)."""
+        return self.residual_from_ends(w, E, Q, Tm)
+
+    def chain_blocks(self, nd: int) -> ca.Function:
+        """One interval's outputs and their derivatives for the chain-rule Jacobian of the square system:
+        (W_k, tau0, dtau, p, T, D) -> (R, E, Q, R_w, R_d, E_w, E_d, Q_w, Q_d) with W_k the interval's block of
+        unknowns in physical units (here x_k), R its local equations (none for shooting), E its end state, Q its
+        integrals, and their derivatives in W_k and along the nd directions D of (p, T)
+        (:meth:`interval_sensitivities`, the RK4 steps differentiated by hand)."""
+        key = ("chain", nd)
+        if key not in self._sensitivities:
+            ns, nq = self.ns, self.nq
+            X0, T0, DT = ca.MX.sym("x0", ns), ca.MX.sym("tau0"), ca.MX.sym("dtau")
+            p, T, D = ca.MX.sym("p", self.n_p), ca.MX.sym("T"), ca.MX.sym("D", self.n_p + 1, nd)
+            x1, dq, Sx, Sd, Qx, Qd = self.interval_sensitivities(nd)(X0, T0, DT, p, T, D)
+            z = lambda r, c: ca.MX(r, c)  # noqa: E731
+            self._sensitivities[key] = ca.Function(
+                "chain_blocks", [X0, T0, DT, p, T, D], [z(0, 1), x1, dq, z(0, ns), z(0, nd), Sx, Sd, Qx, Qd],
+                ["W", "tau0", "dtau", "p", "T", "D"], ["R", "E", "Q", "R_w", "R_d", "E_w", "E_d", "Q_w", "Q_d"])
+        return self._sensitivities[key]
+
+    def interval_starts(self, w, mesh):
+        """The interval start states x_k = scale * w_k as columns (ns, N) and the phases tau_k, dtau_k (1, N) of the
+        (symbolic) mesh."""
+        tau0, dtau = mesh_symbols(mesh)
+        return ca.reshape(w, self.ns, self.N) * self.scale, tau0, dtau
+
+    # --- mesh-dependent quadrature data ------------------------------------------------------------------------
+    def phase_tau_of(self, mesh) -> np.ndarray:
+        return np.asarray(mesh, dtype=float)[:-1].copy()
+
+    def phase_weights_of(self, mesh) -> np.ndarray:
+        return np.diff(np.asarray(mesh, dtype=float))
+
+    def phase_weights_sym(self, mesh):
+        """:meth:`phase_weights_of` of a symbolic (N + 1) x 1 mesh, as a 1 x K row."""
+        return mesh_symbols(mesh)[1]
+
+    def point_tau_of(self, mesh) -> np.ndarray:
+        return np.asarray(mesh, dtype=float)[:-1].copy()
+
+    def dense_tau_of(self, mesh) -> np.ndarray:
+        m, M = np.asarray(mesh, dtype=float), self.transcription.steps
+        return np.concatenate([m[k] + (m[k + 1] - m[k]) * np.arange(M) / M for k in range(self.N)])
+
+    def dense_weights_of(self, mesh) -> np.ndarray:
+        """The periodic trapezoid rule on the step points."""
+        M = self.transcription.steps
+        return np.repeat(np.diff(np.asarray(mesh, dtype=float)) / M, M)
 
     def interval_sensitivities(self, nd: int) -> ca.Function:
         """One interval with its forward sensitivities: (x0, tau0, dtau, p, T, D) -> (x1, dq, Sx, Sd, Qx, Qd).
@@ -225,6 +278,10 @@ class ShootingDiscretisation(Discretisation):
         return (periodic_interpolant(tau, X)(self.mesh[:-1]) / self.ode.state_scale).ravel()
 
     def sample(self, w, p, T, n: int) -> np.ndarray:
+        """The orbit at n uniform phases k/n (:meth:`evaluate`)."""
+        return self.evaluate(w, p, T, np.arange(n) / n)
+
+    def evaluate(self, w, p, T, tau) -> np.ndarray:
         """Cubic Hermite interpolation between the RK4 step points (values and derivatives T f): O(h^4)."""
         X = np.asarray(self.dense(w, p, T)).T  # (N M, ns) at dense_tau
         X = np.vstack([X, X[:1]])
@@ -232,7 +289,7 @@ class ShootingDiscretisation(Discretisation):
         n_d = len(tt)
         F = np.asarray(self.f.map(n_d)(X.T, tt.reshape(1, -1), np.tile(np.reshape(p, (-1, 1)), (1, n_d)),
                                        np.full((1, n_d), float(T)))[0]).T
-        s = np.arange(n) / n
+        s = np.asarray(tau, dtype=float).ravel()
         j = np.clip(np.searchsorted(tt, s, side="right") - 1, 0, n_d - 2)
         h = (tt[j + 1] - tt[j])[:, None]
         u = ((s - tt[j]) / (tt[j + 1] - tt[j]))[:, None]

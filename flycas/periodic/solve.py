@@ -3,17 +3,22 @@
 ``solve_periodic(ode, params, guess, period, transcription, solver, free, conditions)`` discretises the ODE
 (:class:`~flycas.periodic.shooting.MultipleShooting` or :class:`~flycas.periodic.collocation.Collocation`), assembles
 the square system (:class:`~flycas.periodic.system.PeriodicSystem`), solves it (:class:`~flycas.periodic.solvers.Newton`
-or :class:`~flycas.periodic.solvers.Ipopt`) and computes the Floquet multipliers from the exact interval Jacobians
-(:mod:`flycas.periodic.floquet`, periodic Schur decomposition by default).
+or :class:`~flycas.periodic.solvers.Ipopt`), applies the acceptance rule of :mod:`flycas.periodic.solvers` (the
+residual measured at the solution within the requested tolerance), rejects the degenerate solutions of
+:mod:`flycas.periodic.guards` (the T -> 0 solution, equilibria, k-fold covers -- these are re-solved on their minimal
+period by default), and computes the Floquet multipliers from the exact interval Jacobians
+(:mod:`flycas.periodic.floquet`, periodic Schur decomposition by default).  Collocation adapts its mesh by default
+(:mod:`flycas.periodic.mesh`); every successful solution carries an error estimate (:mod:`flycas.periodic.accuracy`).
 
-A failed solve is a result (``success=False`` with the solver's status, the residual and a message), never an
-exception; only invalid input raises :class:`~flycas.errors.FlycasError`, before any work is done.
+A failed solve is a result (``success=False`` with a status naming the cause, the residual and a message), never an
+exception; only invalid input raises :class:`~flycas.errors.FlycasError`, before any work is done.  Results are plain
+data: picklable, with ``to_dict``/``from_dict``; the factorised Jacobian a warm start reuses lives in the solver
+session (:mod:`flycas.periodic.session`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
@@ -21,20 +26,25 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import FlycasError
-from . import floquet
+from . import floquet, guards, session
 from .collocation import Collocation
-from .conditions import PERIOD, check_free_conditions, phase_from
+from .conditions import PERIOD, IntegralPhase, PoincarePhase, check_free_conditions, phase_from
 from .ode import PeriodicODE
 from .shooting import MultipleShooting
-from .solvers import Newton, solver_from
-from .system import built_solver, periodic_system
-from .tangent import tangent_at
+from .solvers import RESIDUAL_TOL, Ipopt, Newton, accept, captured, run_solver, solver_from
+from .system import SystemInputs, discretisation, periodic_system
+from .tangent import BranchTangent
 
-__all__ = ["PeriodicSolution", "solve_periodic", "solution_from_unknowns", "transcription_from", "RESIDUAL_TOL"]
+__all__ = ["PeriodicSolution", "solve_periodic", "solution_from_unknowns", "transcription_from", "RESIDUAL_TOL",
+           "MINIMAL_PERIOD", "STARTS"]
 
-RESIDUAL_TOL = 1e-6
-"""A solve the solver calls converged is still rejected if the infinity norm of its scaled residual exceeds this
-(a safety net; the solvers' own tolerances are far tighter)."""
+STARTS = ("guess", "simulate")
+"""Where :func:`solve_periodic` starts: from the guess (default), or from the last period of a simulation from the
+guess's initial state (:mod:`flycas.periodic.settle`: for attracting orbits no guess reaches)."""
+
+MINIMAL_PERIOD = ("resolve", "reject")
+"""What :func:`solve_periodic` does with a k-fold cover of an orbit: re-solve it on its minimal period T/k
+(default), or reject it (``success=False``, status 'multiple_cover')."""
 
 
 def transcription_from(obj):
@@ -47,7 +57,7 @@ def transcription_from(obj):
     if isinstance(obj, (MultipleShooting, Collocation)):
         return obj
     if isinstance(obj, Mapping) and obj.get("type") in ("MultipleShooting", "Collocation"):
-        kw = {k: (tuple(v) if k == "mesh" else v) for k, v in obj.items() if k != "type"}
+        kw = {k: (tuple(v) if k == "mesh" and v is not None else v) for k, v in obj.items() if k != "type"}
         try:
             return (MultipleShooting if obj["type"] == "MultipleShooting" else Collocation)(**kw)
         except TypeError as err:
@@ -57,14 +67,18 @@ def transcription_from(obj):
 
 @dataclass
 class PeriodicSolution:
-    """A periodic orbit of a :class:`~flycas.periodic.ode.PeriodicODE` and its stability (``OptimizeResult``-like).
+    """A periodic orbit of a :class:`~flycas.periodic.ode.PeriodicODE` and its stability (``OptimizeResult``-like,
+    plain data: picklable, ``to_dict``/``from_dict``).
 
     Attributes
     ----------
     success : bool
-        The solver converged, the residual is below :data:`RESIDUAL_TOL`, everything is finite, free parameters
-        are inside their bounds and the multipliers could be computed.
-    status, message : the solver's status string and a human-readable summary
+        Accepted: the solver converged, the measured residual is within the requested tolerance, the solution is
+        not degenerate (:mod:`flycas.periodic.guards`), everything is finite, free parameters are inside their
+        bounds, the multipliers could be computed and (collocation with a tolerance) the error estimate is within it.
+    status, message : the cause of a failure ('period_collapsed', 'equilibrium', 'multiple_cover',
+        'residual_above_tol', 'max_iter', 'accuracy_not_reached', or the solver's own status) or, on success, the
+        solver's status; and a human-readable summary
     period : float, the period T (solved for autonomous ODEs)
     x0 : (ns,) the orbit's state at phase 0
     multipliers : (ns,) complex Floquet multipliers sorted by decreasing modulus, the trivial one included
@@ -72,25 +86,32 @@ class PeriodicSolution:
     eigenvectors : (ns, ns) right eigenvectors of the monodromy matrix (columns, matched to ``multipliers``)
     monodromy : (ns, ns) the monodromy matrix (explicit product; see :mod:`flycas.periodic.floquet` on accuracy)
     factors : list of (ns, ns) interval Jacobians [J_0 ... J_{N-1}] whose periodic product is the monodromy
-    residual : infinity norm of the scaled residual of the whole system at the solution
+    residual : infinity norm of the scaled residual of the whole system at the solution, measured
+    tol : the tolerance the residual was accepted against
+    solver_success, solver_status : what the solver itself reported (recorded, not trusted)
     params : {name: value} every parameter, free ones as solved
     averages : {name: value} the period means of the ODE's averages
     free, conditions : what was free and what fixed it
     iterations, solve_time_s : solver iterations and wall time of the solve (without the multipliers)
-    transcription, solver, backend, floquet_method : what was used
-    ode : the ODE;  w : the transcription's unknowns (for warm starts)
-    error_estimate : None, or the Richardson estimate of the discretisation error (:func:`richardson_estimate`):
-        {'multipliers': max |mu - mu_refined| / (1 - r^-q), 'averages': {name: ...}, 'refined': the comparison
-        transcription, 'ratio': r, 'order': q}; computed on first access (about two Jacobian evaluations)
-    evaluations : 'solver' (the plugin used: 'kinsol', 'newton' or 'ipopt'), 'solver_iterations' (-1 where KINSOL
-        does not report them), 'FJ' (system Jacobian evaluations after the solver: the one at the solution) and,
-        for a warm KINSOL solve, 'solver_jacobian': 'previous' (it iterated with the previous solution's Jacobian
-        and evaluated none of its own) or 'own' (that failed and was repeated with Jacobians of its own)
-    phases : wall time [s] of the parts of the solve ('solver', 'jacobian_at_solution', 'solve' (both),
-        'multipliers', 'error_estimate')
-    tangent : the system Jacobian at the solution, factorised, with the branch tangent
-        (:class:`~flycas.periodic.tangent.BranchTangent`; the next solve of a continuation starts from its
-        predictor; not serialised)
+    transcription, solver, backend, floquet_method : what was used (``transcription.mesh`` the mesh solved on)
+    mesh : (N + 1,) the interval boundaries the orbit was solved on
+    ode : the ODE;  w : the transcription's unknowns
+    unknowns, inputs, phase : the square system's unknowns and inputs at the solution and the phase condition
+        (what the error estimate and warm starts rebuild the system from)
+    error_estimate : dict of the estimated discretisation errors (:func:`flycas.periodic.accuracy.estimate`):
+        'period', 'multipliers', 'states', 'averages', 'params', with the method; computed on first access unless
+        the solve computed it (never None for a successful solve, unless the estimate itself failed: then it says so)
+    evaluations : what the solve did: 'solver' (the plugin: 'newton', 'kinsol' or 'ipopt'), 'solver_iterations',
+        'start' ('cold', 'guess' or 'predictor': the tangent predictor of a neighbouring solution), 'solver_jacobian'
+        ('previous': a chord iteration with the previous solution's Jacobian, 'own', or None), 'FJ' (Jacobian
+        evaluations at the solution), 'polished' (one Newton step with the exact Jacobian brought the residual
+        within the tolerance), 'minimal_period_fold' (k when a k-fold cover was re-solved), 'remeshes' and
+        'intervals' (collocation's mesh adaptation)
+    phases : wall time [s] of the parts of the solve ('solver', 'jacobian_at_solution', 'solve', 'multipliers',
+        'error_estimate', 'adaptation')
+    tangent : the warm-start record (:class:`~flycas.periodic.tangent.BranchTangent`; plain data naming the
+        factorisation in the solver session) -- the next solve of a sweep or a continuation starts from its
+        predictor
     """
 
     success: bool
@@ -116,21 +137,43 @@ class PeriodicSolution:
     floquet_method: str
     ode: PeriodicODE = field(repr=False)
     w: np.ndarray = field(repr=False)
+    mesh: np.ndarray | None = field(default=None, repr=False)
+    tol: float = RESIDUAL_TOL
+    solver_success: bool | None = None
+    solver_status: str | None = None
+    unknowns: np.ndarray | None = field(default=None, repr=False)
+    inputs: SystemInputs | None = field(default=None, repr=False)
+    phase: Any = field(default=None, repr=False)
     evaluations: dict = field(default_factory=dict)
     phases: dict = field(default_factory=dict)
-    tangent: Any = field(default=None, repr=False)
+    tangent: BranchTangent | None = field(default=None, repr=False)
     _estimate: Any = field(default=None, repr=False)
-    _estimator: Any = field(default=None, repr=False)
+    _estimate_wanted: bool = field(default=False, repr=False)
 
     @property
     def error_estimate(self) -> dict | None:
-        """The Richardson error estimate (class docstring), computed when first asked for."""
-        if self._estimate is None and self._estimator is not None:
+        """The estimated discretisation errors (:func:`flycas.periodic.accuracy.estimate`), computed when first
+        asked for."""
+        if self._estimate is None and self._estimate_wanted:
+            from .accuracy import estimate
+
             t0 = time.perf_counter()
-            self._estimate = self._estimator()
-            self._estimator = None
+            self._estimate = estimate(self)
             self.phases["error_estimate"] = time.perf_counter() - t0
         return self._estimate
+
+    @property
+    def system(self):
+        """The square system this orbit solves (:func:`~flycas.periodic.system.periodic_system`, rebuilt from the
+        cache by content): with :attr:`unknowns` and :attr:`inputs` it reproduces the solve."""
+        ode = self.ode
+        free_idx = tuple(ode.param_names.index(n) for n in self.free)
+        return periodic_system(ode, self.transcription, self.backend, free_idx, tuple(self.conditions), self.phase)
+
+    @property
+    def warm(self) -> BranchTangent | None:
+        """The warm-start record (alias of :attr:`tangent`)."""
+        return self.tangent
 
     # --- derived ---------------------------------------------------------------------------------------------
     @property
@@ -163,6 +206,11 @@ class PeriodicSolution:
             raise FlycasError(f"sample(n = {n!r}): expected an integer >= 1")
         return self._disc.sample(self.w, self.param_vector, self.period, int(n))
 
+    def evaluate(self, tau) -> np.ndarray:
+        """The orbit at the phases ``tau`` in [0, 1] (any), shape (len(tau), ns), from the transcription's
+        interpolant."""
+        return self._disc.evaluate(self.w, self.param_vector, self.period, np.asarray(tau, dtype=float).ravel())
+
     def times(self, n: int = 100) -> np.ndarray:
         """The times k T / n of :meth:`sample`."""
         return self.period * np.arange(n) / n
@@ -174,11 +222,29 @@ class PeriodicSolution:
         X = np.asarray(disc.dense(self.w, self.param_vector, self.period)).T
         return disc.dense_tau, X, disc.dense_weights
 
+    def liouville(self) -> dict:
+        """Liouville's identity on the transcription's own quadrature: the product of the multipliers against
+        exp(T int_0^1 tr f_x dtau), as log moduli (a free accuracy check of every orbit; the independent CVODES
+        integration is :func:`flycas.periodic.liouville_check`).  {'log_product', 'log_exp_trace', 'error'}, the
+        error being |log|prod mu| - int tr| (for a nontrivial product; relative error of the product ~ this)."""
+        from .diagnostics import trace_integral
+
+        integral = trace_integral(self)
+        logp = float(np.sum(np.log(np.abs(self.multipliers))))
+        return {"log_product": logp, "log_exp_trace": integral, "error": abs(logp - integral)}
+
     @property
     def _disc(self):
-        from .system import discretisation
+        disc = discretisation(self.ode, self.transcription.structural(), self.backend)
+        return disc if self.mesh is None else disc.with_mesh(self.mesh)
 
-        return discretisation(self.ode, self.transcription, self.backend)
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("_refined", None)
+        if self._estimate_wanted and self._estimate is None and self.success:
+            self.error_estimate  # noqa: B018 -- data travels with its estimate, not with a recipe for it
+            state["_estimate"] = self._estimate
+        return state
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (complex numbers as [re, im])."""
@@ -196,6 +262,9 @@ class PeriodicSolution:
             "max_abs_multiplier": self.max_abs_multiplier,
             "stable": self.stable,
             "residual": float(self.residual),
+            "tol": float(self.tol),
+            "solver_success": self.solver_success,
+            "solver_status": self.solver_status,
             "params": dict(self.params),
             "averages": dict(self.averages),
             "free": list(self.free),
@@ -206,16 +275,61 @@ class PeriodicSolution:
             "solver": self.solver.describe(),
             "backend": self.backend,
             "floquet_method": self.floquet_method,
-            "error_estimate": self.error_estimate,
-            "evaluations": dict(self.evaluations),
+            "mesh": None if self.mesh is None else [float(v) for v in self.mesh],
+            "w": [float(v) for v in self.w],
+            "error_estimate": _jsonable(self.error_estimate),
+            "evaluations": _jsonable(dict(self.evaluations)),
         }
 
+    @classmethod
+    def from_dict(cls, d: Mapping, ode: PeriodicODE) -> "PeriodicSolution":
+        """The solution of :meth:`to_dict` (for ``ode``, which a dict cannot carry); its multipliers and averages as
+        stored, the factors recomputed from the unknowns."""
+        if list(d["state_names"]) != list(ode.state_names):
+            raise FlycasError("from_dict: the stored solution is of an ODE with other states "
+                              f"({d['state_names']} vs {list(ode.state_names)})")
+        tr = transcription_from(d["transcription"])
+        sv = Ipopt(**{k: v for k, v in d["solver"].items() if k != "type"}) if d["solver"]["type"] == "Ipopt" \
+            else Newton(**{k: v for k, v in d["solver"].items() if k != "type"})
+        mu = np.array([complex(a, b) for a, b in d["multipliers"]])
+        sol = solution_from_unknowns(ode, tr, d["w"], ode.param_vector(d["params"]), d["period"],
+                                     backend=d["backend"], solver=sv, converged=bool(d["success"]),
+                                     status=d["status"], iterations=d["iterations"], solve_time_s=d["solve_time_s"],
+                                     residual=d["residual"], free=d["free"], conditions=d["conditions"],
+                                     floquet_method=d["floquet_method"], averages=d["averages"],
+                                     tol=d.get("tol", RESIDUAL_TOL))
+        sol.success, sol.message = bool(d["success"]), d["message"]
+        sol.multipliers = mu
+        sol.solver_success, sol.solver_status = d.get("solver_success"), d.get("solver_status")
+        sol.evaluations = dict(d.get("evaluations", {}))
+        sol._estimate = d.get("error_estimate")
+        return sol
 
-def _bounds_arrays(ode, system, bounds: Mapping[str, tuple[float, float]] | None, free: Sequence[str]):
-    """IPOPT's bounds on the unknowns (on every interval's copy of a global) and the list checked afterwards."""
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+# --- input handling ---------------------------------------------------------------------------------------------
+def _bounds_arrays(ode, system, bounds, free, T_scale: float, T_floor: float | None):
+    """IPOPT's bounds on the unknowns (on every interval's copy of a global) and the list checked afterwards.
+    The period of an autonomous orbit is bounded below by ``T_floor`` (the guard against T -> 0)."""
     lbx, ubx = np.full(system.nu, -np.inf), np.full(system.nu, np.inf)
     checks = []
     N, ng, nw = system.N, system.ng, system.nw
+    T_idx = nw + np.arange(N) * ng if system.autonomous else None
+    if T_idx is not None and T_floor is not None:
+        lbx[T_idx] = T_floor / T_scale
     for name, (lo, hi) in (bounds or {}).items():
         lo, hi = float(lo), float(hi)
         if not lo < hi:
@@ -223,8 +337,10 @@ def _bounds_arrays(ode, system, bounds: Mapping[str, tuple[float, float]] | None
         if name == PERIOD:
             if not system.autonomous:
                 raise FlycasError("bounds: the period of a forced ODE is not an unknown")
+            lbx[T_idx] = np.maximum(lbx[T_idx], lo / T_scale)
+            ubx[T_idx] = hi / T_scale
             checks.append((PERIOD, lo, hi))
-            continue  # the period is scaled by its guess: it is checked on the solution, not bounded in IPOPT
+            continue
         if name not in free:
             raise FlycasError(f"bounds given for {name!r}, which is not free (free: {', '.join(free) or 'none'})")
         k = list(free).index(name)
@@ -235,7 +351,7 @@ def _bounds_arrays(ode, system, bounds: Mapping[str, tuple[float, float]] | None
     return lbx, ubx, checks
 
 
-def _initial_unknowns(ode, disc, system, guess, period, p0, free_idx):
+def _initial_unknowns(ode, disc, guess, period, p0):
     """(w0, T0) from the guess: a solution, an (ns,) state, or (K, ns) samples at uniform phase."""
     if ode.autonomous_kind:
         if isinstance(guess, PeriodicSolution):
@@ -251,15 +367,17 @@ def _initial_unknowns(ode, disc, system, guess, period, p0, free_idx):
             raise FlycasError("period: a forced ODE's period is the forcing period (ode.period_of(p)); "
                               "give period= for autonomous ODEs only")
         T0 = None
+    from .settle import Settled
+
+    if isinstance(guess, Settled):
+        return (guess.evaluate(disc.point_tau) / ode.state_scale).ravel(), (T0 if T0 is not None else None)
     if isinstance(guess, PeriodicSolution):
-        if guess.ode == ode and guess.transcription == disc.transcription:
-            w0 = np.array(guess.w, dtype=float)
-        else:
-            if guess.ode.ns != ode.ns:
-                raise FlycasError(f"guess: a solution with {guess.ode.ns} states for an ODE with {ode.ns}")
-            K = max(4 * disc.N * 4, 64)
-            w0 = disc.guess_from_samples(np.arange(K) / K, guess.sample(K))
-        return w0, T0
+        if guess.ode.ns != ode.ns:
+            raise FlycasError(f"guess: a solution with {guess.ode.ns} states for an ODE with {ode.ns}")
+        if (guess.ode == ode and guess.transcription.structural() == disc.transcription.structural()
+                and guess.mesh is not None and np.array_equal(guess.mesh, disc.mesh)):
+            return np.array(guess.w, dtype=float), T0
+        return disc.guess_from_solution(guess), T0
     T_sweep = T0 if T0 is not None else ode.period_of(p0)
     if guess is None:
         if ode.autonomous_kind:
@@ -273,163 +391,11 @@ def _initial_unknowns(ode, disc, system, guess, period, p0, free_idx):
                               f"got shape {g.shape}")
         if not np.all(np.isfinite(g)):
             raise FlycasError("guess contains non-finite values")
-        return disc.guess_from_state(g, p0, T_sweep), T0
+        with captured("initial sweep"):
+            return disc.guess_from_state(g, p0, T_sweep), T0
     if g.ndim == 2:
         return disc.guess_from_samples(None, g), T0
     raise FlycasError(f"guess: expected shape ({ode.ns},) or (K, {ode.ns}), got {g.shape}")
-
-
-def solve_periodic(ode: PeriodicODE, params=None, guess=None, period: float | None = None, transcription=None,
-                   solver=None, free: Sequence[str] = (), conditions: Mapping[str, float] | None = None,
-                   phase=None, bounds: Mapping[str, tuple[float, float]] | None = None,
-                   reference: "PeriodicSolution | None" = None, backend: str | None = None,
-                   floquet_method: str = "schur", direction=None, error_estimate="lazy"
-                   ) -> PeriodicSolution:
-    """Solve for a periodic orbit of ``ode`` and its Floquet multipliers.
-
-    Parameters
-    ----------
-    ode : PeriodicODE (autonomous or forced)
-    params : {name: value} (or a vector in the order of ``ode.param_names``); free entries are initial guesses
-    guess : the initial guess -- an (ns,) state on or near the orbit (a forward sweep of one period from it), samples
-        of one period at uniform phase, shape (K, ns) (e.g. from a simulation; periodic cubic interpolation), or a
-        previous PeriodicSolution (warm start).  Forced ODEs accept None: a sweep from x = 0.
-    period : the period guess [time units of f] -- autonomous ODEs only (required unless guess is a solution)
-    transcription : MultipleShooting (default) or Collocation
-    solver : Ipopt (default), Newton, or 'ipopt' / 'newton'
-    free : names of parameters that become unknowns
-    conditions : {name: value}, one per free parameter; names are the ODE's averages or 'period'
-    phase : IntegralPhase (default) or PoincarePhase, autonomous only
-    bounds : {name: (lo, hi)} for free parameters (and 'period'); IPOPT enforces them, and a solution of either
-        solver outside them is reported as failed
-    reference : the orbit the phase condition refers to (default: the initial guess)
-    backend : 'c' (compiled right-hand side; default when a C compiler exists) or 'vm'
-    floquet_method : 'schur' (periodic Schur; every multiplier to round-off) or 'product'
-    direction : parameter direction ({name: value} or a vector) of the branch tangent stored with the solution
-        (:mod:`flycas.periodic.tangent`); default: the step from a guess solution's parameters to these
-    error_estimate : the Richardson estimate of the discretisation error (:func:`richardson_estimate`; multiple
-        shooting only): 'lazy' (default: computed when ``sol.error_estimate`` is first read), True (now), False
-
-    Warm starts: from a guess solution of the same system the solve starts at the guess's tangent predictor (when
-    the parameters moved along the guess's tangent direction; else at the guess itself).
-
-    Returns
-    -------
-    PeriodicSolution (``success=False`` with status, message and residual when the solve fails; never raises
-    for a failed solve)
-
-    Examples
-    --------
-    >>> import casadi as ca
-    >>> from flycas.periodic import PeriodicODE, solve_periodic, Collocation, Newton
-    >>> x, p = ca.SX.sym("x", 2), ca.SX.sym("mu")
-    >>> f = ca.Function("vdp", [x, p], [ca.vertcat(x[1], p * (1 - x[0]**2) * x[1] - x[0])])
-    >>> ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
-    >>> sol = solve_periodic(ode, {"mu": 1.0}, guess=[2.0, 0.0], period=6.5,
-    ...                      transcription=Collocation(40, 4), solver=Newton(), backend="vm")
-    >>> round(sol.period, 8)
-    6.66328686
-    """
-    from ..backend import resolve_backend
-
-    if not isinstance(ode, PeriodicODE):
-        raise FlycasError(f"ode: expected a PeriodicODE, got {type(ode).__name__}")
-    backend = resolve_backend(backend)
-    tr = transcription_from(transcription)
-    sv = solver_from(solver)
-    if floquet_method not in floquet.METHODS:
-        raise FlycasError(f"floquet_method = {floquet_method!r}: expected one of {floquet.METHODS}")
-    if phase is not None and not ode.autonomous_kind:
-        raise FlycasError("phase: a forced ODE has no phase condition (its phase is fixed by the forcing)")
-    ph = phase_from(phase) if ode.autonomous_kind else None
-    free = tuple(free or ())
-    free_idx, cond_names, targets = check_free_conditions(ode, free, conditions)
-    p0 = ode.param_vector(params)
-    if isinstance(guess, PeriodicSolution):
-        if guess.ode.param_names == ode.param_names:
-            for name in free:  # warm start: the free parameters continue from the guess's solved values
-                p0[ode.param_names.index(name)] = guess.params[name]
-    system = periodic_system(ode, tr, backend, free_idx, cond_names, ph)
-    disc = system.disc
-    lbx, ubx, bound_checks = _bounds_arrays(ode, system, bounds, free)
-    w0, T0 = _initial_unknowns(ode, disc, system, guess, period, p0, free_idx)
-    Tscale = T0 if T0 is not None else 1.0
-    if ph is not None:
-        if reference is not None:
-            if not isinstance(reference, PeriodicSolution) or reference.ode != ode:
-                raise FlycasError("reference: expected a PeriodicSolution of the same ODE")
-            rw = (reference.w if reference.transcription == tr else
-                  disc.guess_from_samples(None, reference.sample(max(64, 16 * disc.N))))
-            ref = system.reference(rw, reference.param_vector, reference.period)
-        else:
-            ref = system.reference(w0, p0, T0)
-    else:
-        ref = np.zeros(0)
-    u0 = system.unknowns(w0, 1.0, p0[list(free_idx)], p0, ref, float(Tscale))
-    args = (p0, np.asarray(targets, dtype=float), ref, float(Tscale))
-    e = _direction(ode, direction, guess, p0, free_idx)
-    previous = None
-    if isinstance(guess, PeriodicSolution) and guess.tangent is not None \
-            and guess.tangent.belongs_to(system, Tscale):
-        previous = guess.tangent
-        mask = np.ones(ode.n_p, dtype=bool)
-        mask[list(free_idx)] = False
-        pf = previous.p.copy()
-        pf[mask] = p0[mask]  # free entries of p_fixed are not inputs of F: keep them out of the step
-        u0 = previous.predictor(pf)
-    start = time.perf_counter()
-    error = None
-    tangent, phases, evals, known = None, {}, {}, {}
-    sv_used = sv.resolved(system.nu, warm=previous is not None) if isinstance(sv, Newton) else sv
-    jacobian = None
-    try:
-        if isinstance(sv, Newton):
-            u, stats, jacobian = _newton_solve(system, sv_used, u0, args, previous)
-        else:
-            engine = built_solver(system, sv_used)
-            out = engine(x0=u0, p=np.concatenate([args[0], args[1], args[2], [args[3]]]), lbg=0, ubg=0,
-                         lbx=lbx.copy(), ubx=ubx.copy())
-            u = np.asarray(out["x"]).ravel()
-            stats = engine.stats()
-    except RuntimeError as err:  # an evaluation failed inside CasADi (NaN, a failed linear solve, ...)
-        u, stats, error = np.full(system.nu, np.nan), {}, str(err).strip().splitlines()[0][:300]
-    phases["solver"] = time.perf_counter() - start
-    if bool(stats.get("success", False)) and np.all(np.isfinite(u)):
-        tangent, ph, evals, known = tangent_at(system, u, args, e)
-        phases.update(ph)
-        if tangent is not None:
-            tangent.with_curvature_from(previous)
-    evals = {"solver": sv_used.describe().get("plugin", "ipopt"),
-             "solver_iterations": int(stats.get("iter_count", -1)), **evals}
-    if jacobian is not None:
-        evals["solver_jacobian"] = jacobian
-    wall = time.perf_counter() - start
-    phases["solve"] = wall
-    return _assemble(ode, system, tr, sv, backend, floquet_method, u, p0, args, stats, wall, error, free,
-                     dict(zip(cond_names, targets)), bound_checks, tangent, phases, evals, error_estimate, known)
-
-
-def _newton_solve(system, solver: Newton, u0, args, previous):
-    """(u, stats, jacobian) of CasADi's Newton rootfinder from u0.  A warm KINSOL solve first iterates with the
-    previous solution's Jacobian (``previous.jacobian_nz()``); if that fails it is repeated from u0 with Jacobians of
-    its own.  ``jacobian`` says which Jacobian the returned solve used: 'previous', 'own' (the repeat) or None
-    (no previous Jacobian to use)."""
-    jnz = previous.jacobian_nz() if solver.plugin == "kinsol" and previous is not None else None
-    if jnz is not None:
-        engine = built_solver(system, solver, given_jacobian=True)
-        # CasADi prints KINSOL's failure flags as warnings (through Python's streams): a failure of this first
-        # attempt is handled here, by the repeat below, so what it prints is not news
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            u = np.asarray(engine(u0, *args, jnz)).ravel()
-        stats = engine.stats()
-        if bool(stats.get("success", False)) and np.all(np.isfinite(u)):
-            return u, stats, "previous"
-        jacobian = "own"
-    else:
-        jacobian = None
-    engine = built_solver(system, solver)
-    u = np.asarray(engine(u0, *args)).ravel()
-    return u, engine.stats(), jacobian
 
 
 def _direction(ode, direction, guess, p0, free_idx) -> np.ndarray:
@@ -456,94 +422,330 @@ def _direction(ode, direction, guess, p0, free_idx) -> np.ndarray:
     return e
 
 
-def _assemble(ode, system, tr, sv, backend, floquet_method, u, p_fixed, args, stats, wall, error, free,
-              conditions, bound_checks, tangent=None, phases=None, evals=None, error_estimate="lazy", known=None
-              ) -> PeriodicSolution:
-    converged = bool(stats.get("success", False)) and error is None
-    status = str(stats.get("return_status", "error" if error else "unknown"))
+@dataclass(frozen=True)
+class _Problem:
+    """The validated request of one :func:`solve_periodic` call (everything but the guess and the mesh)."""
+
+    ode: PeriodicODE
+    backend: str
+    solver: Any
+    free: tuple[str, ...]
+    free_idx: tuple[int, ...]
+    cond_names: tuple[str, ...]
+    targets: tuple[float, ...]
+    phase: Any
+    bounds: Any
+    floquet_method: str
+    error_estimate: Any
+    minimal_period: str
+
+    @property
+    def tol(self) -> float:
+        return float(self.solver.tol)
+
+
+def solve_periodic(ode: PeriodicODE, params=None, guess=None, period: float | None = None, transcription=None,
+                   solver=None, free: Sequence[str] = (), conditions: Mapping[str, float] | None = None,
+                   phase=None, bounds: Mapping[str, tuple[float, float]] | None = None,
+                   reference: "PeriodicSolution | None" = None, backend: str | None = None,
+                   floquet_method: str = "schur", direction=None, error_estimate="lazy",
+                   minimal_period: str = "resolve", start: str = "guess") -> PeriodicSolution:
+    """Solve for a periodic orbit of ``ode`` and its Floquet multipliers.
+
+    Parameters
+    ----------
+    ode : PeriodicODE (autonomous or forced)
+    params : {name: value} (or a vector in the order of ``ode.param_names``); free entries are initial guesses
+    guess : the initial guess -- an (ns,) state on or near the orbit (a forward sweep of one period from it), samples
+        of one period at uniform phase, shape (K, ns) (e.g. from a simulation; periodic cubic interpolation), or a
+        previous PeriodicSolution (warm start).  Forced ODEs accept None: a sweep from x = 0.
+    period : the period guess [time units of f] -- autonomous ODEs only (required unless guess is a solution)
+    transcription : MultipleShooting (default) or Collocation (its mesh adapted by default:
+        :class:`~flycas.periodic.collocation.Collocation`)
+    solver : Ipopt (default), Newton, or 'ipopt' / 'newton'; its ``tol`` is the acceptance tolerance
+    free : names of parameters that become unknowns
+    conditions : {name: value}, one per free parameter; names are the ODE's averages or 'period'
+    phase : IntegralPhase (default) or PoincarePhase, autonomous only
+    bounds : {name: (lo, hi)} for free parameters (and 'period'); IPOPT enforces them, and a solution of either
+        solver outside them is reported as failed
+    reference : the orbit the phase condition refers to (default: the initial guess)
+    backend : 'c' (compiled right-hand side; default when a C compiler exists) or 'vm'
+    floquet_method : 'schur' (periodic Schur; every multiplier to round-off) or 'product'
+    direction : parameter direction ({name: value} or a vector) of the branch tangent stored with the solution
+        (:mod:`flycas.periodic.tangent`); default: the step from a guess solution's parameters to these
+    error_estimate : the estimate of the discretisation error (:func:`flycas.periodic.accuracy.estimate`): 'lazy'
+        (default: computed when ``sol.error_estimate`` is first read), True (now), False (never)
+    minimal_period : 'resolve' (default) or 'reject': what to do when the solve converged to an orbit of period
+        T/k traversed k times (:mod:`flycas.periodic.guards`)
+    start : 'guess' (default) or 'simulate': start from the last period of a simulation from the guess's initial
+        state, on the mesh that equidistributes its arclength (:mod:`flycas.periodic.settle`) -- for *attracting*
+        orbits that no guess reaches (relaxation oscillations); the result records ``evaluations['start']``
+
+    Warm starts: from a guess solution of the same system the solve starts at the guess's tangent predictor (when
+    the parameters moved along the guess's tangent direction; else at the guess itself), and a Newton solve first
+    iterates with the guess's Jacobian (:mod:`flycas.periodic.session`).
+
+    Returns
+    -------
+    PeriodicSolution (``success=False`` with status, message and residual when the solve fails or is degenerate;
+    never raises for a failed solve)
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from flycas.periodic import PeriodicODE, solve_periodic, Collocation, Newton
+    >>> x, p = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    >>> f = ca.Function("vdp", [x, p], [ca.vertcat(x[1], p * (1 - x[0]**2) * x[1] - x[0])])
+    >>> ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
+    >>> sol = solve_periodic(ode, {"mu": 1.0}, guess=[2.0, 0.0], period=6.5,
+    ...                      transcription=Collocation(40, 4), solver=Newton(), backend="vm")
+    >>> round(sol.period, 8)
+    6.66328686
+    """
+    from ..backend import resolve_backend
+
+    if not isinstance(ode, PeriodicODE):
+        raise FlycasError(f"ode: expected a PeriodicODE, got {type(ode).__name__}")
+    backend = resolve_backend(backend)
+    tr = transcription_from(transcription)
+    sv = solver_from(solver)
+    if floquet_method not in floquet.METHODS:
+        raise FlycasError(f"floquet_method = {floquet_method!r}: expected one of {floquet.METHODS}")
+    if phase is not None and not ode.autonomous_kind:
+        raise FlycasError("phase: a forced ODE has no phase condition (its phase is fixed by the forcing)")
+    if start not in STARTS:
+        raise FlycasError(f"start = {start!r}: expected one of {', '.join(STARTS)}")
+    if minimal_period not in MINIMAL_PERIOD:
+        raise FlycasError(f"minimal_period = {minimal_period!r}: expected one of {', '.join(MINIMAL_PERIOD)}")
+    ph = phase_from(phase) if ode.autonomous_kind else None
+    free = tuple(free or ())
+    free_idx, cond_names, targets = check_free_conditions(ode, free, conditions)
+    p0 = ode.param_vector(params)
+    if isinstance(guess, PeriodicSolution) and guess.ode.param_names == ode.param_names:
+        for name in free:  # warm start: the free parameters continue from the guess's solved values
+            p0[ode.param_names.index(name)] = guess.params[name]
+    if reference is not None and (not isinstance(reference, PeriodicSolution) or reference.ode != ode):
+        raise FlycasError("reference: expected a PeriodicSolution of the same ODE")
+    prob = _Problem(ode, backend, sv, free, tuple(free_idx), tuple(cond_names), tuple(targets), ph, bounds,
+                    floquet_method, error_estimate, minimal_period)
+    e = _direction(ode, direction, guess, p0, free_idx)
+    if start == "simulate":
+        guess, period, tr = _settled_start(ode, p0, guess, period, tr)
+    if isinstance(tr, Collocation) and tr.adapt:
+        from .mesh import adaptive_solve
+
+        sol = adaptive_solve(prob, tr, p0, guess, period, reference, e)
+    else:
+        sol = solve_on_mesh(prob, tr, p0, guess, period, reference, e)
+    return _minimal_period(prob, sol, tr, p0, e)
+
+
+def _settled_start(ode, p0, guess, period, tr):
+    """(the settled trajectory as the guess, its period, the transcription on its arclength mesh) for
+    start='simulate'."""
+    from .settle import settle
+
+    if isinstance(guess, PeriodicSolution):
+        x0, Tg = guess.x0, guess.period if period is None else period
+    elif guess is None:
+        x0, Tg = np.zeros(ode.ns), period
+    else:
+        g = np.asarray(guess, dtype=float)
+        x0 = g if g.ndim == 1 else g[0]
+        Tg = period
+    if ode.autonomous_kind and (Tg is None or not Tg > 0):
+        raise FlycasError("start='simulate': an autonomous orbit needs a period guess (the simulation's length)")
+    if np.shape(x0) != (ode.ns,) or not np.all(np.isfinite(x0)):
+        raise FlycasError(f"start='simulate': the guess needs a finite initial state of shape ({ode.ns},)")
+    st = settle(ode, p0, x0, Tg if ode.autonomous_kind else None)
+    if tr.mesh is None:
+        tr = tr.with_mesh(st.mesh(tr.intervals))
+    return st, (st.T if ode.autonomous_kind else None), tr
+
+
+def solve_on_mesh(prob: _Problem, tr, p0, guess, period, reference, e, T_scale: float | None = None
+                  ) -> PeriodicSolution:
+    """One solve on the transcription's own mesh (no adaptation): the system, the solver, the acceptance rule, the
+    guards and the multipliers."""
+    ode = prob.ode
+    system = periodic_system(ode, tr, prob.backend, prob.free_idx, prob.cond_names, prob.phase)
+    disc = discretisation(ode, tr, prob.backend)
+    mesh = disc.mesh.copy()
+    w0, T0 = _initial_unknowns(ode, disc, guess, period, p0)
+    previous = None
+    if isinstance(guess, PeriodicSolution) and guess.tangent is not None and guess.tangent.belongs_to(system, mesh):
+        previous = guess.tangent
+    if T_scale is None:
+        T_scale = previous.T_scale if previous is not None else (T0 if T0 is not None else 1.0)
+    if prob.phase is not None:
+        if reference is not None:
+            rw = (reference.w if reference.mesh is not None and np.array_equal(reference.mesh, mesh)
+                  and reference.transcription.structural() == tr.structural()
+                  else disc.guess_from_solution(reference))
+            ref = system.phase_reference(rw, reference.param_vector, reference.period, mesh)
+        else:
+            ref = system.phase_reference(w0, p0, T0, mesh)
+    else:
+        ref = np.zeros(0)
+    inputs = system.inputs(p0, prob.targets, ref, (), T_scale, (), (), mesh)
+    start = "cold"
+    if previous is not None:
+        mask = np.ones(ode.n_p, dtype=bool)
+        mask[list(prob.free_idx)] = False
+        pf = previous.p.copy()
+        pf[mask] = p0[mask]  # free entries of p_fixed are not inputs of F: keep them out of the step
+        u0 = previous.predictor(pf)
+        start = "predictor" if previous.step_along(pf) else "guess"
+    else:
+        u0 = system.unknowns(w0, None if T0 is None else T0 / T_scale, p0[list(prob.free_idx)], inputs)
+        start = ("guess" if isinstance(guess, PeriodicSolution) else
+                 "simulation" if type(guess).__name__ == "Settled" else "cold")
+    lbx = ubx = None
+    bound_checks = []
+    T_floor = guards.PERIOD_FLOOR * T0 if T0 is not None else None
+    if isinstance(prob.solver, Ipopt) or prob.bounds:
+        lbx, ubx, bound_checks = _bounds_arrays(ode, system, prob.bounds, prob.free, T_scale, T_floor)
+    a_guess = guards.amplitude(system.states(w0)[:, : system.n_x] * ode.state_scale, ode.state_scale) \
+        if ode.autonomous_kind else None
+    t0 = time.perf_counter()
+    prev_at = previous.at if previous is not None and isinstance(prob.solver, Newton) else None
+    run = run_solver(system, prob.solver, u0, inputs, None if prev_at is None else prev_at.jacobian_nz(system),
+                     lbx, ubx)
+    phases = {"solver": time.perf_counter() - t0}
+    evals = {"solver": run.plugin, "solver_iterations": run.iterations, "start": start,
+             "solver_jacobian": run.jacobian}
+    sol = finish(prob, system, tr, inputs, run, e, previous, phases, evals, bound_checks, T0, a_guess)
+    sol.solve_time_s = time.perf_counter() - t0
+    sol.phases["solve"] = sol.solve_time_s
+    return sol
+
+
+def finish(prob: _Problem, system, tr, inputs: SystemInputs, run, e, previous, phases, evals, bound_checks, T_guess,
+           a_guess) -> PeriodicSolution:
+    """The acceptance rule, the guards and the multipliers at what the solver returned (module docstring)."""
+    ode, tol = prob.ode, prob.tol
+    u = np.asarray(run.u, dtype=float)
     finite = bool(np.all(np.isfinite(u)))
-    w, T, z = system.split(u)
-    pv = np.asarray(p_fixed, dtype=float).copy()
+    t0 = time.perf_counter()
+    at = session.at_solution(system, u, inputs, e) if finite else None
+    nFJ = 1 if at is not None else 0
+    polished = False
+    if at is not None and not accept(at.residual, tol) and at.lu is not None and run.solver_success:
+        with np.errstate(all="ignore"):
+            u2 = u - at.lu.solve(at.F)
+        at2 = session.at_solution(system, u2, inputs, e) if np.all(np.isfinite(u2)) else None
+        nFJ += 1
+        if at2 is not None and at2.residual < at.residual:
+            u, at, polished = u2, at2, True
+    phases["jacobian_at_solution"] = time.perf_counter() - t0
+    residual = at.residual if at is not None else float("inf")
+    evals.update({"FJ": nFJ, "polished": polished})
+    w, Ts, z = system.split(u)
+    pv = np.asarray(inputs.p, dtype=float).copy()
     if system.free_idx:
         pv[list(system.free_idx)] = z
-    T = None if T is None else float(T * args[3])
-    known = known or {}
-    if not finite:
-        resid = float("inf")
-    elif "residual" in known:
-        resid = float(known["residual"])
+    T = None if Ts is None else float(Ts * inputs.T_scale)
+    problems = []
+    status = run.solver_status
+    if run.error:
+        problems.append(f"evaluation failed: {run.error}")
+    if not run.solver_success:
+        reason = f"did not converge: the solver stopped with status {run.solver_status}"
+    elif not finite or at is None:
+        reason, status = ("did not converge: the solver returned a non-finite point, or one where the system's "
+                          "Jacobian cannot be evaluated", "evaluation_error")
+    elif not accept(residual, tol):
+        reason, status = (f"did not converge to the tolerance: the measured residual {residual:.2e} exceeds "
+                          f"{tol:g}" + (" after a Newton step with the exact Jacobian" if polished else ""),
+                          "residual_above_tol")
     else:
-        resid = float(np.max(np.abs(np.asarray(system.F(u, *args)))))
-    problems = [f"evaluation failed: {error}"] if error else []
-    avg = (dict(zip(ode.average_names, (float(v) for v in known["means"])))
-           if "means" in known and ode.nq else None)
-    phases = dict(phases or {})
+        reason = None
+    degenerate = None
+    if reason is None and ode.autonomous_kind:
+        disc = system.disc.with_mesh(inputs.mesh)
+        a = guards.amplitude(system.states(w)[:, : system.n_x] * ode.state_scale, ode.state_scale)
+        if T_guess is not None and guards.collapsed_period(T, T_guess):
+            degenerate = ("period_collapsed", f"the period collapsed to T = {T:.3g} (guess {T_guess:.6g}): the "
+                          f"trivial solution T -> 0, not an orbit; give a period guess closer to the orbit's or "
+                          f"samples of one period")
+        elif guards.is_equilibrium(a, a_guess):
+            xs = disc.initial_state(w)
+            degenerate = ("equilibrium", f"the solution is an equilibrium (amplitude {a:.1e} of the state scales"
+                          + (f", {a_guess:.1e} in the guess" if a_guess else "")
+                          + f"; x = {np.array2string(xs, precision=6)}), not an orbit; start nearer the cycle")
     factors = None
-    if tangent is not None and finite:
-        factors = system.disc.floquet_factors(tangent.J[: system.nw, : system.nw])
-    t0 = time.perf_counter()
-    sol = solution_from_unknowns(ode, tr, w, pv, T, backend=backend, solver=sv, converged=converged,
-                                 status=status, iterations=int(stats.get("iter_count", -1)), solve_time_s=wall,
-                                 residual=resid, free=free, conditions=conditions, floquet_method=floquet_method,
-                                 bounds=bound_checks, problems=problems, factors=factors, averages=avg)
-    phases["multipliers"] = time.perf_counter() - t0
-    sol.tangent = tangent
-    sol.evaluations = dict(evals or {})
-    sol.phases = phases
-    if error_estimate and sol.success and tangent is not None:
-        sol._estimator = lambda: richardson_estimate(system, u, args, tangent, sol)
-        if error_estimate != "lazy":
+    if at is not None and finite:
+        factors = system.disc.with_mesh(inputs.mesh).floquet_factors(at.J[: system.nw, : system.nw])
+    means = dict(zip(ode.average_names, (float(v) for v in at.means))) if at is not None and ode.nq else None
+    t1 = time.perf_counter()
+    converged = reason is None and degenerate is None
+    tr_out = tr if (tr.mesh is None and _uniform(inputs.mesh)) else tr.with_mesh(inputs.mesh)
+    sol = solution_from_unknowns(ode, tr_out, w, pv, T, backend=prob.backend, solver=prob.solver, converged=converged,
+                                 status=status, iterations=run.iterations, residual=residual, free=prob.free,
+                                 conditions=dict(zip(prob.cond_names, prob.targets)),
+                                 floquet_method=prob.floquet_method, bounds=bound_checks, problems=problems,
+                                 factors=factors, averages=means, mesh=inputs.mesh, tol=tol)
+    phases["multipliers"] = time.perf_counter() - t1
+    if reason is not None:
+        sol.message = f"{reason}; residual {residual:.2e}" + ("; " + "; ".join(problems) if problems else "")
+    if degenerate is not None:
+        sol.success, sol.status, sol.message = False, degenerate[0], degenerate[1]
+    sol.solver_success, sol.solver_status = bool(run.solver_success), run.solver_status
+    sol.unknowns, sol.inputs, sol.phase = u, inputs, prob.phase
+    sol.evaluations = dict(evals)
+    sol.phases = dict(phases)
+    if at is not None and sol.success:
+        key = session.factor_key(system, u, inputs)
+        session.remember(key, at)
+        tangent = None if at.lu is None else -at.lu.solve(at.col)
+        sol.tangent = BranchTangent(system.digest, u, np.asarray(inputs.p, dtype=float).copy(), float(inputs.T_scale),
+                                    np.asarray(inputs.mesh, dtype=float).copy(), np.asarray(e, dtype=float).copy(),
+                                    tangent, factor_key=key)
+        sol.tangent.with_curvature_from(previous)
+    if prob.error_estimate and sol.success:
+        sol._estimate_wanted = True
+        if prob.error_estimate != "lazy":
             sol.error_estimate  # noqa: B018 -- evaluate now
     return sol
 
 
-def richardson_estimate(system, u, args, tangent, sol) -> dict | None:
-    """Richardson estimate of the discretisation error of a multiple-shooting solution.
+def _uniform(mesh) -> bool:
+    m = np.asarray(mesh, dtype=float)
+    return bool(np.max(np.abs(m - np.linspace(0.0, 1.0, len(m)))) <= 1e-15)
 
-    The same system on the refined mesh (2 M RK4 steps per interval) is solved from the solution by one Newton
-    step with the solution's own factorisation (its error is O(h^8): the two Jacobians differ by O(h^4)); with the
-    refined multipliers mu_f and averages q_f, RK4's order q = 4 gives the estimates |mu - mu_f| / (1 - 2^-q)
-    (largest over the multipliers, matched by distance) and |q - q_f| / (1 - 2^-q) of the errors of mu and q.
-    Refining rather than coarsening keeps the comparison in the asymptotic range (a coarser mesh can be far from it
-    and then under- or over-estimate).  Costs one refined residual and one refined set of interval Jacobians (about
-    two Jacobian evaluations of the solve); None for other transcriptions.
-    """
-    tr = sol.transcription
-    if not isinstance(tr, MultipleShooting):
-        return None
-    from .system import periodic_system
 
-    fine = MultipleShooting(tr.intervals, 2 * tr.steps, tr.mesh)
-    fsys = periodic_system(system.ode, fine, sol.backend, system.free_idx, system.cond_names, system.phase)
-    try:
-        du = tangent.lu.solve(np.asarray(fsys.residual_fn()(u, *args)).ravel())
-        uf = u - du
-        w, T, z = fsys.split(uf)
-        pv = sol.param_vector.copy()
-        if fsys.free_idx:
-            pv[list(fsys.free_idx)] = z
-        Tf = sol.period if T is None else float(T * args[3])
-        disc = fsys.disc
-        ns = system.ode.ns
-        Jm, qm = fsys.sensitivities_fn()(w, pv, Tf)
-        J, qf = np.asarray(Jm), np.asarray(qm).ravel()
-        muf = floquet.multipliers([J[:, ns * k:ns * (k + 1)] for k in range(disc.N)], sol.floquet_method).multipliers
-    except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
-        return None
-    r = fine.steps / tr.steps
-    denom = 1.0 - r ** (-tr.order)
-    dmu = max((float(np.min(np.abs(muf - m))) for m in sol.multipliers), default=0.0)
-    avg = {k: abs(sol.averages[k] - float(qf[i])) / denom for i, k in enumerate(system.ode.average_names)}
-    return {"multipliers": dmu / denom, "averages": avg, "refined": fine.describe(), "ratio": r,
-            "order": tr.order}
+def _minimal_period(prob: _Problem, sol: PeriodicSolution, tr, p0, e, depth: int = 0) -> PeriodicSolution:
+    """The k-fold cover guard (:mod:`flycas.periodic.guards`): re-solve on the minimal period, or reject."""
+    ode = prob.ode
+    if not (sol.success and ode.autonomous_kind) or depth > 2:
+        return sol
+    k = guards.minimal_period_fold(sol.evaluate, ode.state_scale)
+    if k == 1:
+        return sol
+    msg = (f"the solve converged to an orbit of period T/{k} = {sol.period / k:.10g} traversed {k} times "
+           f"(x(T/{k}) = x(0)), not to an orbit of period {sol.period:.10g}")
+    if prob.minimal_period == "reject":
+        sol.success, sol.status, sol.message = False, "multiple_cover", msg + "; rejected (minimal_period='reject')"
+        sol.evaluations["minimal_period_fold"] = k
+        return sol
+    n = max(64, 8 * sol.transcription.intervals)
+    samples = sol.evaluate(np.arange(n) / (n * k))
+    tr1 = tr.with_mesh(None) if tr.mesh is not None else tr
+    again = (solve_on_mesh(prob, tr1, sol.param_vector, samples, sol.period / k, None, e)
+             if not (isinstance(tr1, Collocation) and tr1.adapt) else
+             __import__("flycas.periodic.mesh", fromlist=["adaptive_solve"]).adaptive_solve(
+                 prob, tr1, sol.param_vector, samples, sol.period / k, None, e))
+    again.evaluations["minimal_period_fold"] = k
+    again.message = f"{again.message} ({msg}; re-solved on the minimal period)"
+    return _minimal_period(prob, again, tr, p0, e, depth + 1)
 
 
 def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float | None = None, *,
                            backend: str = "vm", solver=None, converged: bool = True, status: str = "given",
                            iterations: int = 0, solve_time_s: float = 0.0, residual: float | None = None,
                            free: Sequence[str] = (), conditions: Mapping[str, float] | None = None,
-                           floquet_method: str = "schur", bounds=(), problems=(), factors=None, averages=None
-                           ) -> PeriodicSolution:
+                           floquet_method: str = "schur", bounds=(), problems=(), factors=None, averages=None,
+                           mesh=None, tol: float | None = None) -> PeriodicSolution:
     """A :class:`PeriodicSolution` -- multipliers, averages, success -- from a transcription's unknowns.
 
     For NLPs built on the engine's building blocks (e.g. a design optimisation whose unknowns include w): the
@@ -551,12 +753,15 @@ def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float 
     required for autonomous ODEs (forced: T(p)); ``residual`` defaults to the transcription's residual at (w, p, T);
     ``bounds`` is a sequence of (name, lo, hi) checked on the solution; ``factors`` the interval Jacobians if
     they are known already (e.g. blocks of the system Jacobian at the solution), else they are computed; likewise
-    ``averages`` ({name: value}).
+    ``averages`` ({name: value}).  ``mesh`` defaults to the transcription's; ``tol`` (default the solver's) is the
+    bound the residual is accepted against.
     """
-    from .system import discretisation
-
     tr = transcription_from(transcription)
     disc = discretisation(ode, tr, backend)
+    if mesh is not None:
+        disc = disc.with_mesh(mesh)
+    sv = solver if solver is not None else Newton()
+    tol = float(getattr(sv, "tol", RESIDUAL_TOL)) if tol is None else float(tol)
     w = np.asarray(w, dtype=float).ravel()
     pv = np.asarray(p, dtype=float).ravel()
     finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(pv)))
@@ -576,10 +781,11 @@ def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float 
     problems = list(problems)
     if finite:
         try:
-            if factors is None:
-                J = np.asarray(disc.interval_jacobians(w, pv, T))
-                factors = [J[:, ns * k:ns * (k + 1)] for k in range(disc.N)]
-            fl = floquet.multipliers(factors, floquet_method)
+            with np.errstate(all="ignore"):
+                if factors is None:
+                    J = np.asarray(disc.interval_jacobians(w, pv, T))
+                    factors = [J[:, ns * k:ns * (k + 1)] for k in range(disc.N)]
+                fl = floquet.multipliers(factors, floquet_method)
             mu, vecs, M = fl.multipliers, fl.eigenvectors, fl.monodromy
             if ode.autonomous_kind:
                 x0 = disc.initial_state(w)
@@ -593,21 +799,24 @@ def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float 
         v = T if name == PERIOD else pv[ode.param_names.index(name)]
         if finite and not lo - 1e-9 * max(1.0, abs(lo)) <= v <= hi + 1e-9 * max(1.0, abs(hi)):
             problems.append(f"{name} = {v:.10g} left its bounds [{lo:.10g}, {hi:.10g}]")
-    success = converged and finite and residual <= RESIDUAL_TOL and not problems
+    within = finite and accept(residual, tol)
+    success = converged and within and not problems
     if success:
-        message = f"{status}: converged in {iterations} iterations, residual {residual:.1e}"
-    elif converged and finite and residual > RESIDUAL_TOL:
-        message = f"{status}; rejected: residual {residual:.2e} exceeds {RESIDUAL_TOL:g}"
+        message = f"{status}: converged in {iterations} iterations, residual {residual:.1e} (tolerance {tol:g})"
+    elif converged and finite and not within:
+        message = f"{status}; rejected: the residual {residual:.2e} exceeds the tolerance {tol:g}"
     elif not converged or not finite:
-        message = f"solver did not converge: {status} (residual {residual:.2e})"
+        message = f"did not converge: {status} (residual {residual:.2e})"
     else:
         message = status
     if problems:
         message += "; " + "; ".join(problems)
+    if converged and finite and not within and status not in ("given",):
+        status = "residual_above_tol"
     return PeriodicSolution(
         success=bool(success), status=status, message=message, period=float(T),
         x0=disc.initial_state(w) if finite else np.full(ns, np.nan), multipliers=mu, trivial_index=triv,
         eigenvectors=vecs, monodromy=M, factors=factors, residual=float(residual), params=ode.param_dict(pv),
         averages=averages, free=tuple(free), conditions=dict(conditions or {}), iterations=int(iterations),
-        solve_time_s=float(solve_time_s), transcription=tr, solver=solver if solver is not None else Newton(),
-        backend=backend, floquet_method=floquet_method, ode=ode, w=w)
+        solve_time_s=float(solve_time_s), transcription=tr, solver=sv, backend=backend,
+        floquet_method=floquet_method, ode=ode, w=w, mesh=disc.mesh.copy(), tol=tol)

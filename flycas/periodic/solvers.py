@@ -1,51 +1,70 @@
-"""The solvers of the square periodic system F(u) = 0: CasADi's Newton rootfinder and IPOPT.
+"""The solvers of the square system F(u) = 0 (:mod:`flycas.periodic.system`) and the one acceptance rule.
 
 :class:`Newton`
-    CasADi's ``rootfinder`` on F with the exact sparse Jacobian of F (AD; with the 'c' backend compiled to C) as
-    its ``jacobian_function``: the plugin ``'kinsol'`` (SUNDIALS KINSOL, modified Newton with a dense LU and a line
-    search) or ``'newton'`` (CasADi's full Newton, sparse LU).  ``plugin='auto'`` (default) takes KINSOL for warm
-    starts -- each solve of a sweep or a continuation starts from the previous solution's tangent predictor
-    (:mod:`flycas.periodic.tangent`) -- on systems up to :data:`KINSOL_MAX_UNKNOWNS` unknowns, and CasADi's Newton
-    otherwise (measured in ``benchmarks/newton_plugins.py``: KINSOL 1.9 x faster warm on the fly, but it fails from
-    3 of 15 cold starts where full Newton converges).  A warm KINSOL solve iterates with the exact Jacobian at the
-    previous solution (computed there for its Floquet factors) instead of a new one at the predictor, and repeats
-    the solve with a new Jacobian only if that fails.  No globalisation beyond the line search: from a poor guess
-    either may fail -- use IPOPT there.
+    CasADi's ``rootfinder`` on F with the exact sparse Jacobian (the chain rule for multiple shooting, AD otherwise;
+    compiled with the 'c' backend).  ``plugin='newton'`` (and ``'auto'``, the default) is CasADi's own Newton method
+    with a sparse LU and a backtracking line search on max|F|; its ``max_iter`` is the number of Jacobian
+    evaluations (iterations).  From a warm start -- a neighbouring solution of the same system, whose Jacobian is
+    still in the solver session (:mod:`flycas.periodic.session`) -- it first runs the *chord* iteration (modified
+    Newton) with that Jacobian, which evaluates no Jacobian at all and converges linearly from the tangent
+    predictor, and repeats the solve with Jacobians of its own only if that fails.  ``plugin='kinsol'`` is SUNDIALS
+    KINSOL (dense LU, modified Newton, ``strategy='linesearch'``).  CasADi's KINSOL interface passes its
+    ``max_iter`` option to ``KINSetMaxNewtonStep`` (a step *length*), so flycas does not pass it: KINSOL keeps its own
+    limit of 200 iterations, its iteration count is read from KINSOL's printed report, and a solve that needed more
+    than ``max_iter`` iterations is rejected (status ``max_iter``).
 :class:`Ipopt`
     IPOPT (interior point, with MUMPS) on the feasibility NLP ``min 0 s.t. F(u) = 0`` with optional bounds on the
-    free parameters; its filter line search makes it robust from cold starts.  Exact constraint Jacobian; the
-    Hessian of the Lagrangian by IPOPT's limited-memory quasi-Newton update (the compiled right-hand sides carry
-    first derivatives only).  ``options`` passes any IPOPT option through (names as in the IPOPT manual, e.g.
-    ``{"mu_strategy": "adaptive"}``).
+    free parameters and a lower bound on the period; its filter line search makes it robust from cold starts.
+    Exact constraint Jacobian; the Hessian of the Lagrangian by IPOPT's limited-memory quasi-Newton update.
+    ``options`` passes any IPOPT option through (names as in the IPOPT manual).
 
-Tolerances: ``tol`` is the bound on the infinity norm of the scaled residual (states divided by the ODE's state
-scale), i.e. a relative accuracy of the orbit's continuity and periodicity equations.  CasADi and IPOPT are not
-thread-safe: run parallel solves in processes.
+The acceptance rule (:func:`accept`), the same for every result of the engine -- an orbit, a continuation
+corrector, a location trial, a landing on a value, a warm start: a solution is accepted only if the infinity norm
+of its scaled residual, *measured* after the solver returned, is at most the tolerance the user asked for
+(``Newton.tol``, ``Ipopt.tol``, ``ContinuationOptions.newton_tol``).  The solver's own flag is recorded but not
+trusted: CasADi's Newton also stops on a small step (``abstolStep``) and calls that success.  When the measured
+residual is above the tolerance, one full Newton step with the exact Jacobian at the solution -- which is evaluated
+there anyway, for the multipliers -- polishes it, and the polished point is accepted if its measured residual is
+within the tolerance.  :data:`RESIDUAL_TOL` is no acceptance rule: it is the diagnostic bound above which a
+residual counts as "not a solution at all" in messages.
+
+Tolerances are bounds on the infinity norm of the scaled residual (states divided by the ODE's state scale), i.e. a
+relative accuracy of the continuity and periodicity equations -- not the accuracy of the orbit, which the
+discretisation error bounds (:mod:`flycas.periodic.accuracy`).  CasADi and IPOPT are not thread-safe: run parallel
+solves in processes.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
+import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import casadi as ca
+import numpy as np
 
 from ..errors import FlycasError
 
-__all__ = ["Newton", "NEWTON_PLUGINS", "KINSOL_MAX_UNKNOWNS", "Ipopt", "solver_from"]
+__all__ = ["Newton", "NEWTON_PLUGINS", "Ipopt", "solver_from", "RESIDUAL_TOL", "SolverRun", "run_solver",
+           "accept", "captured", "built_solver"]
+
+log = logging.getLogger("flycas.periodic")
+
+RESIDUAL_TOL = 1e-6
+"""A diagnostic bound, not the acceptance rule (module docstring): a measured residual above it means the point is
+not a solution at all (messages say 'did not converge' rather than 'not within the tolerance')."""
+
+NEWTON_PLUGINS = ("auto", "newton", "kinsol")
+KINSOL_MAX_ITER = 200  # KINSOL's own default limit (KINSetNumMaxIters), which CasADi leaves in place
 
 
 def _positive(owner: str, name: str, value, integer: bool = False) -> None:
     ok = isinstance(value, int) and not isinstance(value, bool) if integer else isinstance(value, (int, float))
     if not ok or not value > 0 or value != value:
         raise FlycasError(f"{owner}.{name} = {value!r}: expected a positive {'integer' if integer else 'number'}")
-
-
-NEWTON_PLUGINS = ("auto", "kinsol", "newton")
-
-KINSOL_MAX_UNKNOWNS = 400
-"""'auto' uses KINSOL (dense LU) only for systems up to this size: beyond it the dense factorisation costs more
-than CasADi's sparse one saves (measured: ``benchmarks/newton_plugins.py``)."""
 
 
 @dataclass(frozen=True)
@@ -55,17 +74,14 @@ class Newton:
     Parameters
     ----------
     tol : float
-        Stop when the infinity norm of the scaled residual is below this.
+        A solution is accepted only if the infinity norm of its scaled residual, measured after the solve, is at
+        most this (module docstring: the acceptance rule).
     max_iter : int
-        Iteration limit.
-    plugin : {'auto', 'kinsol', 'newton'}
-        'kinsol' (SUNDIALS KINSOL: modified Newton, which keeps a Jacobian over several iterations, with a dense LU
-        and a line search; from a warm start it keeps the previous solution's Jacobian, and repeats the solve with
-        Jacobians of its own only if that fails), 'newton' (CasADi's own full Newton with a sparse LU and a line
-        search, a new Jacobian every iteration), or 'auto' (default): KINSOL from a warm start (a neighbouring solution's tangent
-        predictor, inside the region of fast convergence, where reusing the Jacobian saves most of the cost) on
-        systems of at most :data:`KINSOL_MAX_UNKNOWNS` unknowns, CasADi's Newton otherwise (from a cold guess
-        KINSOL's step bound makes it fail where full Newton converges: ``benchmarks/newton_plugins.py``).
+        Iteration limit (Jacobian evaluations of CasADi's Newton; KINSOL's reported iterations).
+    plugin : {'auto', 'newton', 'kinsol'}
+        'newton' (and 'auto', the default): CasADi's Newton with a line search, a chord iteration with the previous
+        solution's Jacobian first from a warm start; 'kinsol': SUNDIALS KINSOL with a line search (module
+        docstring on its iteration limit).
     """
 
     tol: float = 1e-12
@@ -85,43 +101,44 @@ class Newton:
     def describe(self) -> dict:
         return {"type": "Newton", "tol": self.tol, "max_iter": self.max_iter, "plugin": self.plugin}
 
-    def resolved(self, nu: int, warm: bool) -> "Newton":
-        """The solver with a concrete plugin for a system of ``nu`` unknowns from a warm or a cold start."""
-        if self.plugin != "auto":
-            return self
-        plugin = "kinsol" if warm and nu <= KINSOL_MAX_UNKNOWNS else "newton"
-        return Newton(self.tol, self.max_iter, plugin)
+    @property
+    def concrete_plugin(self) -> str:
+        return "newton" if self.plugin == "auto" else self.plugin
 
     def build(self, system, given_jacobian: bool = False) -> ca.Function:
-        """CasADi's rootfinder on the system's residual, its Jacobian from ``system.newton_jacobian()`` (both
-        compiled with the 'c' backend); 'auto' builds CasADi's Newton.
-
-        ``given_jacobian`` (KINSOL only): the rootfinder takes one more input, the nonzeros of a matrix that KINSOL
-        uses in place of dF/du (``system.given_jacobian_fns()``) -- in a continuation the exact Jacobian at the
-        previous solution, which :func:`~flycas.periodic.tangent.tangent_at` has computed anyway.  The residual
-        is exact, so the root is the same to the tolerance; only the rate of convergence is linear instead of
-        quadratic (modified Newton, which KINSOL does by design), and the step's own Jacobian is saved."""
-        if self.plugin == "auto":
-            return Newton(self.tol, self.max_iter, "newton").build(system, given_jacobian)
-        opts = {"abstol": self.tol, "max_iter": self.max_iter, "error_on_fail": False,
-                "jacobian_function": system.newton_jacobian()}
-        if self.plugin == "kinsol":
-            opts.update({"linear_solver_type": "dense", "disable_internal_warnings": True})
+        """CasADi's rootfinder on the system's residual with ``system.newton_jacobian()``; ``given_jacobian``: the
+        rootfinder takes one more input, the nonzeros of the matrix it iterates with in place of dF/du
+        (``system.given_jacobian_fns()``, the chord iteration)."""
+        plugin = self.concrete_plugin
+        if plugin == "kinsol":
+            opts = {"abstol": self.tol, "error_on_fail": False, "linear_solver_type": "dense",
+                    "strategy": "linesearch", "print_level": 1}
         else:
-            opts["abstolStep"] = 1e-14
+            # the chord iteration from a warm start runs without the line search: its step is not a Newton step,
+            # and from inside the region of fast convergence a line search only adds residual evaluations
+            opts = {"abstol": self.tol, "abstolStep": 1e-16, "max_iter": self.max_iter, "error_on_fail": False,
+                    "line_search": not given_jacobian}
         if given_jacobian:
-            if self.plugin != "kinsol":
-                raise FlycasError(f"Newton(plugin={self.plugin!r}): a given Jacobian needs plugin='kinsol'")
-            residual, opts["jacobian_function"] = system.given_jacobian_fns()
-            return ca.rootfinder("periodic_kinsol_given_jacobian", "kinsol", residual, opts)
-        return ca.rootfinder("periodic_newton", self.plugin, system.residual_fn(), opts)
+            residual, jac = system.given_jacobian_fns()
+            if plugin == "kinsol":
+                jac = ca.Function("given_jac_only", [jac.mx_in(i) for i in range(jac.n_in())],
+                                  [jac(*jac.mx_in())[0]], [jac.name_in(i) for i in range(jac.n_in())], ["jac"])
+            opts["jacobian_function"] = jac
+            return ca.rootfinder(f"periodic_{plugin}_chord", plugin, residual, opts)
+        jac = system.newton_jacobian()
+        if plugin == "kinsol":
+            jac = ca.Function("jac_only", [jac.mx_in(i) for i in range(jac.n_in())], [jac(*jac.mx_in())[0]],
+                              [jac.name_in(i) for i in range(jac.n_in())], ["jac"])
+        opts["jacobian_function"] = jac
+        return ca.rootfinder(f"periodic_{plugin}", plugin, system.residual_fn(), opts)
 
 
 @dataclass(frozen=True)
 class Ipopt:
     """IPOPT on the feasibility NLP (module docstring).
 
-    tol : IPOPT's ``tol`` and ``constr_viol_tol``;  max_iter : iteration limit;  print_level : IPOPT's (0 = silent)
+    tol : the acceptance tolerance on the measured scaled residual, and IPOPT's ``tol`` and ``constr_viol_tol``
+    max_iter : iteration limit;  print_level : IPOPT's (0 = silent)
     linear_solver : IPOPT's linear solver ('mumps' ships with CasADi)
     options : further IPOPT options, passed through (a dict; names without the ``ipopt.`` prefix)
     """
@@ -186,3 +203,127 @@ def solver_from(obj):
     if isinstance(obj, (Ipopt, Newton)):
         return obj
     raise FlycasError(f"solver {obj!r}: expected Newton(...), Ipopt(...), 'newton' or 'ipopt'")
+
+
+_built: dict = {}
+
+
+def built_solver(system, solver, given_jacobian: bool = False):
+    """The CasADi rootfinder / nlpsol of ``solver`` for ``system``, built once per (system content, solver); kept
+    with the system object, so that it lives as long as the system's cache entry."""
+    key = (solver.key, bool(given_jacobian))
+    store = system.__dict__.setdefault("_solvers", {})
+    if key not in store:
+        store[key] = solver.build(system, given_jacobian=True) if given_jacobian else solver.build(system)
+    return store[key]
+
+
+# --- CasADi's and NumPy's warnings -------------------------------------------------------------------------------
+_CASADI_LINE = re.compile(r"CasADi - \S+ \S+ WARNING\(\"?(.*?)\"?\) \[")
+
+
+@contextlib.contextmanager
+def captured(what: str):
+    """Capture what CasADi prints during a solver call (per-evaluation warnings such as "NaN detected for output
+    g" on overflowing trial steps, KINSOL's reports) and NumPy's floating-point warnings; the distinct CasADi
+    warnings are logged once each on the ``flycas.periodic`` logger at DEBUG level with their count (the result
+    of the call reports the failure, if any).  Yields a list that receives the captured text."""
+    out, err = io.StringIO(), io.StringIO()
+    box: list[str] = []
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), np.errstate(all="ignore"):
+        yield box
+    text = out.getvalue() + err.getvalue()
+    box.append(text)
+    counts: dict[str, int] = {}
+    for line in text.splitlines():
+        m = _CASADI_LINE.search(line)
+        if m:
+            msg = re.sub(r"\d+", "#", m.group(1))
+            counts[msg] = counts.get(msg, 0) + 1
+    for msg, n in counts.items():
+        log.debug("%s: CasADi warned %d time%s: %s", what, n, "s" if n != 1 else "", msg)
+
+
+# --- one solver run ----------------------------------------------------------------------------------------------
+@dataclass
+class SolverRun:
+    """What a solver returned (before the acceptance rule).
+
+    u : the returned unknowns;  solver_success : the solver's own flag;  solver_status : its return status
+    iterations : its iteration count (-1 unknown);  jacobian : 'previous' (a chord iteration with a given Jacobian
+    converged), 'own' (it failed and the solve was repeated with Jacobians of its own) or None (no given Jacobian)
+    error : the message of an evaluation error inside CasADi, or None;  plugin : 'newton', 'kinsol' or 'ipopt'
+    """
+
+    u: np.ndarray
+    solver_success: bool
+    solver_status: str
+    iterations: int
+    jacobian: str | None
+    error: str | None
+    plugin: str
+
+
+def _kinsol_iterations(text: str) -> int:
+    """KINSOL's nonlinear iteration count from its printed report (print_level 1: a line 'nni = k' per step)."""
+    found = re.findall(r"nni\s*=\s*(\d+)", text)
+    return int(found[-1]) if found else -1
+
+
+def run_solver(system, solver, u0, inputs, previous_jnz=None, lbx=None, ubx=None) -> SolverRun:
+    """Run ``solver`` (Newton or Ipopt) on ``system`` from ``u0``; a Newton solve with ``previous_jnz`` (the
+    previous solution's Jacobian nonzeros in ``system.jacobian_sparsity``) first iterates with that matrix."""
+    args = inputs.args()
+    u0 = np.asarray(u0, dtype=float)
+    if isinstance(solver, Ipopt):
+        engine = built_solver(system, solver)
+        p = np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)).ravel() for a in args])
+        try:
+            with captured("IPOPT"):
+                out = engine(x0=u0, p=p, lbg=0, ubg=0,
+                             lbx=-np.inf if lbx is None else lbx, ubx=np.inf if ubx is None else ubx)
+        except RuntimeError as err:
+            return SolverRun(np.full(system.nu, np.nan), False, "error", -1, None, _first_line(err), "ipopt")
+        st = engine.stats()
+        return SolverRun(np.asarray(out["x"]).ravel(), bool(st.get("success", False)),
+                         str(st.get("return_status", "unknown")), int(st.get("iter_count", -1)), None, None, "ipopt")
+    plugin = solver.concrete_plugin
+    jacobian = None
+    if previous_jnz is not None:
+        engine = built_solver(system, solver, given_jacobian=True)
+        try:
+            with captured("chord") as box:
+                u = np.asarray(engine(u0, *args, previous_jnz)).ravel()
+            st = engine.stats()
+            ok = bool(st.get("success", False)) and np.all(np.isfinite(u))
+        except RuntimeError:
+            ok = False
+        if ok:
+            its = _kinsol_iterations(box[0]) if plugin == "kinsol" else int(st.get("iter_count", -1))
+            return SolverRun(u, True, str(st.get("return_status", "success")), its, "previous", None, plugin)
+        jacobian = "own"
+    engine = built_solver(system, solver)
+    try:
+        with captured(f"Newton ({plugin})") as box:
+            u = np.asarray(engine(u0, *args)).ravel()
+    except RuntimeError as err:
+        return SolverRun(np.full(system.nu, np.nan), False, "error", -1, jacobian, _first_line(err), plugin)
+    st = engine.stats()
+    success = bool(st.get("success", False))
+    status = str(st.get("return_status", "success" if success else "unknown"))
+    if plugin == "kinsol":
+        its = _kinsol_iterations(box[0])
+        if success and its > solver.max_iter:
+            success, status = False, "max_iter"
+    else:
+        its = int(st.get("iter_count", -1))
+    return SolverRun(u, success, status, its, jacobian, None, plugin)
+
+
+def _first_line(err) -> str:
+    return str(err).strip().splitlines()[0][:300] if str(err).strip() else type(err).__name__
+
+
+def accept(residual: float, tol: float) -> bool:
+    """The acceptance rule (module docstring): the measured residual is finite and at most ``tol``."""
+    return bool(np.isfinite(residual) and residual <= tol)

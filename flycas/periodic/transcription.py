@@ -7,19 +7,21 @@ r(w, p, T) = 0.  Multiple shooting (:mod:`flycas.periodic.shooting`) and colloca
 analysis (:mod:`flycas.periodic.system`, :mod:`flycas.periodic.solve`) are written against it alone, so a new
 transcription plugs in without touching them.
 
-All symbolic members are CasADi Functions of (w, p, T) built once per (ODE, transcription, backend); parameter
-values and the period are inputs.  Mesh: ``N`` intervals with boundaries ``mesh`` (0 = mesh[0] < ... < mesh[N] = 1,
-uniform unless the transcription was given one).
+All symbolic members are CasADi Functions built once per (ODE, transcription structure, backend); parameter
+values, the period and the mesh -- ``N`` intervals with boundaries ``mesh`` (0 = mesh[0] < ... < mesh[N] = 1) -- are
+inputs, so that a non-uniform or adapted mesh reuses them (:class:`Discretisation`).
 """
 
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 import casadi as ca
 
 from ..errors import FlycasError
 
-__all__ = ["Discretisation", "check_mesh", "check_count", "periodic_interpolant"]
+__all__ = ["Discretisation", "check_mesh", "check_count", "periodic_interpolant", "uniform_mesh", "mesh_symbols"]
 
 
 def check_count(owner: str, name: str, value, hi: int | None = None) -> int:
@@ -64,31 +66,40 @@ def periodic_interpolant(tau: np.ndarray, X: np.ndarray):
 class Discretisation:
     """A transcription of one ODE's periodic BVP (base class; built by ``transcription.discretise(ode, backend)``).
 
+    The symbolic members are built once per (ODE, transcription structure, backend) -- the structure being the type,
+    the number of intervals and the steps or degree, *not* the mesh: the interval boundaries are an input
+    ``mesh`` ((N + 1) x 1, 0 = mesh[0] < ... < mesh[N] = 1) of every Function whose name ends in ``_m``, so that a
+    mesh adaptation or a non-uniform mesh changes numbers, not graphs (and never triggers a compilation).  A
+    Discretisation object is a *view* of those Functions at one mesh (:attr:`mesh`, the transcription's own or
+    uniform); :meth:`with_mesh` gives the view at another mesh, sharing the Functions.  The Functions without the
+    ``_m`` suffix are the ``_m`` ones at the view's mesh (built on first use).
+
     Attributes
     ----------
     ode, transcription, backend : what it was built from
     f : the ODE's phase right-hand side (x, tau, p, T) -> (dx/dtau, dq/dtau) for the backend
     ns, nq, n_p, N : states, averages, parameters, intervals
-    mesh : (N + 1,) interval boundaries in phase
+    mesh : (N + 1,) interval boundaries in phase of this view;  dtau : their differences
     nw : number of unknowns w (states divided by the ODE's state scale)
-    residual : casadi.Function (w, p, T) -> r, the discretised ODE and periodicity (scaled), length nw
-    residual_n : the same with a parameter vector and a period per interval, (w, P[n_p, N], T[1, N]) -> r: the
-        square system gives every interval its own copy of a global unknown (bordered-sparse form, below)
-    averages : casadi.Function (w, p, T) -> (nq,), the period means (1/T) int_0^1 (T g) dtau of the ODE's
-        averages by the transcription's quadrature (dq/dtau = T g is integrated with the states)
-    average_parts : casadi.Function (w, P[n_p, N], T[1, N]) -> (nq, N), each interval's share of the averages
-    residual_parts_n : the two together from one evaluation of the intervals, (w, P, T) -> (r, parts)
-    interval_jacobians : casadi.Function (w, p, T) -> (ns, ns N), [J_0 ... J_{N-1}] exact (AD): the interval
-        transition matrices whose periodic product is the monodromy matrix
-    phase_points : casadi.Function (w) -> (ns, K), states at ``phase_tau`` (linear in w) with quadrature
-        weights ``phase_weights`` -- what the integral phase condition integrates; ``phase_per_interval`` of
-        them per interval, interval by interval
-    dense : casadi.Function (w, p, T) -> (ns, K'), states at ``dense_tau`` with weights ``dense_weights``
+    points_per_interval : points whose states make up w, per interval (shooting 1, collocation d + 1)
+    residual_parts_m : casadi.Function (w, P[n_p, N], T[1, N], mesh) -> (r, parts): the discretised ODE and
+        periodicity (scaled, length nw) with a parameter vector and a period per interval (the square system gives
+        every interval its own copy of a global unknown, :mod:`flycas.periodic.system`), and each interval's share
+        of the averages (nq, N)
+    residual : (w, p, T) -> r at the view's mesh;  averages : (w, p, T) -> (nq,) the period means (1/T) int_0^1
+        (T g) dtau by the transcription's quadrature
+    interval_jacobians_m : (w, p, T, mesh) -> (ns, ns N), [J_0 ... J_{N-1}] exact (AD): the interval transition
+        matrices whose periodic product is the monodromy matrix;  interval_jacobians : the same at the view's mesh
+    interval_jacobians_averages_m : (w, p, T, mesh) -> (J, means) in one evaluation
+    phase_points : casadi.Function (w) -> (ns, K), states at the phases :attr:`phase_tau` (linear in w, mesh
+        independent) with quadrature weights :attr:`phase_weights` -- what the integral phase condition integrates;
+        ``phase_per_interval`` of them per interval, interval by interval
+    dense_m : (w, p, T, mesh) -> (ns, K'), states at :attr:`dense_tau` with weights :attr:`dense_weights`
         (quadrature of smooth periodic functionals, e.g. Fourier coefficients of the orbit)
     point_tau : the phases of the points whose (scaled) states make up w: w is N contiguous blocks, one per
         interval, each the states at that interval's points one after the other, the first being x(0); and the
-        last ns entries of ``residual`` are the periodicity condition (x_end - x(0)) / scale.  Continuation relies
-        on this layout (:mod:`flycas.periodic.augmented`)
+        last ns entries of ``residual`` are the periodicity condition (x_end - x(0)) / scale.  The square system
+        relies on this layout (:mod:`flycas.periodic.system`)
     """
 
     ode = None
@@ -104,10 +115,81 @@ class Discretisation:
         self.Sym = ca.SX if self.f.is_a("SXFunction") else ca.MX
         self.ns, self.nq, self.n_p = ode.ns, ode.nq, ode.n_p
         self.N = int(transcription.intervals)
-        self.mesh = np.linspace(0.0, 1.0, self.N + 1) if mesh is None else np.asarray(mesh, dtype=float)
-        self.mesh[-1] = 1.0
-        self.dtau = np.diff(self.mesh)
         self.scale = ca.DM(ode.state_scale)
+        self._set_mesh(mesh)
+
+    def _set_mesh(self, mesh):
+        self.mesh = uniform_mesh(self.N) if mesh is None else np.asarray(mesh, dtype=float).copy()
+        self.mesh[0], self.mesh[-1] = 0.0, 1.0
+        self.dtau = np.diff(self.mesh)
+        self._views = {}
+
+    def with_mesh(self, mesh) -> "Discretisation":
+        """This discretisation at another mesh of the same number of intervals (a view sharing every Function)."""
+        m = np.asarray(mesh, dtype=float).ravel()
+        if m.shape != (self.N + 1,):
+            raise FlycasError(f"with_mesh: expected {self.N + 1} phases, got {m.size}")
+        if np.array_equal(m, self.mesh):
+            return self
+        out = copy.copy(self)
+        out._set_mesh(m)
+        return out
+
+    @property
+    def mesh_input(self) -> np.ndarray:
+        """The view's mesh as the ``mesh`` input of the ``_m`` Functions, (N + 1, 1)."""
+        return self.mesh.reshape(-1, 1)
+
+    def _at_mesh(self, name: str, fn: ca.Function) -> ca.Function:
+        """``fn`` (w, p, T, mesh) -> ... as (w, p, T) -> ... at the view's mesh (built once per view)."""
+        if name not in self._views:
+            ins = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in() - 1)]
+            outs = fn(*ins, ca.DM(self.mesh_input))
+            outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
+            self._views[name] = ca.Function(name, ins, outs, [fn.name_in(i) for i in range(fn.n_in() - 1)],
+                                            [fn.name_out(i) for i in range(fn.n_out())])
+        return self._views[name]
+
+    @property
+    def residual(self) -> ca.Function:
+        return self._at_mesh("residual", self.residual_m)
+
+    @property
+    def averages(self) -> ca.Function:
+        return self._at_mesh("averages", self.averages_m)
+
+    @property
+    def interval_jacobians(self) -> ca.Function:
+        return self._at_mesh("interval_jacobians", self.interval_jacobians_m)
+
+    @property
+    def interval_jacobians_averages(self) -> ca.Function:
+        return self._at_mesh("interval_jacobians_averages", self.interval_jacobians_averages_m)
+
+    @property
+    def dense(self) -> ca.Function:
+        return self._at_mesh("dense", self.dense_m)
+
+    # --- mesh-dependent quadrature data of the view ---------------------------------------------------------------
+    @property
+    def phase_tau(self) -> np.ndarray:
+        return self.phase_tau_of(self.mesh)
+
+    @property
+    def phase_weights(self) -> np.ndarray:
+        return self.phase_weights_of(self.mesh)
+
+    @property
+    def dense_tau(self) -> np.ndarray:
+        return self.dense_tau_of(self.mesh)
+
+    @property
+    def dense_weights(self) -> np.ndarray:
+        return self.dense_weights_of(self.mesh)
+
+    @property
+    def point_tau(self) -> np.ndarray:
+        return self.point_tau_of(self.mesh)
 
     # --- numeric helpers (subclasses implement the rest) ---------------------------------------------------------
     def initial_state(self, w) -> np.ndarray:
@@ -122,6 +204,13 @@ class Discretisation:
         """Unknowns from samples X (K, ns) of one period at phases ``tau`` (periodic cubic interpolation)."""
         raise NotImplementedError
 
+    def guess_from_solution(self, sol) -> np.ndarray:
+        """Unknowns from another solution (another transcription, mesh or number of intervals): its own
+        interpolant evaluated at this discretisation's points (exact for a collocation solution's polynomials)."""
+        if sol.ode.ns != self.ns:
+            raise FlycasError(f"guess: a solution with {sol.ode.ns} states for an ODE with {self.ns}")
+        return (sol.evaluate(self.point_tau) / self.ode.state_scale).ravel()
+
     def floquet_factors(self, Jw):
         """The interval Jacobians [J_0 ... J_{N-1}] from dr/dw, the residual's Jacobian in the unknowns w at the
         solution (scipy sparse, nw x nw), if this transcription can read them off it; else None (they are then
@@ -130,6 +219,11 @@ class Discretisation:
 
     def sample(self, w, p, T, n: int) -> np.ndarray:  # pragma: no cover - interface
         """The orbit at n uniform phases k/n, shape (n, ns), from the transcription's own interpolant."""
+        raise NotImplementedError
+
+    def evaluate(self, w, p, T, tau) -> np.ndarray:  # pragma: no cover - interface
+        """The orbit at the phases ``tau`` (any, in [0, 1]), shape (len(tau), ns), from the transcription's own
+        interpolant."""
         raise NotImplementedError
 
     def _check_samples(self, tau, X):
@@ -141,3 +235,13 @@ class Discretisation:
         if tau is None:
             tau = np.arange(len(X)) / len(X)
         return np.asarray(tau, dtype=float), X
+
+
+def uniform_mesh(N: int) -> np.ndarray:
+    """The uniform mesh of N intervals on [0, 1], (N + 1,)."""
+    return np.linspace(0.0, 1.0, int(N) + 1)
+
+
+def mesh_symbols(mesh):
+    """(tau0, dtau): the interval starts and lengths (1, N) of a symbolic or numeric (N + 1) x 1 mesh."""
+    return mesh[:-1].T, (mesh[1:] - mesh[:-1]).T
