@@ -43,11 +43,45 @@ def _system_of(sol, tr):
     return periodic_system(ode, tr, sol.backend, free_idx, tuple(sol.conditions), sol.phase)
 
 
+def _system_data(sol) -> None:
+    """Give a solution that came from another system (a point of a continuation, of a curve) the unknowns and
+    inputs of its own square system at fixed parameters: the orbit, its period and the free parameters held by
+    conditions, the phase referred to the orbit itself."""
+    from .conditions import IntegralPhase
+
+    ode = sol.ode
+    if sol.phase is None and ode.autonomous_kind:
+        sol.phase = IntegralPhase()
+    system = sol.system
+    mesh = sol.mesh
+    T_scale = float(sol.period) if ode.autonomous_kind else 1.0
+    ref = system.phase_reference(sol.w, sol.param_vector, sol.period, mesh)
+    inputs = system.inputs(sol.param_vector, [sol.conditions[k] for k in sol.conditions], ref, (), T_scale, (), (),
+                           mesh)
+    sol.unknowns = system.unknowns(sol.w, 1.0 if ode.autonomous_kind else None, [sol.params[n] for n in sol.free],
+                                   inputs)
+    sol.inputs = inputs
+
+
 def _multiplier_error(mu, mu_f) -> float:
     mu, mu_f = np.asarray(mu), np.asarray(mu_f)
     if not (len(mu) and np.all(np.isfinite(mu)) and np.all(np.isfinite(mu_f))):
         return float("nan")
     return max(float(np.min(np.abs(mu_f - m))) for m in mu)
+
+
+def _log_error(sol, mu_f) -> float:
+    """The largest relative error of a multiplier, |log|mu| - log|mu_fine||, matched by modulus rank (what decides
+    Liouville's identity for multipliers far below 1)."""
+    a = (sol.log_abs_multipliers if sol.log_abs_multipliers is not None else
+         np.log(np.abs(np.asarray(sol.multipliers))))
+    with np.errstate(divide="ignore"):
+        b = np.log(np.abs(np.asarray(mu_f)))
+    if len(a) != len(b):
+        return float("nan")
+    d = np.abs(np.sort(a) - np.sort(b))
+    d = d[np.isfinite(d)]
+    return float(np.max(d)) if len(d) else float("nan")
 
 
 def _summary(out: dict, sol) -> dict:
@@ -67,8 +101,10 @@ def estimate(sol) -> dict:
     'multipliers', 'states', 'averages': {name: ...}, 'params': {name: ...}, 'max', 'refined', 'ratio', 'order',
     'method'} -- or {'method': 'richardson', 'failed': reason} when the refined solve fails (then the solution's
     accuracy is unknown, and says so)."""
-    if not sol.success or sol.unknowns is None:
+    if not sol.success:
         return {"method": "richardson", "failed": "no accepted solution to refine"}
+    if sol.unknowns is None:
+        _system_data(sol)
     tr = sol.transcription
     try:
         with captured("error estimate"), np.errstate(all="ignore"):
@@ -102,6 +138,7 @@ def _compare(sol, T_f, z_f, q_f, mu_f, order):
     denom = 1.0 - 2.0 ** (-order)
     out = {"method": "richardson", "ratio": 2, "order": order,
            "multipliers": _multiplier_error(sol.multipliers, mu_f) / denom,
+           "multipliers_relative": _log_error(sol, mu_f) / denom,
            "averages": {k: abs(sol.averages[k] - float(v)) / denom for k, v in q_f.items()},
            "params": {k: abs(sol.params[k] - float(v)) / denom for k, v in z_f.items()}}
     out["period"] = abs(sol.period - T_f) / denom if sol.ode.autonomous_kind else 0.0
@@ -131,7 +168,7 @@ def _collocation(sol, tr: Collocation) -> dict:
     ode = sol.ode
     m = np.asarray(sol.mesh, dtype=float)
     fine_mesh = np.r_[np.column_stack([m[:-1], 0.5 * (m[:-1] + m[1:])]).ravel(), [1.0]]
-    fine = Collocation(2 * tr.intervals, tr.degree, tr.scheme, adapt=False)
+    fine = Collocation(2 * tr.intervals, tr.degree, tr.scheme, adapt=False, max_intervals=2 * tr.intervals)
     fsys = _system_of(sol, fine)
     fdisc = discretisation(ode, fine, sol.backend).with_mesh(fine_mesh)
     X = sol.evaluate(fdisc.point_tau)  # the solution's polynomials at the refined points (exact)

@@ -63,6 +63,9 @@ HOPF_AMPLITUDE = 1e-2
 point where the branch meets the equilibria (the orbit shrinks to a point and lambda turns back as the branch
 continues through zero amplitude onto its own phase-shifted copy); the branch ends there with status 'hopf'."""
 
+PERIOD_RESCALE = 2.0
+"""The period scale of an autonomous branch is reset to the current period when the two differ by this factor."""
+
 HOMOCLINIC_SLOWDOWN = 1e-3
 """An orbit whose slowest point moves at less than this fraction of its fastest speed is near an equilibrium."""
 
@@ -180,6 +183,7 @@ class Track:
                      else np.asarray(mesh, dtype=float))
         self.solver = Newton(float(options.newton_tol), int(options.max_newton_iter))
         self.trimmed = bool(len(self.targets))
+        self.base_free = tuple(labels[len(labels) - len(self.targets):]) if len(self.targets) else ()
         self.adapt = bool(getattr(transcription, "adapt", False))
         self.rejected_by_counts = 0
         self.notes: list[str] = []
@@ -255,7 +259,8 @@ class Track:
             w = sys_.orbit_w(w)
         p = self.params(u)[: self.base.n_p]
         T = self.period(u) if sys_.autonomous else None
-        free = tuple(n for n in self.labels if n in self.base.param_names)
+        # the parameters held by conditions (the continued one is not free at a point of the branch)
+        free = tuple(n for n in self.labels[1:] if n in self.base.param_names and n in self.base_free)
         means = (dict(zip(self.base.average_names, at.means[: self.base.nq])) if self.base.nq and factors is not None
                  else None)
         tr = self.tr.with_mesh(inputs.mesh)
@@ -263,6 +268,8 @@ class Track:
                                      converged=True, status="continuation", iterations=iterations,
                                      residual=at.residual, free=free, conditions=self.conditions, factors=factors,
                                      averages=means, mesh=inputs.mesh, tol=self.options.newton_tol)
+        sol.phase = IntegralPhase() if self.base.autonomous_kind else None
+        sol._estimate_wanted = sol.success  # the estimate at fixed parameters, computed when first read
         return sol
 
     def amplitude(self, u) -> float:
@@ -324,6 +331,30 @@ class Track:
         except (np.linalg.LinAlgError, RuntimeError, ValueError):
             return pt
 
+    def rescaled(self, pt: Point) -> Point:
+        """``pt`` with the period scale set to its own period when the period has changed by more than a factor
+        :data:`PERIOD_RESCALE` since the scale was set: the scaled period T / T_scale stays O(1), so that the
+        arclength measures the period's *relative* change -- a branch approaching a homoclinic orbit, whose period
+        grows without bound, then advances geometrically in the period instead of linearly."""
+        sys_ = self.system
+        if not sys_.autonomous:
+            return pt
+        T = float(pt.solution.period)
+        ratio = T / self.T_scale
+        if 1.0 / PERIOD_RESCALE <= ratio <= PERIOD_RESCALE:
+            return pt
+        u = np.asarray(pt.u, dtype=float).copy()
+        T_idx = sys_.nw + np.arange(sys_.N) * sys_.ng
+        u[T_idx] /= ratio
+        t = np.asarray(pt.t, dtype=float).copy()
+        t[sys_.nw] /= ratio
+        t /= math.sqrt(float(np.sum(sys_.weights * t * t)))
+        self.T_scale = T
+        inputs = pt.inputs.replace(T_scale=T)
+        # the Jacobian's period columns scale by the same positive factor: no sign of any test changes, but the
+        # factorisation no longer matches the unknowns (the next corrector evaluates its own Jacobian)
+        return Point(u, t, inputs, pt.solution, pt.tests, pt.sigma, pt.iterations, None)
+
     def remeshed(self, pt: Point) -> Point:
         """``pt`` carried onto the equidistributing mesh of its orbit (adaptive collocation), re-solved there on
         the hyperplane through it normal to its tangent; ``pt`` itself when the mesh is equidistributed already or
@@ -380,8 +411,10 @@ class Branch:
         and test functions disagreed);  wall_time_s
     end : {'parameter', 'value', 'status', 'bracket'}: where and how the branch ended, in the ODE's parameter
         names and units ('bracket' (lo, hi) when the end is only bracketed, as at a Hopf point without a locator)
-    homoclinic : for status 'homoclinic': {'period', 'parameter', 'value', 'equilibrium', 'distance'} (the
-        distance of the orbit to the equilibrium it approaches, in scaled states); else None
+    homoclinic : for status 'homoclinic': {'period', 'parameter', 'value', 'slowest_point', 'slowest_speed',
+        'equilibrium', 'distance'} -- the orbit's slowest point and its speed relative to the fastest, the
+        equilibrium it approaches (None when there is none: the ghost of a saddle-node on an invariant circle) and
+        the orbit's distance to it in scaled states; else None
     notes : stability changes that are no bifurcations of the branch, and other remarks
     ode : the ODE of the points (for a period-doubled branch of a forced ODE: the ODE with twice the period)
     """
@@ -564,21 +597,26 @@ def _unlocated(kind: str, track: Track, a: Point, b: Point, index: int, name: st
 # --- ends: Hopf points and homoclinic orbits --------------------------------------------------------------------
 def _homoclinic(track: Track, pt: Point, T_min: float) -> dict | None:
     """The homoclinic end (module docstring) at ``pt``, or None: the period is above the ratio times the smallest
-    met, and the orbit's slowest point nearly stops, near an equilibrium (found by Newton from it)."""
+    met, and the orbit's slowest point nearly stops -- near an equilibrium, found by Newton from that point, or near
+    the ghost of one that does not exist yet (a saddle-node on an invariant circle)."""
     if not track.base.autonomous_kind or track.system.extension is not None:
         return None
     sol = pt.solution
     if not sol.period > track.options.homoclinic_period_ratio * T_min:
         return None
     ode = track.base
-    X = sol.evaluate(np.arange(512) / 512)
+    X = sol.evaluate(np.arange(1024) / 1024)
     f = ode.phase_rhs("vm")
     pv = sol.param_vector
     sc = ode.state_scale
-    V = np.array([np.linalg.norm(np.asarray(f(x, 0.0, pv, 1.0)[0]).ravel() / sc) for x in X])
+    V = np.linalg.norm(np.asarray(f.map(len(X))(X.T, np.zeros((1, len(X))), np.tile(pv.reshape(-1, 1), (1, len(X))),
+                                                  np.ones((1, len(X))))[0]).T / sc, axis=1)
     if not V.max() > 0 or V.min() > HOMOCLINIC_SLOWDOWN * V.max():
         return None
-    xe = X[int(np.argmin(V))]
+    k = int(np.argmin(V))
+    out = {"period": float(sol.period), "parameter": track.labels[0], "value": float(sol.params[track.labels[0]]),
+           "slowest_point": [float(v) for v in X[k]], "slowest_speed": float(V[k] / V.max()),
+           "equilibrium": None, "distance": None}
     try:
         import casadi as ca
 
@@ -586,15 +624,13 @@ def _homoclinic(track: Track, pt: Point, T_min: float) -> dict | None:
         g = ca.Function("g", [xs], [ode.f(xs, pv)])
         root = ca.rootfinder("eq", "newton", g, {"abstol": 1e-13, "max_iter": 50, "error_on_fail": False})
         with captured("homoclinic equilibrium"):
-            xq = np.asarray(root(xe)).ravel()
+            xq = np.asarray(root(X[k])).ravel()
         if np.all(np.isfinite(xq)) and np.max(np.abs(np.asarray(g(xq)).ravel() / sc)) < 1e-10:
-            xe = xq
+            out["equilibrium"] = [float(v) for v in xq]
+            out["distance"] = float(np.min(np.linalg.norm((X - xq) / sc, axis=1)))
     except RuntimeError:
         pass
-    dist = float(np.min(np.linalg.norm((X - xe) / sc, axis=1)))
-    name = track.labels[0]
-    return {"period": float(sol.period), "parameter": name, "value": float(sol.params[name]),
-            "equilibrium": [float(v) for v in xe], "distance": dist}
+    return out
 
 
 # --- the loop -----------------------------------------------------------------------------------------------------
@@ -708,6 +744,7 @@ def run_track(track: Track, start: Point, names: Sequence[str], max_steps: int, 
             break
         if track.adapt:
             b = track.remeshed(b)
+        b = track.rescaled(b)
         pts.append(b)
         if callback is not None:
             callback(b)
@@ -716,9 +753,12 @@ def run_track(track: Track, start: Point, names: Sequence[str], max_steps: int, 
         if hc is not None:
             homoclinic = hc
             status = "homoclinic"
+            near = (f"approached the equilibrium {np.array2string(np.array(hc['equilibrium']), precision=6)} "
+                    f"(distance {hc['distance']:.2e} in scaled states)" if hc["equilibrium"] is not None else
+                    f"nearly stopped at {np.array2string(np.array(hc['slowest_point']), precision=6)} (speed "
+                    f"{hc['slowest_speed']:.1e} of its largest; no equilibrium there: the ghost of a saddle-node)")
             message = (f"the period grew to {hc['period']:.6g} ({hc['period'] / T_min:.3g} times the shortest on "
-                       f"the branch) while the orbit approached an equilibrium (distance {hc['distance']:.2e} in "
-                       f"scaled states): a homoclinic orbit near {names[0]} = {hc['value']:.10g}")
+                       f"the branch) while the orbit {near}: a homoclinic orbit near {names[0]} = {hc['value']:.10g}")
             end_info = {"parameter": names[0], "value": hc["value"], "status": "homoclinic"}
             break
         if b.iterations <= opts.fast_iter:

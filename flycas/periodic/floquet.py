@@ -19,10 +19,23 @@ Two methods, selected by name:
 
 Eigenvectors are those of the explicit product (they are needed for the leading, unstable modes, which the
 product resolves well).
+
+Autonomous orbits (:func:`autonomous_multipliers`): the trivial multiplier is deflated before the nontrivial ones
+are computed.  The interval Jacobian J_k maps the flow direction f(x_k) to f(x_{k+1}) (up to the discretisation
+error), so in the orthonormal bases Q_k = [f(x_k) / |f(x_k)|, V_k] the factors are block upper triangular,
+Q_{k+1}^T J_k Q_k = [[a_k, b_k], [c_k, D_k]] with c_k of the order of the discretisation error: the trivial
+multiplier is prod a_k and the nontrivial ones are those of the periodic product of the (n-1) x (n-1) blocks D_k
+(dropping c_k changes them at second order).  This matters for strongly contracting or relaxation orbits, whose
+nontrivial multipliers are many orders of magnitude below 1 and whose periodic eigenvalue problem, undeflated, is so
+ill-conditioned that even the periodic Schur decomposition loses them (measured: FitzHugh-Nagumo, eps = 0.08, a
+multiplier 1.8e-17 returned as 0; deflated: 1.80677e-17, the exact eigenvalue of the product of the same factors
+to 4e-9).  A planar orbit's one nontrivial multiplier is then a product of scalars, accumulated in logarithms
+(``log_abs``), so that it neither underflows nor loses digits.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -30,7 +43,7 @@ import numpy as np
 
 from ..errors import FlycasError
 
-__all__ = ["FloquetResult", "monodromy", "multipliers", "METHODS", "trivial_index"]
+__all__ = ["FloquetResult", "monodromy", "multipliers", "METHODS", "trivial_index", "autonomous_multipliers"]
 
 METHODS = ("schur", "product")
 
@@ -43,6 +56,9 @@ class FloquetResult:
     eigenvectors: np.ndarray
     method: str
     monodromy: np.ndarray
+    trivial: int | None = None
+    log_abs: np.ndarray | None = None
+    deflation_error: float | None = None
 
     @property
     def max_abs(self) -> float:
@@ -134,3 +150,75 @@ def trivial_index(result: FloquetResult, direction: np.ndarray, tol: float = 1e-
     V = result.eigenvectors
     align = [abs(np.vdot(V[:, i], d)) / max(np.linalg.norm(V[:, i]) * np.linalg.norm(d), 1e-300) for i in cand]
     return int(cand[int(np.argmax(align))])
+
+
+def _householder(v: np.ndarray) -> np.ndarray:
+    """An orthogonal matrix whose first column is v / |v| (a Householder reflection)."""
+    n = len(v)
+    v = v / np.linalg.norm(v)
+    e = np.zeros(n)
+    e[0] = 1.0
+    u = v - e
+    nu = float(u @ u)
+    if nu < 1e-30:
+        return np.eye(n)
+    return np.eye(n) - 2.0 * np.outer(u, u) / nu
+
+
+def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndarray],
+                           method: str = "schur") -> FloquetResult:
+    """Floquet multipliers of an autonomous orbit with the trivial one deflated (module docstring).
+
+    Parameters
+    ----------
+    factors : the interval Jacobians [J_0, ..., J_{N-1}] (time order)
+    flow : the flow direction f(x_k) at the start of every interval, [f_0, ..., f_{N-1}] (any positive multiples)
+    method : the method for the nontrivial multipliers ('schur' or 'product')
+
+    Returns
+    -------
+    FloquetResult with ``trivial`` the index of the trivial multiplier, ``log_abs`` log |mu| of every multiplier
+    (exact for a planar orbit even where mu underflows) and ``deflation_error`` max_k |c_k| / |J_k| (how far the
+    factors are from mapping the flow onto itself: the discretisation's consistency in the flow direction).
+    """
+    if method not in METHODS:
+        raise FlycasError(f"Floquet method {method!r}: expected one of {METHODS}")
+    factors = [np.asarray(J, dtype=float) for J in factors]
+    n = factors[0].shape[0]
+    flow = [np.asarray(f, dtype=float).ravel() for f in flow]
+    if len(flow) != len(factors) or any(not np.linalg.norm(f) > 0 for f in flow) or n < 2:
+        return multipliers(factors, method)
+    Q = [_householder(f) for f in flow]
+    N = len(factors)
+    log_a, sign_a, D, c_rel = 0.0, 1.0, [], 0.0
+    for k, J in enumerate(factors):
+        Jt = Q[(k + 1) % N].T @ J @ Q[k]
+        a = Jt[0, 0]
+        log_a += math.log(abs(a)) if a != 0 else -math.inf
+        sign_a *= math.copysign(1.0, a)
+        D.append(Jt[1:, 1:])
+        c_rel = max(c_rel, float(np.max(np.abs(Jt[1:, 0]))) / max(float(np.max(np.abs(J))), 1e-300))
+    if n == 2:
+        logs = [sum(math.log(abs(Dk[0, 0])) if Dk[0, 0] != 0 else -math.inf for Dk in D)]
+        sign = float(np.prod([math.copysign(1.0, Dk[0, 0]) for Dk in D]))
+        nontriv = np.array([sign * math.exp(logs[0])], dtype=complex)
+        log_nt = np.array(logs)
+    else:
+        nontriv = multipliers(D, method).multipliers
+        with np.errstate(divide="ignore"):
+            log_nt = np.log(np.abs(nontriv))
+    mu_triv = complex(sign_a * math.exp(log_a))
+    mu = np.r_[[mu_triv], nontriv]
+    logs = np.r_[[log_a], log_nt]
+    order = np.lexsort((-mu.imag, -logs))
+    mu, logs = mu[order], logs[order]
+    trivial = int(np.flatnonzero(order == 0)[0])
+    M = monodromy(factors)
+    if not np.all(np.isfinite(M)):
+        raise FloatingPointError("the monodromy matrix has non-finite entries")
+    w, V = np.linalg.eig(M)
+    idx = [int(np.argmin(np.abs(w - m))) for m in mu]
+    V = V[:, idx].copy()
+    # the trivial multiplier's eigenvector is the flow direction itself
+    V[:, trivial] = flow[0] / np.linalg.norm(flow[0])
+    return FloquetResult(mu, V, method, M, trivial, logs, c_rel)

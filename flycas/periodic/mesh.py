@@ -114,15 +114,17 @@ def adaptive_solve(prob, tr, p0, guess, period, reference, e):
                 sol.success, sol.status = False, "accuracy_not_reached"
                 sol.message = f"{why}; " + sol.message
                 break
-            # twice the intervals: the estimate's refined solution (every interval split in two) is the start, and
-            # its system is built already
-            N = 2 * sol.transcription.intervals
-            if N > tr.max_intervals:
-                N = tr.max_intervals
-                start, mesh = sol, adapted_mesh(sol._disc, sol.w, N)[0]
+            # the number of intervals the estimate asks for (errors ~ N^-order), at least 1.25 and at most 2 times the
+            # present one; at twice, the estimate's own refined solution (every interval split in two) is the start
+            # and its system is built already
+            N0 = sol.transcription.intervals
+            g = min(2.0, max(1.25, 1.2 * (err / tr.tol) ** (1.0 / tr.order)))
+            N = min(tr.max_intervals, int(math.ceil(g * N0)))
+            refined = sol.__dict__.get("_refined")
+            if N >= int(1.9 * N0) and 2 * N0 <= tr.max_intervals and refined is not None:
+                N, start, mesh = 2 * N0, refined, refined.mesh
             else:
-                start = sol.__dict__.get("_refined") or sol
-                mesh = start.mesh if start is not sol else adapted_mesh(sol._disc, sol.w, N)[0]
+                start, mesh = sol, adapted_mesh(sol._disc, sol.w, N)[0]
             nxt = solve_on_mesh(prob, tr.with_intervals(N, mesh), sol.param_vector, start, None, sol, e,
                                 T_scale=sol.inputs.T_scale)
             if not nxt.success:

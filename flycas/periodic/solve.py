@@ -81,7 +81,9 @@ class PeriodicSolution:
         solver's status; and a human-readable summary
     period : float, the period T (solved for autonomous ODEs)
     x0 : (ns,) the orbit's state at phase 0
-    multipliers : (ns,) complex Floquet multipliers sorted by decreasing modulus, the trivial one included
+    multipliers : (ns,) complex Floquet multipliers sorted by decreasing modulus, the trivial one included (of an
+        autonomous orbit computed with the trivial one deflated: :func:`flycas.periodic.floquet.autonomous_multipliers`)
+    log_abs_multipliers : (ns,) log |mu| in the same order, exact where mu underflows (planar orbits), or None
     trivial_index : int or None, the index of the trivial multiplier 1 (autonomous only)
     eigenvectors : (ns, ns) right eigenvectors of the monodromy matrix (columns, matched to ``multipliers``)
     monodromy : (ns, ns) the monodromy matrix (explicit product; see :mod:`flycas.periodic.floquet` on accuracy)
@@ -139,6 +141,7 @@ class PeriodicSolution:
     w: np.ndarray = field(repr=False)
     mesh: np.ndarray | None = field(default=None, repr=False)
     tol: float = RESIDUAL_TOL
+    log_abs_multipliers: np.ndarray | None = field(default=None, repr=False)
     solver_success: bool | None = None
     solver_status: str | None = None
     unknowns: np.ndarray | None = field(default=None, repr=False)
@@ -230,7 +233,9 @@ class PeriodicSolution:
         from .diagnostics import trace_integral
 
         integral = trace_integral(self)
-        logp = float(np.sum(np.log(np.abs(self.multipliers))))
+        logs = (self.log_abs_multipliers if self.log_abs_multipliers is not None else
+                np.log(np.abs(self.multipliers)))
+        logp = float(np.sum(logs))
         return {"log_product": logp, "log_exp_trace": integral, "error": abs(logp - integral)}
 
     @property
@@ -714,6 +719,15 @@ def _uniform(mesh) -> bool:
     return bool(np.max(np.abs(m - np.linspace(0.0, 1.0, len(m)))) <= 1e-15)
 
 
+def _flow_at_mesh(disc, w, p, T) -> list:
+    """T f(x_k) at the start of every interval (the flow directions that deflate the trivial multiplier)."""
+    X = disc.evaluate(w, p, T, disc.mesh[:-1])
+    n = len(X)
+    F = np.asarray(disc.f.map(n)(X.T, np.reshape(disc.mesh[:-1], (1, -1)), np.tile(np.reshape(p, (-1, 1)), (1, n)),
+                                 np.full((1, n), float(T)))[0]).T
+    return list(F / disc.ode.state_scale)
+
+
 def _minimal_period(prob: _Problem, sol: PeriodicSolution, tr, p0, e, depth: int = 0) -> PeriodicSolution:
     """The k-fold cover guard (:mod:`flycas.periodic.guards`): re-solve on the minimal period, or reject."""
     ode = prob.ode
@@ -776,6 +790,7 @@ def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float 
         residual = float(np.max(np.abs(np.asarray(disc.residual(w, pv, T))))) if finite else float("inf")
     ns = ode.ns
     mu, vecs, M, triv = (np.full(ns, np.nan + 0j), np.full((ns, ns), np.nan + 0j), np.full((ns, ns), np.nan), None)
+    log_abs = None
     known_avg = averages
     averages = {k: float("nan") for k in ode.average_names}
     problems = list(problems)
@@ -785,11 +800,15 @@ def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float 
                 if factors is None:
                     J = np.asarray(disc.interval_jacobians(w, pv, T))
                     factors = [J[:, ns * k:ns * (k + 1)] for k in range(disc.N)]
-                fl = floquet.multipliers(factors, floquet_method)
+                if ode.autonomous_kind:
+                    fl = floquet.autonomous_multipliers(factors, _flow_at_mesh(disc, w, pv, T), floquet_method)
+                else:
+                    fl = floquet.multipliers(factors, floquet_method)
             mu, vecs, M = fl.multipliers, fl.eigenvectors, fl.monodromy
             if ode.autonomous_kind:
-                x0 = disc.initial_state(w)
-                triv = floquet.trivial_index(fl, np.asarray(disc.f(x0, 0.0, pv, T)[0]).ravel())
+                triv = fl.trivial if fl.trivial is not None else floquet.trivial_index(
+                    fl, np.asarray(disc.f(disc.initial_state(w), 0.0, pv, T)[0]).ravel())
+            log_abs = fl.log_abs
         except (FloatingPointError, ValueError, np.linalg.LinAlgError, RuntimeError) as err:
             problems.append(f"multipliers not computable: {err}")
         if ode.nq:
@@ -819,4 +838,5 @@ def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float 
         eigenvectors=vecs, monodromy=M, factors=factors, residual=float(residual), params=ode.param_dict(pv),
         averages=averages, free=tuple(free), conditions=dict(conditions or {}), iterations=int(iterations),
         solve_time_s=float(solve_time_s), transcription=tr, solver=sv, backend=backend,
-        floquet_method=floquet_method, ode=ode, w=w, mesh=disc.mesh.copy(), tol=tol)
+        floquet_method=floquet_method, ode=ode, w=w, mesh=disc.mesh.copy(), tol=tol,
+        log_abs_multipliers=None if log_abs is None else np.asarray(log_abs, dtype=float))
