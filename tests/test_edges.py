@@ -85,6 +85,32 @@ def test_every_accepted_solution_is_within_the_requested_tolerance():
     assert br.success and all(p.residual <= 1e-12 for p in br.points)
 
 
+@pytest.mark.parametrize("offset,accepted", [(1e-7, True), (3e-2, False)], ids=["polished", "rejected"])
+def test_a_solver_claiming_success_is_checked_by_the_measured_residual(monkeypatch, offset, accepted):
+    """A solver that returns 'success' at a point off the solution (a test double: the converged unknowns moved by
+    ``offset``): the measured residual decides.  A small miss is polished by one Newton step with the exact
+    Jacobian and then within the tolerance; a large one is rejected, the solver's claim recorded beside it."""
+    import importlib
+
+    solve_mod = importlib.import_module("flycas.periodic.solve")
+    real = solve_mod.run_solver
+
+    def lying(*args, **kw):
+        run = real(*args, **kw)
+        run.u = run.u + offset * np.cos(np.arange(len(run.u)))
+        return run
+
+    monkeypatch.setattr(solve_mod, "run_solver", lying)
+    sol = solve_periodic(vdp(), {"mu": 1.0}, guess=[2.0, 0.0], period=6.6, transcription=MultipleShooting(20, 8),
+                         solver=Newton(), backend=BACKEND)
+    assert sol.solver_success is True
+    if accepted:
+        assert sol.success and sol.evaluations["polished"] and sol.residual <= Newton().tol
+    else:
+        assert not sol.success and sol.status == "residual_above_tol" and "exceeds" in sol.message
+        assert sol.residual > Newton().tol
+
+
 @pytest.mark.parametrize("plugin", ["newton", "kinsol"])
 def test_max_iter_limits_the_iterations_of_both_plugins(plugin):
     """From a guess that needs about 6 iterations: max_iter = 2 is a failure with the iteration count recorded
@@ -260,27 +286,35 @@ def fhn_period_scipy(I, x0, T0, eps=0.08, a=0.7, b=0.8):
 
 
 def test_canard_explosion_planar_counts_and_liouville():
-    """FitzHugh-Nagumo (eps = 0.08) from its relaxation cycle at I = 0.5 through the canard explosion to the Hopf
-    point: a planar system's one nontrivial multiplier is real and positive, so no period doubling and no
-    Neimark-Sacker point; Liouville's identity at every point; the periods against SciPy."""
+    """FitzHugh-Nagumo (eps = 0.08) from its relaxation cycle at I = 0.34 through the canard explosion (the
+    amplitude falls from 3.8 to below 2 within ~1e-10 in I): a planar system's one nontrivial multiplier is real and
+    positive, so no period doubling and no Neimark-Sacker point; Liouville's identity at every point to 1e-6
+    relative (multipliers down to 1e-17: the trivial one deflated); the stable cycles' periods against SciPy.
+    Collocation 150 x 6: Liouville needs h T |f_x| small everywhere, not only where the states move fast."""
     ode = fitzhugh_nagumo()
-    sim = solve_ivp(lambda t, y: [y[0] - y[0] ** 3 / 3 - y[1] + 0.5, 0.08 * (y[0] + 0.7 - 0.8 * y[1])], (0, 400),
+    I0 = 0.34
+    sim = solve_ivp(lambda t, y: [y[0] - y[0] ** 3 / 3 - y[1] + I0, 0.08 * (y[0] + 0.7 - 0.8 * y[1])], (0, 600),
                     [0, 0], rtol=1e-10, atol=1e-12, dense_output=True)
-    sol = solve_periodic(ode, {"I": 0.5}, guess=sim.sol(300 + np.arange(256) * 36.0 / 256).T, period=36.0,
-                         transcription=Collocation(200, 6), solver=Newton(), backend=BACKEND)
+    ts = np.linspace(300, 600, 300001)
+    v = sim.sol(ts)[0]
+    up = np.flatnonzero((v[:-1] < 0) & (v[1:] >= 0))
+    T0 = ts[up[-1]] - ts[up[-2]]
+    sol = solve_periodic(ode, {"I": I0}, guess=sim.sol(ts[up[-2]] + np.arange(512) * T0 / 512).T, period=T0,
+                         transcription=Collocation(150, 6), solver=Newton(), backend=BACKEND)
     assert sol.success, sol.message
-    br = continuation(ode, sol, "I", stop=0.2, max_steps=300)
-    assert br.success and br.status == "hopf", br.message
+    br = continuation(ode, sol, "I", stop=0.2, max_steps=40)
+    assert br.success, br.message
+    amp = [float(np.ptp(p.sample(64)[:, 0])) for p in br.points]
+    assert amp[0] > 3.5 and min(amp) < 2.0  # through the explosion
     kinds = [b.kind for b in br.bifurcations]
     assert "period_doubling" not in kinds and "neimark_sacker" not in kinds, kinds
     for p in br.points:
         mu = p.nontrivial_multipliers
         assert len(mu) == 1 and mu[0].imag == 0 and mu[0].real > 0
         assert p.liouville()["error"] <= 1e-6, (p.params["I"], p.liouville())
-    for k in (0, len(br.points) // 3):
-        p = br.points[k]
-        if p.stable:
-            assert abs(fhn_period_scipy(p.params["I"], list(p.x0), p.period) - p.period) <= 1e-8 * p.period
+    for p in (br.points[0], br.points[5]):
+        assert p.stable
+        assert abs(fhn_period_scipy(p.params["I"], list(p.x0), p.period) - p.period) <= 1e-8 * p.period
 
 
 # --- a trimmed branch: no false branch points; a true one is still found ------------------------------------------

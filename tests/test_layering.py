@@ -11,7 +11,7 @@ ROOT = pathlib.Path(flycas.__file__).resolve().parent
 ENGINE_MAY_IMPORT = {"flycas.errors", "flycas.backend"}
 THIRD_PARTY_FOR_ENGINE = {"casadi", "numpy", "scipy", "slycot", "__future__", "dataclasses", "typing", "functools",
                           "hashlib", "math", "time", "difflib", "collections", "warnings", "itertools", "contextlib",
-                          "io"}
+                          "io", "logging", "re", "threading", "copy", "importlib"}
 
 
 def _modules():
@@ -92,3 +92,37 @@ def test_engine_imports_nothing_of_the_fly():
             fly = {t for t in edges.get(m, ()) if not t.startswith("flycas.periodic")} - ENGINE_MAY_IMPORT
             assert not fly, f"{m} imports {sorted(fly)}"
             assert external[m] <= THIRD_PARTY_FOR_ENGINE, f"{m} imports {sorted(external[m] - THIRD_PARTY_FOR_ENGINE)}"
+
+
+def test_one_assembler_and_one_solve_path():
+    """Every square system of the engine is a PeriodicSystem built in system.py, and every Newton or IPOPT solve of
+    one goes through solvers.py (issue 27: no second assembler, no second acceptance rule)."""
+    mods = _modules()
+    for m, p in mods.items():
+        if not m.startswith("flycas.periodic") or m in ("flycas.periodic.system", "flycas.periodic.solvers"):
+            continue
+        tree = ast.parse(p.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call):
+                fn = node.func
+                name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", "")
+                assert name != "PeriodicSystem", f"{m} builds a PeriodicSystem itself"
+                if name in ("nlpsol", "rootfinder") and m != "flycas.periodic.continuation":
+                    # the homoclinic end's equilibrium (continuation) is a small root of f, not a square system
+                    raise AssertionError(f"{m} calls casadi.{name}: solves go through flycas.periodic.solvers")
+            if (isinstance(node, ast.Attribute) and node.attr in ("residual_parts_m", "chain_blocks")
+                    and m not in ("flycas.periodic.shooting", "flycas.periodic.collocation")):
+                raise AssertionError(f"{m} assembles from the transcription's parts ({node.attr})")
+
+
+def test_no_package_attribute_shadows_a_module():
+    """``import flycas.periodic.continuation`` must give the module, not a function of the same name."""
+    import importlib
+    import pkgutil
+    import types
+
+    for pkgname in ("flycas", "flycas.periodic", "flycas.control"):
+        pkg = importlib.import_module(pkgname)
+        for info in pkgutil.iter_modules(pkg.__path__):
+            attr = getattr(pkg, info.name, None)
+            assert attr is None or isinstance(attr, types.ModuleType), f"{pkgname}.{info.name} is a {type(attr)}"

@@ -183,13 +183,9 @@ def _collocation(sol, tr: Collocation) -> dict:
     if not run.solver_success:
         raise RuntimeError(f"Newton on the refined mesh did not converge ({run.solver_status})")
     T_f, z_f, q_f, mu_f, w_f, pv_f = _quantities(sol, fsys, run.u, finputs, fine_mesh)
-    from .solve import solution_from_unknowns
-
     # the refined solution: the mesh adaptation continues from it when the estimate is above its tolerance
-    sol.__dict__["_refined"] = solution_from_unknowns(
-        ode, fine.with_mesh(fine_mesh), w_f, pv_f, T_f if ode.autonomous_kind else None, backend=sol.backend,
-        solver=sol.solver, status="refined", free=sol.free, conditions=sol.conditions,
-        floquet_method=sol.floquet_method, mesh=fine_mesh)
+    sol.__dict__["_refined"] = (fine.with_mesh(fine_mesh), w_f, pv_f, T_f if ode.autonomous_kind else None,
+                                fine_mesh)
     out = _compare(sol, T_f, z_f, q_f, mu_f, tr.order)
     d = len(fdisc.r) - 1
     # the states at the solution's own mesh points (every other interval start of the refined mesh): superconvergent

@@ -83,7 +83,7 @@ class Bifurcation:
     test_value: float
     index: int
     solution: Any = field(repr=False)
-    tangent: Any = field(default=None, repr=False)  # the branch tangent there (unit, in the augmented y-space)
+    tangent: Any = field(default=None, repr=False)  # the branch tangent there (unit, in the y-space of the continued system)
     period_scale: float = 1.0  # the branch's period scale (the tangent's period entry is T / period_scale)
     status: str = "located"
     bracket: tuple[float, float] | None = None

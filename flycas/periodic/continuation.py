@@ -465,9 +465,9 @@ class Branch:
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (points by their ``to_dict``)."""
-        from .solve import _jsonable
+        from .solve import to_jsonable
 
-        return _jsonable({
+        return to_jsonable({
             "success": bool(self.success), "status": self.status, "message": self.message,
             "parameters": list(self.parameters), "points": [p.to_dict() for p in self.points],
             "arclength": list(self.arclength), "bifurcations": [b.to_dict() for b in self.bifurcations],
@@ -786,23 +786,21 @@ def _hopf_end(track: Track, a: Point, b: Point, pt: Point, names, amp0: float):
 
 
 def _locate_hopf(track: Track, pt: Point):
-    """The Hopf point near the small orbit ``pt`` on the equilibria, if the equilibrium locator exists."""
+    """The Hopf point near the small orbit ``pt``, located on the equilibria (Newton on the Hopf point's defining
+    system from the orbit, :func:`flycas.periodic.hopf.locate_hopf_from_orbit`), or None."""
+    import importlib
+
     try:
-        from . import hopf  # noqa: F401 -- the equilibria's Hopf locator (issue 26), when present
+        hopf = importlib.import_module("flycas.periodic.hopf")
     except ImportError:
         return None
-    locate = getattr(hopf, "locate_hopf", None)
-    if locate is None:
-        return None
-    sol = pt.solution
-    X = sol.sample(64)
     try:
-        h = locate(track.base, sol.params, track.labels[0], X.mean(axis=0), 2 * math.pi / sol.period)
-    except Exception:  # noqa: BLE001 -- the locator's failure leaves the end bracketed
+        h = hopf.locate_hopf_from_orbit(track.base, pt.solution, track.labels[0])
+    except (RuntimeError, ValueError, np.linalg.LinAlgError, FlycasError):
         return None
-    if not getattr(h, "success", False):
+    if not h.success:
         return None
-    return {"value": float(h.value), "omega": float(h.omega)}
+    return {"value": float(h.value), "omega": float(h.omega), "l1": float(h.l1), "hopf": h}
 
 
 def _describe(names, z) -> str:

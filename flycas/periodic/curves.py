@@ -2,7 +2,7 @@
 
 :func:`continue_bifurcation` continues a located fold, period-doubling or Neimark-Sacker point in two parameters.
 The curve solves the variational extension of :mod:`flycas.periodic.variational` -- the orbit together with its
-critical Floquet eigenfunction, with the normalisations of :mod:`flycas.periodic.augmented` -- with both parameters
+critical Floquet eigenfunction, with the normalisations of :mod:`flycas.periodic.system` -- with both parameters
 free (and the multiplier's argument theta free for the eigen extension), closed by the pseudo-arclength equation, on the loop of
 :mod:`flycas.periodic.continuation`.  This is the *fully extended* system of AUTO (Doedel, Govaerts & Kuznetsov,
 SIAM J. Numer. Anal. 41, 2002), chosen over the minimally augmented scalar of MatCont and BifurcationKit.jl because
@@ -265,7 +265,7 @@ def switch_period_doubling(ode: PeriodicODE, bifurcation, stop: float | None = N
         the side of the bifurcation to follow only through the branch's own direction (a supercritical period-2
         branch exists on one side only)
     amplitude : epsilon, the distance of the first point from the bifurcation along phi (metric of
-        :mod:`flycas.periodic.augmented`: the RMS of the scaled orbit's change)
+        :mod:`flycas.periodic.system`: the RMS of the scaled orbit's change)
 
     Returns
     -------

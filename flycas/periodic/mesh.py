@@ -14,7 +14,7 @@ local error is equidistributed:
   rho = D^(1/(d+1)) equal on every interval (piecewise-constant rho, its cumulative integral inverted), with a floor
   of :data:`DENSITY_FLOOR` times the mean density so that no interval grows without bound where rho vanishes.
 
-:func:`adaptive_solve` (what :func:`~flycas.periodic.solve_periodic` runs for ``Collocation(adapt=True)``) solves on
+``solve_periodic`` (:func:`flycas.periodic.solve.adaptive_solve`, for ``Collocation(adapt=True)``) solves on
 the initial mesh, re-meshes and re-solves from the solution's own polynomials until the monitor is equidistributed
 within :data:`EQUIDISTRIBUTION` (or :data:`MAX_REMESH` times), and, with ``Collocation(tol=...)``, raises the number
 of intervals until the error estimate of :mod:`flycas.periodic.accuracy` is within the tolerance -- doubling them,
@@ -27,12 +27,10 @@ re-meshing changes numbers, not graphs.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
-__all__ = ["monitor", "equidistribute", "adapted_mesh", "adaptive_solve", "EQUIDISTRIBUTION", "MAX_REMESH",
-           "DENSITY_FLOOR"]
+__all__ = ["monitor", "equidistribute", "adapted_mesh", "EQUIDISTRIBUTION", "MAX_REMESH", "DENSITY_FLOOR"]
 
 EQUIDISTRIBUTION = 1.5
 """The mesh counts as adapted when the largest interval's share of the monitor is at most this times the mean."""
@@ -86,75 +84,3 @@ def adapted_mesh(disc, w, N_new: int | None = None) -> tuple[np.ndarray, float]:
     the current quality)."""
     rho, quality = monitor(disc, w)
     return equidistribute(disc.mesh, rho, disc.N if N_new is None else int(N_new)), quality
-
-
-def adaptive_solve(prob, tr, p0, guess, period, reference, e):
-    """:func:`~flycas.periodic.solve_periodic` for ``Collocation(adapt=True)`` (module docstring)."""
-    from .solve import solve_on_mesh
-
-    t0 = time.perf_counter()
-    sol = solve_on_mesh(prob, tr, p0, guess, period, reference, e)
-    remeshes, N = 0, tr.intervals
-    history = []
-    if sol.success:
-        while True:
-            sol, n = _equidistribute(prob, tr, sol, e)
-            remeshes += n
-            if tr.tol is None:
-                break
-            est = sol.error_estimate
-            err = est.get("max", float("nan")) if est else float("nan")
-            history.append((sol.transcription.intervals, err))
-            if np.isfinite(err) and err <= tr.tol:
-                break
-            if sol.transcription.intervals >= tr.max_intervals or not np.isfinite(err):
-                why = (f"the error estimate failed ({est.get('failed')})" if not np.isfinite(err) else
-                       f"the estimated error {err:.2e} exceeds the tolerance {tr.tol:g} at the largest number of "
-                       f"intervals allowed, {sol.transcription.intervals} (max_intervals)")
-                sol.success, sol.status = False, "accuracy_not_reached"
-                sol.message = f"{why}; " + sol.message
-                break
-            # the number of intervals the estimate asks for (errors ~ N^-order), at least 1.25 and at most 2 times the
-            # present one; at twice, the estimate's own refined solution (every interval split in two) is the start
-            # and its system is built already
-            N0 = sol.transcription.intervals
-            g = min(2.0, max(1.25, 1.2 * (err / tr.tol) ** (1.0 / tr.order)))
-            N = min(tr.max_intervals, int(math.ceil(g * N0)))
-            refined = sol.__dict__.get("_refined")
-            if N >= int(1.9 * N0) and 2 * N0 <= tr.max_intervals and refined is not None:
-                N, start, mesh = 2 * N0, refined, refined.mesh
-            else:
-                start, mesh = sol, adapted_mesh(sol._disc, sol.w, N)[0]
-            nxt = solve_on_mesh(prob, tr.with_intervals(N, mesh), sol.param_vector, start, None, sol, e,
-                                T_scale=sol.inputs.T_scale)
-            if not nxt.success:
-                sol.success, sol.status = False, "accuracy_not_reached"
-                sol.message = (f"the solve on {N} intervals (to reach the tolerance {tr.tol:g} from the estimate "
-                               f"{err:.2e}) failed: {nxt.message}")
-                break
-            sol = nxt
-    sol.evaluations["remeshes"] = remeshes
-    sol.evaluations["intervals"] = sol.transcription.intervals
-    if history:
-        sol.evaluations["accuracy_history"] = [[int(n), float(v)] for n, v in history]
-    sol.phases["adaptation"] = time.perf_counter() - t0
-    return sol
-
-
-def _equidistribute(prob, tr, sol, e):
-    """Re-mesh and re-solve ``sol`` at its number of intervals until the monitor is equidistributed."""
-    from .solve import solve_on_mesh
-
-    n = 0
-    for _ in range(MAX_REMESH):
-        disc = sol._disc
-        mesh, quality = adapted_mesh(disc, sol.w)
-        if quality <= EQUIDISTRIBUTION:
-            break
-        nxt = solve_on_mesh(prob, sol.transcription.with_mesh(mesh), sol.param_vector, sol, None, sol, e,
-                            T_scale=sol.inputs.T_scale)
-        if not nxt.success:
-            sol.evaluations["remesh_failed"] = nxt.message
-            break
-        sol, n = nxt, n + 1
-    return sol, n

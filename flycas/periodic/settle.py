@@ -80,10 +80,16 @@ def settle(ode, p, x0, T_guess: float, periods: int = SETTLE_PERIODS, rtol: floa
         crossings = []
         from scipy.optimize import brentq
 
+        def gi(tt):
+            return float(((sol.sol(tt) - xe) / sc) @ n)
+
         for i in up:
             ta, tb = sol.t[i], sol.t[i + 1]
-            gi = lambda tt: float(((sol.sol(tt) - xe) / sc) @ n)  # noqa: E731
-            crossings.append(brentq(gi, ta, tb, xtol=1e-14 * max(1.0, tb)))
+            ga, gb = gi(ta), gi(tb)
+            if gb == 0.0 or ga == 0.0:
+                crossings.append(tb if gb == 0.0 else ta)
+            elif ga < 0 < gb:
+                crossings.append(brentq(gi, ta, tb, xtol=1e-14 * max(1.0, tb)))
         if len(crossings) < 2:
             raise FlycasError(f"start='simulate': the trajectory did not return to its section within {periods} "
                               f"periods of {T:.6g} (no attracting orbit near that period)")

@@ -33,10 +33,12 @@ from .ode import PeriodicODE
 from .shooting import MultipleShooting
 from .solvers import RESIDUAL_TOL, Ipopt, Newton, accept, captured, run_solver, solver_from
 from .system import SystemInputs, discretisation, periodic_system
+from .mesh import EQUIDISTRIBUTION, MAX_REMESH, adapted_mesh
+from .settle import Settled
 from .tangent import BranchTangent
 
 __all__ = ["PeriodicSolution", "solve_periodic", "solution_from_unknowns", "transcription_from", "RESIDUAL_TOL",
-           "MINIMAL_PERIOD", "STARTS"]
+           "MINIMAL_PERIOD", "STARTS", "to_jsonable"]
 
 STARTS = ("guess", "simulate")
 """Where :func:`solve_periodic` starts: from the guess (default), or from the last period of a simulation from the
@@ -282,8 +284,8 @@ class PeriodicSolution:
             "floquet_method": self.floquet_method,
             "mesh": None if self.mesh is None else [float(v) for v in self.mesh],
             "w": [float(v) for v in self.w],
-            "error_estimate": _jsonable(self.error_estimate),
-            "evaluations": _jsonable(dict(self.evaluations)),
+            "error_estimate": to_jsonable(self.error_estimate),
+            "evaluations": to_jsonable(dict(self.evaluations)),
         }
 
     @classmethod
@@ -311,15 +313,15 @@ class PeriodicSolution:
         return sol
 
 
-def _jsonable(v):
+def toto_jsonable(v):
     if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
+        return {str(k): to_jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
+        return [to_jsonable(x) for x in v]
     if isinstance(v, (np.floating, np.integer)):
         return v.item()
     if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
+        return to_jsonable(v.tolist())
     if isinstance(v, np.bool_):
         return bool(v)
     return v
@@ -372,8 +374,6 @@ def _initial_unknowns(ode, disc, guess, period, p0):
             raise FlycasError("period: a forced ODE's period is the forcing period (ode.period_of(p)); "
                               "give period= for autonomous ODEs only")
         T0 = None
-    from .settle import Settled
-
     if isinstance(guess, Settled):
         return (guess.evaluate(disc.point_tau) / ode.state_scale).ravel(), (T0 if T0 is not None else None)
     if isinstance(guess, PeriodicSolution):
@@ -537,8 +537,6 @@ def solve_periodic(ode: PeriodicODE, params=None, guess=None, period: float | No
     if start == "simulate":
         guess, period, tr = _settled_start(ode, p0, guess, period, tr)
     if isinstance(tr, Collocation) and tr.adapt:
-        from .mesh import adaptive_solve
-
         sol = adaptive_solve(prob, tr, p0, guess, period, reference, e)
     else:
         sol = solve_on_mesh(prob, tr, p0, guess, period, reference, e)
@@ -604,7 +602,7 @@ def solve_on_mesh(prob: _Problem, tr, p0, guess, period, reference, e, T_scale: 
     else:
         u0 = system.unknowns(w0, None if T0 is None else T0 / T_scale, p0[list(prob.free_idx)], inputs)
         start = ("guess" if isinstance(guess, PeriodicSolution) else
-                 "simulation" if type(guess).__name__ == "Settled" else "cold")
+                 "simulation" if isinstance(guess, Settled) else "cold")
     lbx = ubx = None
     bound_checks = []
     T_floor = guards.PERIOD_FLOOR * T0 if T0 is not None else None
@@ -719,6 +717,87 @@ def _uniform(mesh) -> bool:
     return bool(np.max(np.abs(m - np.linspace(0.0, 1.0, len(m)))) <= 1e-15)
 
 
+# --- collocation's mesh adaptation (flycas.periodic.mesh) ----------------------------------------------------------
+def adaptive_solve(prob, tr, p0, guess, period, reference, e):
+    """:func:`~flycas.periodic.solve_periodic` for ``Collocation(adapt=True)`` (module docstring)."""
+    t0 = time.perf_counter()
+    sol = solve_on_mesh(prob, tr, p0, guess, period, reference, e)
+    remeshes, N = 0, tr.intervals
+    history = []
+    if sol.success:
+        while True:
+            sol, n = _equidistribute(prob, tr, sol, e)
+            remeshes += n
+            if tr.tol is None:
+                break
+            est = sol.error_estimate
+            err = est.get("max", float("nan")) if est else float("nan")
+            history.append((sol.transcription.intervals, err))
+            if np.isfinite(err) and err <= tr.tol:
+                break
+            if sol.transcription.intervals >= tr.max_intervals or not np.isfinite(err):
+                why = (f"the error estimate failed ({est.get('failed')})" if not np.isfinite(err) else
+                       f"the estimated error {err:.2e} exceeds the tolerance {tr.tol:g} at the largest number of "
+                       f"intervals allowed, {sol.transcription.intervals} (max_intervals)")
+                sol.success, sol.status = False, "accuracy_not_reached"
+                sol.message = f"{why}; " + sol.message
+                break
+            # the number of intervals the estimate asks for (errors ~ N^-order), at least 1.25 and at most 2 times the
+            # present one; at twice, the estimate's own refined solution (every interval split in two) is the start
+            # and its system is built already
+            N0 = sol.transcription.intervals
+            g = min(2.0, max(1.25, 1.2 * (err / tr.tol) ** (1.0 / tr.order)))
+            N = min(tr.max_intervals, int(math.ceil(g * N0)))
+            refined = _refined_solution(sol)
+            if N >= int(1.9 * N0) and 2 * N0 <= tr.max_intervals and refined is not None:
+                N, start, mesh = 2 * N0, refined, refined.mesh
+            else:
+                start, mesh = sol, adapted_mesh(sol._disc, sol.w, N)[0]
+            nxt = solve_on_mesh(prob, tr.with_intervals(N, mesh), sol.param_vector, start, None, sol, e,
+                                T_scale=sol.inputs.T_scale)
+            if not nxt.success:
+                sol.success, sol.status = False, "accuracy_not_reached"
+                sol.message = (f"the solve on {N} intervals (to reach the tolerance {tr.tol:g} from the estimate "
+                               f"{err:.2e}) failed: {nxt.message}")
+                break
+            sol = nxt
+    sol.evaluations["remeshes"] = remeshes
+    sol.evaluations["intervals"] = sol.transcription.intervals
+    if history:
+        sol.evaluations["accuracy_history"] = [[int(n), float(v)] for n, v in history]
+    sol.phases["adaptation"] = time.perf_counter() - t0
+    return sol
+
+
+def _equidistribute(prob, tr, sol, e):
+    """Re-mesh and re-solve ``sol`` at its number of intervals until the monitor is equidistributed."""
+    n = 0
+    for _ in range(MAX_REMESH):
+        disc = sol._disc
+        mesh, quality = adapted_mesh(disc, sol.w)
+        if quality <= EQUIDISTRIBUTION:
+            break
+        nxt = solve_on_mesh(prob, sol.transcription.with_mesh(mesh), sol.param_vector, sol, None, sol, e,
+                            T_scale=sol.inputs.T_scale)
+        if not nxt.success:
+            sol.evaluations["remesh_failed"] = nxt.message
+            break
+        sol, n = nxt, n + 1
+    return sol, n
+
+
+def _refined_solution(sol):
+    """The error estimate's refined solution of ``sol`` (collocation, every interval split in two) as a
+    PeriodicSolution, or None."""
+    data = sol.__dict__.get("_refined")
+    if data is None:
+        return None
+    tr, w, p, T, mesh = data
+    return solution_from_unknowns(sol.ode, tr, w, p, T, backend=sol.backend, solver=sol.solver, status="refined",
+                                  free=sol.free, conditions=sol.conditions, floquet_method=sol.floquet_method,
+                                  mesh=mesh)
+
+
 def _flow_at_mesh(disc, w, p, T) -> list:
     """T f(x_k) at the start of every interval (the flow directions that deflate the trivial multiplier)."""
     X = disc.evaluate(w, p, T, disc.mesh[:-1])
@@ -745,10 +824,8 @@ def _minimal_period(prob: _Problem, sol: PeriodicSolution, tr, p0, e, depth: int
     n = max(64, 8 * sol.transcription.intervals)
     samples = sol.evaluate(np.arange(n) / (n * k))
     tr1 = tr.with_mesh(None) if tr.mesh is not None else tr
-    again = (solve_on_mesh(prob, tr1, sol.param_vector, samples, sol.period / k, None, e)
-             if not (isinstance(tr1, Collocation) and tr1.adapt) else
-             __import__("flycas.periodic.mesh", fromlist=["adaptive_solve"]).adaptive_solve(
-                 prob, tr1, sol.param_vector, samples, sol.period / k, None, e))
+    again = (adaptive_solve if isinstance(tr1, Collocation) and tr1.adapt else solve_on_mesh)(
+        prob, tr1, sol.param_vector, samples, sol.period / k, None, e)
     again.evaluations["minimal_period_fold"] = k
     again.message = f"{again.message} ({msg}; re-solved on the minimal period)"
     return _minimal_period(prob, again, tr, p0, e, depth + 1)

@@ -310,7 +310,7 @@ def run_solver(system, solver, u0, inputs, previous_jnz=None, lbx=None, ubx=None
         return SolverRun(np.full(system.nu, np.nan), False, "error", -1, jacobian, _first_line(err), plugin)
     st = engine.stats()
     success = bool(st.get("success", False))
-    status = str(st.get("return_status", "success" if success else "unknown"))
+    status = str(st.get("return_status") or ("success" if success else "solver_failed"))
     if plugin == "kinsol":
         its = _kinsol_iterations(box[0])
         if success and its > solver.max_iter:

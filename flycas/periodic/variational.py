@@ -16,7 +16,7 @@ orbit at theta = 0).  States (x, v_r, v_i), one extra parameter ``theta`` [rad]:
                                                          v_i(T) = sin(theta) v_r(0) + cos(theta) v_i(0),
 
 so M v(0) = e^{i theta} v(0) with M the monodromy matrix.  The transcription imposes periodicity on every state;
-:mod:`flycas.periodic.augmented` twists the eigenfunction's wrap-around equation by the rotation (theta does not
+:mod:`flycas.periodic.system` twists the eigenfunction's wrap-around equation by the rotation (theta does not
 enter the right-hand side).  The scale of v is fixed by the average ``eigen_norm`` = |v_r / s|^2 + |v_i / s|^2 (s the
 state scale; its period mean is set to 1) and its complex phase by a gauge against a reference eigenfunction.  The
 Floquet form p = e^{-i theta t / T} v, which is periodic and would need no twist, was measured to be worse: the
