@@ -313,7 +313,8 @@ class PeriodicSolution:
         return sol
 
 
-def toto_jsonable(v):
+def to_jsonable(v):
+    """``v`` with NumPy scalars and arrays turned into Python numbers and lists (for JSON)."""
     if isinstance(v, dict):
         return {str(k): to_jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
