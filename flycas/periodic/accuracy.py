@@ -5,7 +5,8 @@ on a refined discretisation from the solution, and the differences scaled by the
 
     err(q) ~ |q - q_fine| / (1 - 2^-p)
 
-for every reported quantity q: the period, the multipliers (matched by distance), the averages, the free
+for every reported quantity q: the period, the nontrivial multipliers (matched by distance; for an autonomous
+orbit the trivial one, exactly 1 for the ODE, is reported apart as 'trivial_deviation'), the averages, the free
 parameters and the states.  The refined discretisation:
 
 * multiple shooting (RK4, order p = 4): the same intervals with twice the steps.  Its unknowns are the same, so the
@@ -28,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import floquet, session
+from . import session
 from .collocation import Collocation
 from .shooting import MultipleShooting
 from .solvers import Newton, captured, run_solver
@@ -75,6 +76,8 @@ def _log_error(sol, mu_f) -> float:
     Liouville's identity for multipliers far below 1)."""
     a = (sol.log_abs_multipliers if sol.log_abs_multipliers is not None else
          np.log(np.abs(np.asarray(sol.multipliers))))
+    if sol.trivial_index is not None:
+        a = np.delete(a, sol.trivial_index)
     with np.errstate(divide="ignore"):
         b = np.log(np.abs(np.asarray(mu_f)))
     if len(a) != len(b):
@@ -118,7 +121,7 @@ def estimate(sol) -> dict:
 
 
 def _quantities(sol, system_f, uf, inputs, mesh, factors=None):
-    """(period, free parameter values, averages, multipliers) of the refined solution uf."""
+    """(period, free parameter values, averages, nontrivial multipliers, w, p) of the refined solution uf."""
     ode = sol.ode
     w, Ts, z = system_f.split(uf)
     pv = sol.param_vector.copy()
@@ -130,18 +133,23 @@ def _quantities(sol, system_f, uf, inputs, mesh, factors=None):
     J, q = np.asarray(Jm), np.asarray(qm).ravel()
     if factors is None:
         factors = [J[:, ns * k:ns * (k + 1)] for k in range(system_f.N)]
-    mu = floquet.multipliers(factors, sol.floquet_method).multipliers
+    fl = system_f.disc.with_mesh(mesh).multipliers(factors, w, pv, T, sol.floquet_method)
+    mu = fl.multipliers if fl.trivial is None else np.delete(fl.multipliers, fl.trivial)
     return T, dict(zip(sol.free, z)), dict(zip(ode.average_names, q)), mu, w, pv
 
 
 def _compare(sol, T_f, z_f, q_f, mu_f, order):
     denom = 1.0 - 2.0 ** (-order)
     out = {"method": "richardson", "ratio": 2, "order": order,
-           "multipliers": _multiplier_error(sol.multipliers, mu_f) / denom,
+           "multipliers": _multiplier_error(sol.nontrivial_multipliers, mu_f) / denom,
            "multipliers_relative": _log_error(sol, mu_f) / denom,
            "averages": {k: abs(sol.averages[k] - float(v)) / denom for k, v in q_f.items()},
            "params": {k: abs(sol.params[k] - float(v)) / denom for k, v in z_f.items()}}
     out["period"] = abs(sol.period - T_f) / denom if sol.ode.autonomous_kind else 0.0
+    if sol.trivial_index is not None:
+        # exactly 1 for the ODE: its distance from 1 is the discretisation's consistency along the flow, a
+        # diagnostic reported apart (not an error of a multiplier that matters)
+        out["trivial_deviation"] = float(abs(sol.multipliers[sol.trivial_index] - 1.0))
     return out
 
 

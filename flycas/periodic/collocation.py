@@ -132,7 +132,7 @@ class Collocation:
     def structural(self) -> "Collocation":
         """The transcription without its mesh and adaptation settings: what its symbolic Functions depend on (the
         mesh is an input)."""
-        return Collocation(self.intervals, self.degree, self.scheme, adapt=False)
+        return Collocation(self.intervals, self.degree, self.scheme, adapt=False, max_intervals=self.intervals)
 
     def with_mesh(self, mesh) -> "Collocation":
         """The same transcription on another mesh (``intervals + 1`` phases), or uniform for None."""

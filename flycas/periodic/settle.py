@@ -4,10 +4,10 @@ Newton's method (and IPOPT) converge from a guess inside their basin; for a rela
 mu = 100: jumps of a relative duration 1e-4 between long slow phases) no crude guess is, and no uniform mesh
 resolves the orbit well enough for the discretised problem to be solvable at all.  If the orbit is *attracting*,
 the ODE itself finds it: :func:`settle` integrates it from the guess's initial state with an error-controlled
-stiff integrator (SciPy's Radau, the Jacobian from CasADi) for ``periods`` periods, and returns the last period --
-from the last return to the section through the final state, normal to the flow (autonomous), or the last forcing
-period (forced) -- as a continuous interpolant, with the initial mesh that equidistributes its arclength in the
-scaled states (so that the fast jumps get intervals before the first Newton solve).
+stiff integrator (CVODES through CasADi) for ``periods`` periods, and returns the next period -- up to the first
+return to the section through its first state, normal to the flow (autonomous), or one forcing period (forced) --
+as a cubic Hermite interpolant of a fine output grid, with the initial mesh that equidistributes its arclength in
+the scaled states (so that the fast jumps get intervals before the first Newton solve).
 ``solve_periodic(..., start="simulate")`` uses it; the result says so (``evaluations['start'] = 'simulation'``).
 
 It finds the attractor the trajectory goes to, which need not be the orbit the guess was meant for: for an unstable
@@ -51,63 +51,70 @@ class Settled:
         return m
 
 
-def settle(ode, p, x0, T_guess: float, periods: int = SETTLE_PERIODS, rtol: float = 1e-10) -> Settled:
+def settle(ode, p, x0, T_guess: float, periods: int = SETTLE_PERIODS, rtol: float = 1e-10,
+           samples: int = 20000) -> Settled:
     """Integrate ``ode`` at the parameters ``p`` from ``x0`` for ``periods`` periods of ``T_guess`` (module
-    docstring); raises FlycasError if the trajectory does not return to its section (no attracting orbit)."""
+    docstring) with CasADi's CVODES (BDF, error-controlled), then one period and a fifth more on a grid of
+    ``samples`` outputs per period; the last period is interpolated by cubic Hermite polynomials (values and
+    derivatives at the grid).  Raises FlycasError if the trajectory does not return to its section."""
     import casadi as ca
-    from scipy.integrate import solve_ivp
 
-    x, t = ca.SX.sym("x", ode.ns), ca.SX.sym("t")
+    xs, t = ca.SX.sym("x", ode.ns), ca.SX.sym("t")
     pv = np.asarray(p, dtype=float)
-    rhs = ode.f(x, pv) if ode.autonomous_kind else ode.f(x, t, pv)
-    F = ca.Function("settle_f", [t, x], [rhs])
-    J = ca.Function("settle_J", [t, x], [ca.jacobian(rhs, x)])
+    rhs = ode.f(xs, pv) if ode.autonomous_kind else ode.f(xs, t, pv)
+    F = ca.Function("settle_f", [xs, t], [rhs])
     sc = ode.state_scale
     T = float(T_guess) if ode.autonomous_kind else ode.period_of(pv)
-    span = periods * T
-    sol = solve_ivp(lambda tt, y: np.asarray(F(tt, y)).ravel(), (0.0, span), np.asarray(x0, dtype=float),
-                    method="Radau", jac=lambda tt, y: np.asarray(J(tt, y)), rtol=rtol, atol=rtol * sc,
-                    dense_output=True)
-    if sol.status != 0 or not np.all(np.isfinite(sol.y)):
-        raise FlycasError(f"start='simulate': the simulation failed ({sol.message})")
+    dae = {"x": xs, "t": t, "ode": rhs} if not ode.autonomous_kind else {"x": xs, "ode": rhs}
+    opts = {"abstol": rtol * float(np.min(sc)), "reltol": rtol, "max_num_steps": 10 ** 7}
+    try:
+        run = ca.integrator("settle_run", "cvodes", dae, 0.0, periods * T, opts)
+        xe = np.asarray(run(x0=np.asarray(x0, dtype=float))["xf"]).ravel()
+        grid = periods * T + np.linspace(0.0, 1.2 * T, int(1.2 * samples) + 1)
+        sweep = ca.integrator("settle_grid", "cvodes", dae, periods * T, list(grid[1:]), opts)
+        X = np.c_[xe, np.asarray(sweep(x0=xe)["xf"])].T
+    except RuntimeError as err:
+        raise FlycasError(f"start='simulate': the simulation failed ({str(err).splitlines()[0][:200]})") from None
+    if not np.all(np.isfinite(X)):
+        raise FlycasError("start='simulate': the simulation diverged")
+    V = np.asarray(F.map(len(grid))(X.T, grid.reshape(1, -1))).T
     if ode.autonomous_kind:
-        xe = sol.y[:, -1]
-        n = np.asarray(F(span, xe)).ravel() / sc
+        n = V[0] / sc
         if not np.linalg.norm(n) > 0:
             raise FlycasError("start='simulate': the trajectory ended at an equilibrium, not on an orbit")
-        g = ((sol.y.T - xe) / sc) @ n  # signed distance to the section through the final state
-        up = np.flatnonzero((g[:-1] < 0) & (g[1:] >= 0))
-        crossings = []
-        from scipy.optimize import brentq
-
-        def gi(tt):
-            return float(((sol.sol(tt) - xe) / sc) @ n)
-
-        for i in up:
-            ta, tb = sol.t[i], sol.t[i + 1]
-            ga, gb = gi(ta), gi(tb)
-            if gb == 0.0 or ga == 0.0:
-                crossings.append(tb if gb == 0.0 else ta)
-            elif ga < 0 < gb:
-                crossings.append(brentq(gi, ta, tb, xtol=1e-14 * max(1.0, tb)))
-        if len(crossings) < 2:
-            raise FlycasError(f"start='simulate': the trajectory did not return to its section within {periods} "
-                              f"periods of {T:.6g} (no attracting orbit near that period)")
-        t1, t0 = crossings[-1], crossings[-2]
-        T = t1 - t0
-    else:
-        t1 = span
-        t0 = span - T
-    interp = sol.sol
-    ret = float(np.max(np.abs((interp(t1) - interp(t0)) / sc)))
+        g = ((X - X[0]) / sc) @ n  # signed distance to the section through the grid's first state
+        k0 = max(1, int(0.5 * samples))  # the return, not the start itself
+        up = np.flatnonzero((g[k0:-1] < 0) & (g[k0 + 1:] >= 0)) + k0
+        if not len(up):
+            raise FlycasError(f"start='simulate': the trajectory did not return to its section within 1.2 periods of "
+                              f"{T:.6g} after {periods} of them (no attracting orbit near that period)")
+        i = int(up[0])
+        T = float(grid[i] - g[i] * (grid[i + 1] - grid[i]) / (g[i + 1] - g[i]) - grid[0])
+    t0 = grid[0]
+    ret = float(np.max(np.abs((_hermite(grid, X, V, np.array([t0 + T])) - X[0]) / sc)))
 
     def evaluate(tau):
-        tau = np.asarray(tau, dtype=float).ravel()
-        return interp(t0 + tau * T).T
+        return _hermite(grid, X, V, t0 + np.asarray(tau, dtype=float).ravel() * T)
 
     def density(tau):
-        X = evaluate(tau)
-        V = np.array([np.linalg.norm(np.asarray(F(t0 + s * T, xx)).ravel() / sc) for s, xx in zip(tau, X)])
-        return V
+        tt = t0 + np.asarray(tau, dtype=float).ravel() * T
+        return np.linalg.norm(_hermite_slope(grid, V, tt) / sc, axis=1)
 
-    return Settled(evaluate, float(T), ret, density)
+    return Settled(evaluate, T, ret, density)
+
+
+def _hermite(t, X, V, s):
+    """Cubic Hermite interpolation of the samples X (n, ns) with derivatives V at the times t, at the times s."""
+    j = np.clip(np.searchsorted(t, s, side="right") - 1, 0, len(t) - 2)
+    h = (t[j + 1] - t[j])[:, None]
+    u = ((s - t[j]) / (t[j + 1] - t[j]))[:, None]
+    h00, h10 = 2 * u ** 3 - 3 * u ** 2 + 1, u ** 3 - 2 * u ** 2 + u
+    h01, h11 = -2 * u ** 3 + 3 * u ** 2, u ** 3 - u ** 2
+    return h00 * X[j] + h10 * h * V[j] + h01 * X[j + 1] + h11 * h * V[j + 1]
+
+
+def _hermite_slope(t, V, s):
+    """The derivative at the times s, linearly interpolated between the samples' derivatives V."""
+    j = np.clip(np.searchsorted(t, s, side="right") - 1, 0, len(t) - 2)
+    u = ((s - t[j]) / (t[j + 1] - t[j]))[:, None]
+    return (1 - u) * V[j] + u * V[j + 1]

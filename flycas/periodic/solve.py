@@ -799,15 +799,6 @@ def _refined_solution(sol):
                                   mesh=mesh)
 
 
-def _flow_at_mesh(disc, w, p, T) -> list:
-    """T f(x_k) at the start of every interval (the flow directions that deflate the trivial multiplier)."""
-    X = disc.evaluate(w, p, T, disc.mesh[:-1])
-    n = len(X)
-    F = np.asarray(disc.f.map(n)(X.T, np.reshape(disc.mesh[:-1], (1, -1)), np.tile(np.reshape(p, (-1, 1)), (1, n)),
-                                 np.full((1, n), float(T)))[0]).T
-    return list(F / disc.ode.state_scale)
-
-
 def _minimal_period(prob: _Problem, sol: PeriodicSolution, tr, p0, e, depth: int = 0) -> PeriodicSolution:
     """The k-fold cover guard (:mod:`flycas.periodic.guards`): re-solve on the minimal period, or reject."""
     ode = prob.ode
@@ -878,10 +869,7 @@ def solution_from_unknowns(ode: PeriodicODE, transcription, w, p, period: float 
                 if factors is None:
                     J = np.asarray(disc.interval_jacobians(w, pv, T))
                     factors = [J[:, ns * k:ns * (k + 1)] for k in range(disc.N)]
-                if ode.autonomous_kind:
-                    fl = floquet.autonomous_multipliers(factors, _flow_at_mesh(disc, w, pv, T), floquet_method)
-                else:
-                    fl = floquet.multipliers(factors, floquet_method)
+                fl = disc.multipliers(factors, w, pv, T, floquet_method)
             mu, vecs, M = fl.multipliers, fl.eigenvectors, fl.monodromy
             if ode.autonomous_kind:
                 triv = fl.trivial if fl.trivial is not None else floquet.trivial_index(

@@ -211,6 +211,24 @@ class Discretisation:
             raise FlycasError(f"guess: a solution with {sol.ode.ns} states for an ODE with {self.ns}")
         return (sol.evaluate(self.point_tau) / self.ode.state_scale).ravel()
 
+    def flow_directions(self, w, p, T) -> list:
+        """T f(x_k) / scale at the start of every interval of the view's mesh: the flow directions that deflate an
+        autonomous orbit's trivial multiplier (:func:`flycas.periodic.floquet.autonomous_multipliers`)."""
+        X = self.evaluate(w, p, T, self.mesh[:-1])
+        n = len(X)
+        F = np.asarray(self.f.map(n)(X.T, np.reshape(self.mesh[:-1], (1, -1)), np.tile(np.reshape(p, (-1, 1)), (1, n)),
+                                     np.full((1, n), float(T)))[0]).T
+        return list(F / self.ode.state_scale)
+
+    def multipliers(self, factors, w, p, T, method: str = "schur"):
+        """The Floquet multipliers of the periodic product of ``factors`` for the orbit (w, p, T) of this view:
+        the trivial one deflated for an autonomous ODE (:mod:`flycas.periodic.floquet`)."""
+        from . import floquet
+
+        if self.ode.autonomous_kind:
+            return floquet.autonomous_multipliers(factors, self.flow_directions(w, p, T), method)
+        return floquet.multipliers(factors, method)
+
     def floquet_factors(self, Jw):
         """The interval Jacobians [J_0 ... J_{N-1}] from dr/dw, the residual's Jacobian in the unknowns w at the
         solution (scipy sparse, nw x nw), if this transcription can read them off it; else None (they are then
