@@ -99,7 +99,7 @@ from .control.actuators import ACTUATORS
 from .control.controller import CONTROLLER_PARAMETERS, CONTROLLER_SPECS, Controller, controller_spec, \
     is_controller_parameter
 
-__all__ = ["Problem", "load_problem", "parse_problem", "SCHEMA", "find_problem", "shipped_problems"]
+__all__ = ["Problem", "load_problem", "parse_problem", "SCHEMA", "find_problem", "shipped_problems", "shipped_data"]
 
 KINDS = ("orbit", "optimize", "sweep", "continue")
 
@@ -603,6 +603,21 @@ def shipped_problems() -> dict[str, pathlib.Path]:
     root = resources.files("flycas") / "problem_files"
     return {p.name[:-5]: pathlib.Path(str(p)) for p in sorted(root.iterdir(), key=lambda q: q.name)
             if p.name.endswith(".toml")}
+
+
+def shipped_data(name: str) -> pathlib.Path:
+    """A committed result file that ships with flycas (the repository's ``docs/data``: ``fig2d.nc``,
+    ``stability_boundary.nc``, ``controlled_ascent_map.nc``, ``control_study.json``, ...), by file name, so that the
+    documentation's examples and the notebooks read it from any directory."""
+    from importlib import resources
+
+    root = resources.files("flycas") / "data"
+    names = sorted(p.name for p in root.iterdir() if not p.name.startswith((".", "_")))
+    if name not in names:
+        close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise FlycasError(f"{name!r}: no shipped data file of that name{hint} (shipped: {', '.join(names)})")
+    return pathlib.Path(str(root / name))
 
 
 def find_problem(spec) -> pathlib.Path:

@@ -109,7 +109,7 @@ from flycas import plots
 if QUICK:
     spec = SweepSpec(axes=(("stroke_amplitude_deg", (60.0, 70.0, 80.0)), ("hinge_height_mm", tuple(np.linspace(-2, 8, 11)))))
 else:
-    spec = load_problem("../problems/fig2d.toml").sweep_spec()
+    spec = load_problem("fig2d").sweep_spec()
 res = run_sweep(spec, workers=1 if QUICK else 2, progress=False)
 ds = res.to_dataset()
 print(f"{res.data['success'].size} points, {res.n_failed} failed, {res.wall_time_s:.1f} s")"""),
@@ -240,12 +240,12 @@ Along the hinge height at 70°, the fly's orbit changes stability where a comple
 unit circle (Neimark–Sacker). `problems/stability_boundary.toml` finds it and continues it over stroke amplitudes
 50–100°; `docs/data/stability_boundary.nc` holds the committed result (`python benchmarks/stability_boundary.py`:
 about a minute)."""),
-        ("code", """from flycas.problems import load_problem
+        ("code", """from flycas.problems import load_problem, shipped_data
 from flycas.branches import run_continuation, load
 from flycas import plots
 from flycas.sweep import load as load_sweep
 import dataclasses
-spec = load_problem("../problems/continue_h.toml").continuation_spec()
+spec = load_problem("continue_h").continuation_spec()
 if QUICK:   # the row at 70 deg near the boundary only
     spec = dataclasses.replace(spec, params=spec.params.with_values(hinge_height_mm=2.0), stop=3.0)
 res = run_continuation(spec)
@@ -253,10 +253,10 @@ print(res.message)
 for b in res.to_dict()["bifurcations"]:
     print(f"{b['kind']:16s} h = {b['value']:.10f} mm, |critical mu| = {abs(complex(*b['critical'][0])):.12f}")"""),
         ("code", """if QUICK:
-    cont = load("../docs/data/stability_boundary.nc")
+    cont = load(shipped_data("stability_boundary.nc"))
 else:
-    cont = run_continuation(load_problem("../problems/stability_boundary.toml").continuation_spec()).to_dataset()
-sweep = load_sweep("../docs/data/fig2d.nc")
+    cont = run_continuation(load_problem("stability_boundary").continuation_spec()).to_dataset()
+sweep = load_sweep(shipped_data("fig2d.nc"))
 fig = plots.fig2d(sweep, curve=cont); plt.show()
 h, a = cont.curve_hinge_height_mm.values, cont.curve_stroke_amplitude_deg.values
 print("curve leaves h = 8 mm at about", round(float(np.interp(8.0, h, a)), 2), "deg; h at 100 deg:", round(float(h[-1]), 3), "mm")
@@ -271,8 +271,8 @@ The 70° row also has a symmetry-breaking branch point at h = −0.3467 mm (a re
 turning point: the orbits are invariant under a half-period shift combined with the fore-aft reflection) followed
 by a second Neimark–Sacker point at −0.3445 mm — a stable window 2.2 µm wide that a 0.25 mm grid cannot see."""),
     ],
-    "07_control.ipynb": [
-        ("md", """# 7b. Controlled flight: pitch feedback with a sensing delay (issue 15)
+    "08_control.ipynb": [
+        ("md", """# 8. Controlled flight: pitch feedback with a sensing delay (issue 15)
 
 Hovering and ascending flight of the model fly are unstable for every hinge height (notebook 2). Real flies fly by
 feedback. Here a discrete controller senses the body pitch and pitch rate once per wing beat and, after a latency of
@@ -366,7 +366,8 @@ fig = cplots.pause_figure(responses); plt.show()"""),
 `benchmarks/control_study.py` computes all of the above on fine grids, the optimal gains, and the pause at the
 front reversal over the hinge height; its results:"""),
         ("code", """import json, pathlib
-path = pathlib.Path("..") / "docs" / "data" / "control_study.json"
+from flycas.problems import shipped_data
+path = shipped_data("control_study.json")
 if path.is_file():
     d = json.loads(path.read_text())
     for case, lim in d["largest_stabilising_latency"].items():
