@@ -9,6 +9,7 @@ PeriodicProblem, Condition, MultipleShooting,
 Collocation, Ipopt, Newton, solve_orbit, PeriodicOrbit periodic orbits, trim and Floquet multipliers
 full_model_multipliers                                 3-D (lateral) multipliers at a longitudinal orbit
 optimize_hinge, optimize_design, continue_optimum      direct NLPs over design parameters
+continue_orbit                                         branches of periodic flight and their bifurcations
 SweepSpec, run_sweep                                   parameter sweeps (any executor, resumable)
 ReducedModel, h_star_formula, scan_hinge               the two-mass model of section 3.2
 compile_function, export_c                             C code generation
@@ -30,6 +31,7 @@ from .orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, Per
 from .stability3d import full_model_multipliers  # noqa: E402
 from .optimize import continue_optimum, optimize_design, optimize_hinge  # noqa: E402
 from .sweep import SweepSpec, run_sweep  # noqa: E402
+from .branches import continue_orbit  # noqa: E402
 from .reduced import ReducedModel, h_star_formula, scan_hinge  # noqa: E402
 from .backend import compile_function  # noqa: E402
 from .export import export_c  # noqa: E402
@@ -65,6 +67,7 @@ __all__ = [
     "optimize_hinge",
     "optimize_design",
     "continue_optimum",
+    "continue_orbit",
     "SweepSpec",
     "run_sweep",
     "ReducedModel",

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -36,7 +37,8 @@ from .periodic.bifurcation import FOLD, KINDS, NEIMARK_SACKER, PERIOD_DOUBLING
 from .phase import fly_ode
 from .version import __version__
 
-__all__ = ["ContinuationSpec", "ContinuationResult", "run_continuation", "load", "STABILITY_TOL", "CURVE_KINDS"]
+__all__ = ["ContinuationSpec", "ContinuationResult", "run_continuation", "continue_orbit", "load", "STABILITY_TOL",
+           "CURVE_KINDS", "user_message"]
 
 STABILITY_TOL = 1e-9
 """A located bifurcation changes the orbit's stability when its critical multipliers' modulus is within this of the
@@ -185,6 +187,46 @@ class ContinuationResult:
     def field(self) -> str:
         return spec(self.spec.parameter).field
 
+    @property
+    def parameter(self) -> str:
+        """The continued parameter's user-facing name (e.g. ``stroke_amplitude_deg``)."""
+        return self.spec.parameter
+
+    @property
+    def points(self) -> list:
+        """The engine's solutions along the branch (internal units; :meth:`orbit` wraps one for the fly)."""
+        return list(self.branch.points) if self.branch is not None else []
+
+    def values(self, name: str | None = None) -> np.ndarray:
+        """A parameter's values along the branch in its user unit (default: the continued parameter)."""
+        sp = spec(name or self.spec.parameter)
+        return np.array([_user(sp.field, s.params[sp.field]) for s in self.points], dtype=float)
+
+    @property
+    def max_abs_multiplier(self) -> np.ndarray:
+        """(n,) the largest multiplier modulus at every point."""
+        return np.array([s.max_abs_multiplier for s in self.points], dtype=float)
+
+    @property
+    def stable(self) -> np.ndarray:
+        """(n,) bool: the orbit at each point is stable (every |mu| < 1)."""
+        return np.array([bool(s.stable) for s in self.points], dtype=bool)
+
+    @property
+    def located(self) -> list[dict]:
+        """The located bifurcations, in the order met, as user-facing records: kind, parameter, value (user
+        unit), params (every parameter, user names), period [ms], theta_deg, multipliers, critical,
+        changes_stability, mean_vz [m/s]; the records of ``flycas continue --json``."""
+        return [self._bif(b) for b in (self.branch.bifurcations if self.branch is not None else [])]
+
+    def orbit(self, i: int):
+        """The fly's :class:`~flycas.orbit.PeriodicOrbit` at point ``i`` of the branch (its A_b, Delta Phi,
+        energetics and the independent periodicity check, as ``flycas orbit`` reports them)."""
+        from .orbit import orbit_from_solution
+
+        prob = PeriodicProblem(self.spec.params, self.spec.free, self.spec.conditions, self.spec.model)
+        return orbit_from_solution(prob, self.points[i])
+
     def _point(self, sol, names) -> dict:
         mu = sol.multipliers
         return {"params": {n: _user(spec(n).field, sol.params[spec(n).field]) for n in names},
@@ -194,7 +236,14 @@ class ContinuationResult:
 
     def _bif(self, b) -> dict:
         user = FlyParams.from_vector(b.solution.param_vector).to_dict()
-        return {"kind": b.kind, "parameter": self.spec.parameter, "value": user[self.spec.parameter],
+        pts = self.branch.points if self.branch is not None else []
+        fld = self.field
+        i = int(getattr(b, "index", -1))
+        bracket = ([_user(fld, pts[i].params[fld]), _user(fld, pts[i + 1].params[fld])]
+                   if 0 <= i < len(pts) - 1 else None)
+        return {"kind": b.kind, "parameter": self.spec.parameter, "unit": spec(self.spec.parameter).unit,
+                "value": user[self.spec.parameter], "located": bool(getattr(b, "located", True)),
+                "bracket": bracket,
                 "params": user, "period": float(b.period), "theta_deg": math.degrees(b.theta),
                 "multipliers": [[float(m.real), float(m.imag)] for m in b.multipliers],
                 "critical": [[float(m.real), float(m.imag)] for m in b.critical],
@@ -276,6 +325,26 @@ class ContinuationResult:
                                    {"units": "degree", "long_name": "argument of the critical multiplier"})
         param("bifurcation_", "bifurcation", self.spec.parameter, bsol, "at the located bifurcation")
         common("bifurcation_", "bifurcation", bsol, "at the located bifurcation")
+        dv["bifurcation_index"] = (["bifurcation"], np.array([int(b.index) for b in bifs], np.int32),
+                                   {"units": "1", "long_name": "the bifurcation lies between the branch points "
+                                                               "index and index + 1"})
+        dv["bifurcation_located"] = (["bifurcation"], np.array([bool(getattr(b, "located", True)) for b in bifs],
+                                                               np.int8),
+                                     {"units": "1", "long_name": "the parameter value was located (0: only "
+                                                                 "bracketed by the two points)",
+                                      "flag_values": np.array([0, 1], np.int8), "flag_meanings": "bracketed located"})
+        dv["bifurcation_changes_stability"] = (["bifurcation"], np.array([_changes_stability(b) for b in bifs],
+                                                                         np.int8),
+                                               {"units": "1", "long_name": "the orbit's stability changes there",
+                                                "flag_values": np.array([0, 1], np.int8),
+                                                "flag_meanings": "no yes"})
+        C = np.full((len(bifs), 2), np.nan, dtype=complex)
+        for k, b in enumerate(bifs):
+            C[k, : min(2, len(b.critical))] = np.asarray(b.critical, dtype=complex)[:2]
+        dv["bifurcation_critical_real"] = (["bifurcation", "critical"], C.real,
+                                           {"units": "1", "long_name": "real part of the critical multipliers"})
+        dv["bifurcation_critical_imag"] = (["bifurcation", "critical"], C.imag,
+                                           {"units": "1", "long_name": "imaginary part of the critical multipliers"})
         if self.spec.curve:
             for name in self.curve_names:
                 param("curve_", "curve_point", name, self.curve, f"along the {self.spec.curve} curve")
@@ -339,19 +408,27 @@ def _select(bifs, kind: str):
     return cand[0] if cand else None
 
 
-def run_continuation(spec_: ContinuationSpec, progress: Callable[[str, Any], None] | None = None
-                     ) -> ContinuationResult:
+def run_continuation(spec_: ContinuationSpec, progress: Callable[[str, Any], None] | None = None,
+                     start=None) -> ContinuationResult:
     """Continue the fly's periodic flight (module docstring).
 
     ``progress(stage, solution)`` is called after every point ('start', 'branch', 'curve'); a failure is a result
     with ``success=False`` and the reason, never an exception (bad input raises FlycasError before any work).
+    ``start``: a solved :class:`~flycas.orbit.PeriodicOrbit` of ``spec_.params`` to start from (default: solve it
+    with IPOPT from rest); it must carry its engine solution (an orbit solved in this process, not loaded).
+
+    Every message is in user-facing names and units (:func:`user_message`), built from the branch's status and
+    the parameter values of its end point.
     """
     t0 = time.perf_counter()
     ode = fly_ode(spec_.model)
     fld = spec(spec_.parameter).field
     prob = PeriodicProblem(spec_.params, spec_.free, spec_.conditions, spec_.model)
-    orbit = solve_orbit(prob, spec_.transcription, Ipopt(), floquet_method=spec_.floquet_method,
-                        backend=spec_.backend)
+    if start is None:
+        orbit = solve_orbit(prob, spec_.transcription, Ipopt(), floquet_method=spec_.floquet_method,
+                            backend=spec_.backend)
+    else:
+        orbit = start
     if progress is not None:
         progress("start", orbit.solution)
     if not orbit.success:
@@ -364,12 +441,14 @@ def run_continuation(spec_: ContinuationSpec, progress: Callable[[str, Any], Non
     cb = (lambda pt: progress("branch", pt.solution)) if progress is not None else None
     branch = continuation(ode, sol, fld, _internal(spec_.parameter, spec_.stop), spec_.max_steps, bounds=(lo, hi),
                           free=free, conditions=cond, options=spec_.options, callback=cb)
-    res = ContinuationResult(spec_, branch.success, branch.status, branch.message, branch=branch)
+    res = ContinuationResult(spec_, branch.success, branch.status, user_message(branch, spec_.parameter,
+                                                                                 (spec_.parameter,) + spec_.free),
+                             branch=branch)
     if branch.success and spec_.curve:
         bif = _select(branch.bifurcations, spec_.curve)
         if bif is None:
             res.success, res.status = False, "failed"
-            res.message = (f"{branch.message}; no {spec_.curve} point was located along the branch, so there is no "
+            res.message = (f"{res.message}; no {spec_.curve} point was located along the branch, so there is no "
                            "curve to continue")
         else:
             _curve(res, ode, bif, free, cond, progress)
@@ -395,7 +474,8 @@ def _curve(res: ContinuationResult, ode, bif, free, cond, progress) -> None:
         c = continue_bifurcation(ode, bif, f2, stop=end, max_steps=spec_.curve_max_steps, bounds=bounds, free=free,
                                  conditions=cond, options=spec_.options, user_values={f2: vals}, callback=cb)
         halves.append(c)
-        msgs.append(f"{'up' if end == hi else 'down'}: {c.message}")
+        msgs.append(f"{'up' if end == hi else 'down'}: "
+                    f"{user_message(c, name2, (name2, spec_.parameter) + spec_.free, counts=False)}")
         ok = ok and c.success
     up, down = halves
     # one curve from the lower end to the upper one; both halves start at the re-solved bifurcation
@@ -411,3 +491,157 @@ def _curve(res: ContinuationResult, ode, bif, free, cond, progress) -> None:
     res.message = f"{res.message}; curve {'; '.join(msgs)}"
     if not ok:
         res.success, res.status = False, "failed"
+
+
+# --- messages in user-facing names and units -------------------------------------------------------------------
+_END_TEXT = {"stop": "reached {v} (the requested stop)", "bounds": "reached the end of the allowed range, {v}",
+             "max_steps": "stopped after max_steps = {n} steps at {v}"}
+
+
+def _user_value_text(name: str, internal: float, digits: int = 10) -> str:
+    """``name = value unit`` of an internal value, with at most ``digits`` significant digits (70 deg, not
+    69.99999999999999 deg)."""
+    sp = spec(name)
+    return f"{name} = {float(f'{_user(sp.field, internal):.{digits}g}'):g}{sp.unit_text}" if digits <= 6 else \
+        f"{name} = {_user(sp.field, internal):.{digits}g}{sp.unit_text}"
+
+
+def _translate(text: str) -> str:
+    """An engine text with every ``<internal field> = <number>`` rewritten as ``<user name> = <user value> <unit>``
+    (for the free-form reason of a failure; the structured parts of a message never need it)."""
+    def sub(m):
+        sp = _BY_FIELD[m.group(1)]
+        return f"{sp.name} = {float(m.group(2)) / sp.scale:.8g}{sp.unit_text}"
+
+    fields = "|".join(sorted((re.escape(f) for f in _BY_FIELD if _BY_FIELD[f].name != f), key=len, reverse=True))
+    return re.sub(rf"\b({fields}) = ([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)", sub, text) if fields else text
+
+
+def user_message(branch, name: str, names: tuple[str, ...] = (), counts: bool = True) -> str:
+    """What happened along an engine Branch of the fly ODE, in user-facing names and units.
+
+    Built from the branch's ``status`` and the parameter values of its points, not from the engine's message
+    (whose parameters are the ODE's internal fields in internal units): ``stop`` and ``bounds`` give the end value
+    of ``name`` (the continued parameter, user-facing), ``max_steps`` where the branch got to, ``hopf`` the two
+    points that bracket the Hopf point (the end point is only the first point past it), ``failed`` the last point
+    computed and the engine's reason with its values translated.  ``names``: the user-facing parameters to report
+    at the last point of a failure (default ``name``).  ``counts``: append the number of points and bifurcations.
+    """
+    names = tuple(names) or (name,)
+    pts = list(branch.points)
+    fld = spec(name).field
+    status = branch.status
+    if not pts:
+        text = f"{status}: no points"
+    elif status in _END_TEXT:
+        digits = 10 if status == "max_steps" else 6
+        text = _END_TEXT[status].format(v=_user_value_text(name, pts[-1].params[fld], digits), n=len(pts) - 1)
+    elif status == "hopf":
+        a, b = (_user(fld, p.params[fld]) for p in pts[-2:]) if len(pts) > 1 else (math.nan, math.nan)
+        sp = spec(name)
+        text = (f"the orbit shrank to an equilibrium (a Hopf point) between {name} = {a:.8g} and "
+                f"{b:.8g}{sp.unit_text}, where the branch ends (the Hopf point itself is not located)")
+    else:
+        last = "; ".join(_user_value_text(n, pts[-1].params[spec(n).field], 8) for n in names)
+        reason = branch.message.split("; ")[0] if branch.message else status
+        reason = re.sub(r"\s*\(last point:[^)]*\)", "", _translate(reason))
+        text = f"{status}: {reason}; last point computed: {last}"
+    if counts:
+        n_b = len(branch.bifurcations)
+        text += f"; {len(pts)} points, {n_b} bifurcation{'s' if n_b != 1 else ''} located"
+    return text
+
+
+# --- the public fly continuation -------------------------------------------------------------------------------
+def continue_orbit(problem_or_orbit, parameter: str, stop: float, *, max_steps: int = 200,
+                   options: ContinuationOptions | None = None, detect=None, transcription=None,
+                   backend: str | None = None, floquet_method: str | None = None,
+                   progress: Callable[[str, Any], None] | None = None) -> ContinuationResult:
+    """Continue the fly's periodic flight in one parameter, by pseudo-arclength, and locate its bifurcations.
+
+    Parameters
+    ----------
+    problem_or_orbit : where the branch starts:
+        a :class:`~flycas.orbit.PeriodicProblem` (solved first, IPOPT from rest), a solved
+        :class:`~flycas.orbit.PeriodicOrbit` (continued from as it is: same parameters, free parameters and
+        conditions, transcription and backend), a problem file's path or a shipped problem's name (kind 'orbit' or
+        'continue'; a 'continue' file's other settings are kept), or a :class:`~flycas.problems.Problem`
+    parameter : the continued parameter by its user-facing name, e.g. ``"stroke_amplitude_deg"``; it starts at
+        the start's value
+    stop : where the branch ends, in the parameter's user unit (deg, mm, ...)
+    max_steps : the step limit
+    options : :class:`~flycas.periodic.ContinuationOptions` (steps in the engine's scaled arclength);
+    detect : the bifurcation kinds to locate (default all: 'fold', 'period_doubling', 'neimark_sacker',
+        'branch_point'); overrides ``options.detect``
+    transcription, backend, floquet_method : for a problem (default: the problem file's, else multiple shooting
+        20 x 8, the compiled backend where a C compiler exists, 'schur'); an orbit keeps its own
+    progress : ``progress(stage, solution)`` after every point, as for :func:`run_continuation`
+
+    Returns
+    -------
+    ContinuationResult
+        ``success``, ``status`` and ``message`` (user units); ``values(name)`` along the branch in user units,
+        ``stable``, ``max_abs_multiplier``, ``located`` (the bifurcations as user-facing records),
+        ``orbit(i)`` the :class:`~flycas.orbit.PeriodicOrbit` of point i, ``branch`` the engine's
+        :class:`~flycas.periodic.Branch`; ``save(path)`` writes the CF netCDF file of ``flycas continue --out``,
+        which :func:`flycas.diagrams.bifurcation_diagram` draws.
+
+    Examples
+    --------
+    >>> import flycas                                                              # doctest: +SKIP
+    >>> start = flycas.PeriodicProblem(flycas.FlyParams().with_values(stroke_amplitude_deg=50))  # doctest: +SKIP
+    >>> res = flycas.continue_orbit(start, parameter="stroke_amplitude_deg", stop=70)  # doctest: +SKIP
+    >>> [(b["kind"], round(b["value"], 3)) for b in res.located]                   # doctest: +SKIP
+    [('neimark_sacker', 59.44)]
+    """
+    from .orbit import PeriodicOrbit
+    from .problems import Problem, load_problem
+
+    src = problem_or_orbit
+    if isinstance(src, (str, bytes)) or hasattr(src, "__fspath__"):
+        src = load_problem(src)
+    start = None
+    base: dict[str, Any] = {}
+    if isinstance(src, Problem):
+        if src.kind == "continue":
+            cs = src.continuation_spec()
+            base = {f.name: getattr(cs, f.name) for f in dataclasses.fields(cs)}
+        elif src.kind != "orbit":
+            raise FlycasError(f"{src.source}: kind = {src.kind!r}; continue_orbit starts from a problem of kind "
+                              "'orbit' or 'continue'")
+        base.setdefault("transcription", src.transcription)
+        base.setdefault("backend", src.backend)
+        base.setdefault("floquet_method", src.floquet_method)
+        src = src.periodic_problem()
+    if isinstance(src, PeriodicOrbit):
+        if src.solution is None:
+            raise FlycasError("problem_or_orbit: an orbit loaded from a file has no solver state to continue from; "
+                              "pass its problem (or solve it again with guess=orbit)")
+        if not src.success:
+            raise FlycasError(f"problem_or_orbit: the orbit did not converge ({src.message})")
+        start = src
+        sol = src.solution
+        cond = tuple(Condition(q, v) for q, v in sol.conditions.items())
+        base.update(params=src.params, free=tuple(src.free), conditions=cond, model=src.model_options,
+                    transcription=sol.transcription, backend=sol.backend, floquet_method=sol.floquet_method)
+    elif isinstance(src, PeriodicProblem):
+        base.update(params=src.params, free=src.free, conditions=src.conditions, model=src.model)
+    else:
+        raise FlycasError(f"problem_or_orbit: expected a PeriodicProblem, a PeriodicOrbit, a Problem or a problem "
+                          f"file, got {type(problem_or_orbit).__name__}")
+    if start is None:
+        if transcription is not None:
+            base["transcription"] = transcription
+        if backend is not None:
+            base["backend"] = backend
+        if floquet_method is not None:
+            base["floquet_method"] = floquet_method
+    opts = options if options is not None else base.get("options", ContinuationOptions())
+    if detect is not None:
+        opts = dataclasses.replace(opts, detect=tuple(detect))
+    if parameter != base.get("parameter", parameter) or base.get("curve_parameter") == parameter:
+        base.update(curve=None, curve_parameter=None, curve_range=None, curve_values=())
+    base.update(parameter=parameter, stop=float(stop), max_steps=max_steps, options=opts)
+    if start is not None and start.solution.ode != fly_ode(base["model"]):
+        raise FlycasError("problem_or_orbit: the orbit's model differs from the continuation's")
+    return run_continuation(ContinuationSpec(**base), progress=progress, start=start)

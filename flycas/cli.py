@@ -289,8 +289,19 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
     return EXIT_OK if orbit.success else EXIT_FAILED
 
 
+def _header(source, description, overrides, changes=()) -> str:
+    """The first line of a report: the problem and its description, which no longer describes the run after
+    --set (or --parameter / --stop): then what changed follows it."""
+    head = f"{source}: {description}" if description else str(source)
+    changed = [_value_text(n, v) if n in PARAM_NAMES else f"{n} = {v:g}" for n, v in overrides.items()]
+    changed += list(changes)
+    if changed and description:
+        head += f" -- as changed by {', '.join(changed)}"
+    return head
+
+
 def _orbit_summary(source, description, orbit, overrides) -> str:
-    lines = [f"{source}: {description}" if description else str(source)]
+    lines = [_header(source, description, overrides)]
     if not orbit.success:
         lines.append(f"  periodic orbit: FAILED -- {orbit.message}; {orbit.iterations} iterations, "
                      f"{orbit.solve_time_s * 1e3:.0f} ms")
@@ -376,7 +387,7 @@ def _cmd_optimize(args) -> int:
     if args.json:
         _print_json(d)
         return EXIT_OK if res.success else EXIT_FAILED
-    print(f"{prob.source}: {prob.description}" if prob.description else prob.source)
+    print(_header(prob.source, prob.description, overrides))
     if not res.success:
         print(f"  FAILED: {res.message}; {res.iterations} IPOPT iterations, {res.solve_time_s * 1e3:.0f} ms")
         print("\n".join(_parameter_lines(prob.params, overrides)))
@@ -460,13 +471,13 @@ def _cmd_continue(args) -> int:
 
     from .branches import run_continuation
 
-    prob = _load_kind(args.problem, "continue", "continue")
+    prob = _continue_problem(args)
     overrides = parse_set(args.set)
     prob = prob.with_overrides(overrides)
     if args.backend:
         prob = dataclasses.replace(prob, backend=args.backend)
     prob = dataclasses.replace(prob, model=_model_options(prob.model, args))
-    cspec = prob.continuation_spec()
+    cspec = _continuation_spec(prob, args)
     if args.out:
         import importlib.util
 
@@ -499,12 +510,60 @@ def _cmd_continue(args) -> int:
     if args.json:
         _print_json(res.to_dict())
     else:
-        print(_continue_summary(prob, res, args.out))
+        changes = ([f"--parameter {args.parameter}"] if args.parameter is not None else []) + \
+            ([f"--stop {args.stop:g}"] if args.stop is not None else [])
+        print(_continue_summary(prob, res, args.out, overrides, changes))
     return EXIT_OK if res.success else EXIT_FAILED
 
 
-def _continue_summary(prob, res, out) -> str:
-    lines = [f"{prob.source}: {prob.description}" if prob.description else prob.source]
+def _continue_problem(args):
+    """The problem of `flycas continue`: a file of kind 'continue', or of kind 'orbit' with --parameter and
+    --stop (its orbit continued)."""
+    from .problems import load_problem
+
+    prob = load_problem(args.problem)
+    if prob.kind == "orbit" and args.parameter is not None and args.stop is not None:
+        return prob
+    if prob.kind == "orbit":
+        raise FlycasError(f"{prob.source}: kind = 'orbit'; `flycas continue` continues its orbit when given "
+                          "--parameter NAME and --stop VALUE")
+    return _load_kind(args.problem, "continue", "continue")
+
+
+def _continuation_spec(prob, args):
+    """The problem's ContinuationSpec with --parameter / --stop applied (a new parameter drops the file's curve
+    unless the curve's second parameter stays different from it)."""
+    import dataclasses
+
+    from .branches import ContinuationSpec
+
+    if args.parameter is not None:
+        sp = _any_spec(args.parameter)
+        if args.parameter not in PARAM_NAMES:
+            raise FlycasError(f"--parameter {args.parameter}: only model parameters are continued "
+                              f"(`flycas params` lists them)")
+        del sp
+    if prob.kind == "orbit":
+        spec_ = ContinuationSpec(parameter=args.parameter, stop=args.stop, params=prob.params, free=prob.free,
+                                 conditions=prob.conditions, transcription=prob.transcription,
+                                 backend=prob.backend, model=prob.model, floquet_method=prob.floquet_method)
+        return spec_
+    c = dict(prob.continuation)
+    if args.parameter is not None and args.parameter != c["parameter"]:
+        c["parameter"] = args.parameter
+        if c.get("curve_parameter") == args.parameter:
+            raise FlycasError(f"--parameter {args.parameter}: that is the curve's second parameter in "
+                              f"{prob.source}; choose another or edit the file")
+        if args.stop is None:
+            raise FlycasError(f"--parameter {args.parameter}: give --stop VALUE too (the file's stop is for "
+                              f"{prob.continuation['parameter']})")
+    if args.stop is not None:
+        c["stop"] = args.stop
+    return dataclasses.replace(prob, continuation=c).continuation_spec()
+
+
+def _continue_summary(prob, res, out, overrides=None, changes=()) -> str:
+    lines = [_header(prob.source, prob.description, overrides or {}, changes)]
     if not res.success:
         lines.append(f"  FAILED ({res.status}): {res.message}")
         lines.append("  no result is reported for a failed continuation; rerun with --json for the points computed "
@@ -513,45 +572,91 @@ def _continue_summary(prob, res, out) -> str:
     d = res.to_dict()
     pts = d["points"]
     name = d["parameter"]
+    unit = spec(name).unit_text
     lines.append(f"  {res.message}")
     lines.append(f"  branch: {len(pts)} points, {name} from {pts[0]['params'][name]:.6g} to "
-                 f"{pts[-1]['params'][name]:.6g}; {res.wall_time_s:.1f} s")
+                 f"{pts[-1]['params'][name]:.6g}{unit}; {res.wall_time_s:.1f} s")
     for b in d["bifurcations"]:
         crit = _format_multipliers([complex(a, c) for a, c in b["critical"]])
-        lines.append(f"  {b['kind']:<16s} {name} = {b['value']:.10f}  critical mu = {crit}  "
+        where = (f"{name} = {b['value']:.10f}{unit}" if b["located"] or not b["bracket"] else
+                 f"between {name} = {b['bracket'][0]:.6g} and {b['bracket'][1]:.6g}{unit} (not located)")
+        lines.append(f"  {b['kind']:<16s} {where}  critical mu = {crit}  "
                      f"(|mu| = {abs(complex(*b['critical'][0])):.12f}){'  stability changes' if b['changes_stability'] else ''}")
     if res.spec.curve:
         n1, n2 = d["curve_parameters"]
+        u1, u2 = spec(n1).unit_text, spec(n2).unit_text
         lines.append(f"  {d['curve_kind']} curve in ({n2}, {n1}): {len(d['curve'])} points in {res.curve_time_s:.1f} s; "
                      f"max | |mu_critical| - 1 | = {max(abs(c['critical_modulus'] - 1) for c in d['curve_points']):.1e}")
         for c in d["curve_at"]:
-            lines.append(f"    {n2} = {c[n2]:9.4f}   {n1} = {c[n1]:.10f}")
+            lines.append(f"    {n2} = {c[n2]:9.4f}{u2}   {n1} = {c[n1]:.10f}{u1}")
     if out:
         lines.append(f"  written to {out}")
     return "\n".join(lines)
 
 
 def _cmd_plot(args) -> int:
-    from . import plots
-    from .sweep import load
+    from . import diagrams, plots
 
-    if args.figure not in plots.SWEEP_FIGURES:
-        raise FlycasError(f"--figure {args.figure!r}: expected one of {', '.join(plots.SWEEP_FIGURES)}")
-    out = args.out or f"{pathlib.Path(args.results).stem}_{args.figure}.png"
-    _check_out(out, (".png", ".pdf"))
-    ds = load(args.results)
-    if args.curve:
-        if args.figure != "2d":
-            raise FlycasError(f"--curve draws the continued stability boundary on figure 2d, not {args.figure}")
-        from .branches import load as load_continuation
-
-        fig = plots.fig2d(ds, curve=load_continuation(args.curve))
+    ds = _load_results(args.results)
+    stem = pathlib.Path(args.results).stem
+    if diagrams.is_branch_file(ds):
+        for opt, val in (("--figure", args.figure), ("--var", args.var), ("--curve", args.curve)):
+            if val is not None:
+                raise FlycasError(f"{opt}: {args.results} is a branch (flycas continue); draw its bifurcation "
+                                  "diagram with --y VARIABLE")
+        y = args.y or "max_abs_multiplier"
+        out = args.out or f"{stem}_{y}.png"
+        _check_out(out, (".png", ".pdf"))
+        fig = diagrams.bifurcation_diagram(ds, y=y)
     else:
-        fig = plots.SWEEP_FIGURES[args.figure](ds)
+        if args.y is not None:
+            raise FlycasError(f"--y: {args.results} is a sweep map; choose its variable with --var NAME")
+        if args.figure is not None:
+            if args.var is not None:
+                raise FlycasError("--figure and --var exclude each other: a paper panel has its own variable")
+            if args.figure not in plots.SWEEP_FIGURES:
+                raise FlycasError(f"--figure {args.figure!r}: expected one of {', '.join(plots.SWEEP_FIGURES)}")
+            if args.curve and args.figure != "2d":
+                raise FlycasError(f"--curve draws the continued stability boundary on figure 2d, not {args.figure}")
+            out = args.out or f"{stem}_{args.figure}.png"
+            _check_out(out, (".png", ".pdf"))
+            fig = (plots.fig2d(ds, curve=_load_results(args.curve, branch=True)) if args.curve else
+                   plots.SWEEP_FIGURES[args.figure](ds))
+        else:
+            var = args.var or diagrams.default_variable(ds)
+            out = args.out or f"{stem}_{var}.png"
+            _check_out(out, (".png", ".pdf"))
+            if args.curve:
+                fig = diagrams.two_parameter_diagram(ds, [_load_results(args.curve, branch=True)], var=var)
+            else:
+                fig = diagrams.sweep_map(ds, var=var)
     plots.save(fig, out)
     _close(fig)
     print(out)
     return EXIT_OK
+
+
+def _load_results(path, branch: bool = False):
+    """A results file of flycas sweep or flycas continue (``branch``: only the latter) as a Dataset."""
+    import xarray as xr
+
+    from .diagrams import is_branch_file
+
+    p = pathlib.Path(path)
+    if not p.is_file():
+        raise FlycasError(f"{path}: no such results file")
+    try:
+        ds = xr.load_dataset(p, engine="netcdf4")
+    except (OSError, ValueError) as err:
+        raise FlycasError(f"{path}: not a netCDF results file ({str(err).splitlines()[0][:120]})") from None
+    if is_branch_file(ds):
+        return ds
+    if branch:
+        raise FlycasError(f"{path}: not a results file of flycas continue (--curve expects `flycas continue --out`)")
+    if "success" not in ds or "max_abs_multiplier" not in ds:
+        raise FlycasError(f"{path}: not a results file of flycas sweep or flycas continue")
+    ds["success"] = ds["success"].astype(bool)
+    return ds
 
 
 def _close(fig) -> None:
@@ -747,19 +852,36 @@ def build_parser() -> argparse.ArgumentParser:
     p = _sub(sub, "continue", "pseudo-arclength continuation of periodic orbits and their bifurcations",
              "PROBLEM has kind 'continue' (shipped: continue_h, the branch over the hinge height at 70 deg; "
              "stability_boundary, the Neimark-Sacker curve over the stroke amplitude).", [common, _model_args(), js])
-    p.add_argument("problem", help="problem file or name, e.g. continue_h")
+    p.add_argument("problem", help="problem file or name, e.g. continue_h; or a problem of kind 'orbit' with "
+                                   "--parameter and --stop")
+    p.add_argument("--parameter", default=None, metavar="NAME",
+                   help="continue in this parameter instead of the file's (user-facing name, e.g. "
+                        "stroke_amplitude_deg; it starts at the problem's value, which --set changes)")
+    p.add_argument("--stop", type=float, default=None, metavar="VALUE",
+                   help="where the branch ends, in the parameter's unit (default: the file's stop)")
     p.add_argument("--out", default=None, metavar="FILE.nc", help="CF netCDF results file")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_continue)
 
-    p = _sub(sub, "plot", "draw a figure (2d, 2e, 3a, 3b) from a sweep results file",
-             "RESULTS is a netCDF file written by `flycas sweep` over any one or two parameters.", [common])
-    p.add_argument("results", help="netCDF file written by flycas sweep")
-    p.add_argument("--figure", default="2d", help="2d, 2e, 3a or 3b")
-    p.add_argument("--out", default=None, help="PNG or PDF file (default <RESULTS>_<FIGURE>.png)")
+    p = _sub(sub, "plot", "draw a results file: a map of any sweep variable, a bifurcation diagram of a branch",
+             "RESULTS is a netCDF file written by `flycas sweep` (one or two axes) or `flycas continue`.\n\n"
+             "A sweep: the map of --var (default max|mu| for a controller map, else the mean climb speed) with the "
+             "stable region max|mu| < 1 hatched and outlined, or a paper panel (--figure).  A branch: its "
+             "bifurcation diagram, --y over the continued parameter, stable solid and unstable dashed, every "
+             "bifurcation marked and labelled (LP fold, PD period doubling, NS Neimark-Sacker, BP branch point).",
+             [common])
+    p.add_argument("results", help="netCDF file written by flycas sweep or flycas continue")
+    p.add_argument("--var", default=None, metavar="NAME",
+                   help="sweep: the variable to map (any of the file's, e.g. max_abs_multiplier, mean_vz, A_b_deg)")
+    p.add_argument("--y", default=None, metavar="VARIABLE",
+                   help="branch: the quantity over the parameter (default max_abs_multiplier; e.g. period, "
+                        "mean_vz)")
+    p.add_argument("--figure", default=None, help="sweep: a panel of the paper instead, 2d, 2e, 3a or 3b")
+    p.add_argument("--out", default=None,
+                   help="PNG or PDF file (default <RESULTS>_<VAR, Y or FIGURE>.png)")
     p.add_argument("--curve", default=None, metavar="FILE.nc",
-                   help="figure 2d: also draw the continued boundary from a `flycas continue --out` file")
+                   help="sweep: also draw the continued two-parameter curve of a `flycas continue --out` file")
     p.set_defaults(func=_cmd_plot)
 
     p = _sub(sub, "figure", "compute and draw a panel of the paper (2a ... 4d)",
