@@ -163,8 +163,13 @@ def _cmd_simulate(args) -> int:
             print(f"  weight m_t g = {d['weight_mN']:.6g} mN; mean force Z = {d['mean_force_mN'][2]:.6g} mN")
             print("\n".join(_parameter_lines(params, overrides)))
         return EXIT_OK
+    _check_out(args.out, (".json",))
+    if args.out and args.tethered:
+        raise FlycasError("--out writes a free-flight trajectory; a tethered fly has none")
     res = simulate(params, beats=args.beats, kind=args.kind, options=options, backend=args.backend)
     d = res.to_dict()
+    if args.out:
+        _save_trajectory(res, args.out)
     if args.json:
         _print_json(d)
     else:
@@ -177,6 +182,23 @@ def _cmd_simulate(args) -> int:
             print(f"  body pitch at the end: {res.pitch_deg[-1]:+.3f} deg")
         print(f"  integration time: {res.wall_time_s:.3f} s")
     return EXIT_OK if res.success else EXIT_FAILED
+
+
+def _save_trajectory(res, path) -> None:
+    """A simulation's samples as JSON (atomic): t [ms], states with their names and units, the parameters."""
+    import dataclasses
+
+    from .io import write_json_atomic
+    from .states import LONG_STATE_NAMES, LONG_STATE_UNITS, STATE_NAMES
+
+    full = res.kind == "3d"
+    units = ["mm"] * 3 + ["m/s"] * 3 + ["1"] * 4 + ["rad/ms"] * 3 if full else list(LONG_STATE_UNITS)
+    d = dict(res.to_dict(), t=res.t, states=res.states, state_names=list(STATE_NAMES if full else LONG_STATE_NAMES),
+             state_units=units, model=dataclasses.asdict(res.options))
+    if not full:  # flycas animate reads 3-D states: the symmetric embedding of the longitudinal ones
+        d.update(states=res.full_states, state_names=list(STATE_NAMES),
+                 state_units=["mm"] * 3 + ["m/s"] * 3 + ["1"] * 4 + ["rad/ms"] * 3)
+    write_json_atomic(path, d)
 
 
 def _transcription_for(prob, args):
@@ -437,7 +459,9 @@ def _cmd_sweep(args) -> int:
         try:
             from dask.distributed import Client
         except ImportError:
-            raise FlycasError("--scheduler needs Dask: pip install 'flycas[dask]'") from None
+            from .errors import MissingDependencyError
+
+            raise MissingDependencyError("--scheduler (a Dask cluster)", "dask[distributed]", "dask") from None
         try:
             client = Client(args.scheduler, timeout=30)
         except OSError as err:
@@ -479,12 +503,6 @@ def _cmd_continue(args) -> int:
     prob = dataclasses.replace(prob, model=_model_options(prob.model, args))
     cspec = _continuation_spec(prob, args)
     if args.out:
-        import importlib.util
-
-        missing = [m for m in ("xarray", "netCDF4") if importlib.util.find_spec(m) is None]
-        if missing:
-            raise FlycasError(f"--out {args.out}: writing netCDF needs {' and '.join(missing)}: "
-                              "pip install 'flycas[io]'")
         _check_out(args.out, (".nc",), force=args.force)
     bar = None
     if not args.quiet and sys.stderr.isatty():
@@ -665,6 +683,21 @@ def _close(fig) -> None:
     plt.close(fig)
 
 
+def _cmd_animate(args) -> int:
+    from .animation import animate
+
+    out = args.out or f"{pathlib.Path(args.source).stem}.gif"
+    _check_out(out, (".gif", ".mp4"))
+    if args.beats < 1:
+        raise FlycasError(f"--beats {args.beats}: expected an integer >= 1")
+    anim = animate(args.source, out=out, beats=args.beats, frames_per_beat=args.frames_per_beat, fps=args.fps,
+                   elev=args.elev, azim=args.azim, dpi=args.dpi)
+    n = len(anim.trajectory.t)
+    _close(anim.figure)
+    print(f"{out}: {n} frames ({args.frames_per_beat} per wing beat) at {args.fps} frames/s")
+    return EXIT_OK
+
+
 def _cmd_bench(args) -> int:
     from .bench import run_benchmarks
 
@@ -815,6 +848,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--beats", type=int, default=20, help="number of wing beats")
     p.add_argument("--kind", choices=("longitudinal", "3d"), default="longitudinal", help="model")
     p.add_argument("--tethered", action="store_true", help="hold the body fixed; report the mean aerodynamic force")
+    p.add_argument("--out", default=None, metavar="TRAJECTORY.json",
+                   help="write the trajectory (times and states) as JSON, e.g. for `flycas animate`")
     p.set_defaults(func=_cmd_simulate)
 
     p = _sub(sub, "orbit", "periodic flight of a problem file: orbit, trim, Floquet multipliers",
@@ -902,6 +937,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-h", type=int, default=101, help="scan points")
     p.set_defaults(func=_cmd_reduced)
 
+    p = _sub(sub, "animate", "animate the flight: body and wings in 3-D over wing beats, written as GIF or MP4",
+             "SOURCE is an orbit saved by `flycas orbit --out` (longitudinal; drawn over --beats wing beats, advanced "
+             "by its mean speeds) or a trajectory saved by `flycas simulate --out` (longitudinal or 3-D).  GIF needs "
+             "nothing beyond matplotlib and Pillow; MP4 needs ffmpeg (pip install 'flycas[video]').  The right wing "
+             "tip is marked red, the left blue.", [common])
+    p.add_argument("source", help="an orbit or trajectory JSON file")
+    p.add_argument("--out", default=None, metavar="FILE.gif|FILE.mp4", help="the animation (default <SOURCE>.gif)")
+    p.add_argument("--beats", type=int, default=2, help="wing beats of an orbit")
+    p.add_argument("--frames-per-beat", type=int, default=24, help="frames per wing beat")
+    p.add_argument("--fps", type=int, default=12, help="frames per second of the file")
+    p.add_argument("--elev", type=float, default=15.0, help="camera elevation [deg]")
+    p.add_argument("--azim", type=float, default=-60.0,
+                   help="camera azimuth [deg] (-90: the fly's left side; 0: its front)")
+    p.add_argument("--dpi", type=int, default=80, help="resolution (dots per inch of a 5 x 4.2 inch frame)")
+    p.set_defaults(func=_cmd_animate)
+
     p = _sub(sub, "export-c", "write the generated C dynamics, a header and an example program to DIRECTORY",
              "The parameter vector is in internal units (mm, mg, ms, rad; see flycas_params.h).", [common])
     p.add_argument("directory")
@@ -965,11 +1016,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"flycas: {note}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except ImportError as err:
+        from .errors import missing_dependency
+
         if debug:
             traceback.print_exc()
-        print(f"flycas: error: {err} (an optional dependency is missing: pip install 'flycas[io,dask]')",
-              file=sys.stderr)
-        return EXIT_FAILED
+        known = missing_dependency(err, f"flycas {getattr(locals().get('args'), 'command', None) or ''}".strip())
+        if known is None:  # a core module that does not import: a broken installation, not an option to add
+            print(f"flycas: error: {err} -- flycas is not installed completely; reinstall it (pip install flycas)",
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f"flycas: error: {known}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as err:  # the computation failed inside the numerical engine (CasADi, a solver, a file)
         if debug:
             traceback.print_exc()
