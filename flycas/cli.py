@@ -281,7 +281,12 @@ def _classify_3d(mu3, mu_long) -> list[str]:
 
 
 def _report_orbit(args, source, description, orbit, overrides) -> int:
+    from .symmetry import orbit_symmetry
+
     d = orbit.to_dict()
+    sym = orbit_symmetry(orbit) if orbit.success else None
+    d["symmetry"] = sym
+    d["model_summary"] = _model_text(orbit.model_options, orbit.transcription).strip()[len("model: "):]
     full = None
     if args.full_3d and orbit.success:
         from .stability3d import full_model_multipliers
@@ -300,7 +305,7 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
         d.pop("states")
         _print_json(d)
     else:
-        print(_orbit_summary(source, description, orbit, overrides))
+        print(_orbit_summary(source, description, orbit, overrides, sym))
         if full is not None:
             print("  3-D multipliers (9 minimal coordinates): " + ", ".join(
                 f"{_format_multipliers([m])} ({lab})" for m, lab in zip(full, d["multipliers_3d_modes"])))
@@ -309,6 +314,48 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
         if args.out:
             print(f"  orbit written to {args.out}")
     return EXIT_OK if orbit.success else EXIT_FAILED
+
+
+def _model_text(options, transcription: dict | None = None) -> str:
+    """What ran, in words: the kinematics family, the force-coefficient model, body aerodynamics, the span
+    quadrature and the transcription."""
+    k, c, b = options.kinematics, options.coefficients, options.body
+    family = getattr(k, "family", type(k).__name__)
+    kin = {"paper": "the paper's (eqs 2.17-2.19)"}.get(family, family)
+    if family == "fourier":
+        kin = f"Fourier series, orders (stroke, deviation, pitch) = {tuple(k.orders)}"
+    elif hasattr(k, "source") and hasattr(k, "sha256"):
+        kin = f"measured, {k.source} (Fourier orders {tuple(k.orders)})"
+    model = getattr(c, "model", type(c).__name__)
+    coef = {"wang": "Wang's, C_L = C_T sin 2a, C_D = A - B cos 2a",
+            "dickinson": "Dickinson, Lehmann & Sane (1999) robofly fits"}.get(model, model)
+    if model == "expression":
+        coef = f"C_L = {c.lift}, C_D = {c.drag}"
+    body = "none (as the paper)" if not b.active else ", ".join(
+        (["body drag"] if b.drag else []) + ([f"attached {b.surface.kind}"] if b.surface is not None else []))
+    text = (f"  model: wing kinematics {kin}; force coefficients {coef}; body aerodynamics {body}; "
+            f"{options.n_span} span points per wing")
+    if transcription:
+        kind = transcription.get("type", "")
+        if kind == "MultipleShooting":
+            text += (f"; multiple shooting, {transcription.get('intervals')} intervals x {transcription.get('steps')} "
+                     "RK4 steps")
+        elif kind == "Collocation":
+            text += (f"; {transcription.get('scheme', 'legendre')} collocation, {transcription.get('intervals')} "
+                     f"intervals of degree {transcription.get('degree')}")
+    return text
+
+
+def _symmetry_text(sym: dict) -> str:
+    if not sym["model_symmetric"]:
+        return (f"  symmetry: the wing motion is not fore-aft symmetric at these parameters (deviation "
+                f"{sym['model_deviation']:.1e}), so neither is the orbit")
+    if sym["orbit_symmetric"]:
+        return (f"  symmetry: the orbit has the model's fore-aft symmetry (its mirror image half a beat later; "
+                f"deviation {sym['deviation']:.0e})")
+    return (f"  symmetry: BROKEN -- the orbit is not its own mirror image half a beat later (scaled deviation "
+            f"{sym['deviation']:.2g}): an asymmetric orbit of a mirror pair, off the symmetric branch (near a "
+            "symmetry-breaking branch point; start from a symmetric orbit with --guess to follow that branch)")
 
 
 def _header(source, description, overrides, changes=()) -> str:
@@ -322,7 +369,7 @@ def _header(source, description, overrides, changes=()) -> str:
     return head
 
 
-def _orbit_summary(source, description, orbit, overrides) -> str:
+def _orbit_summary(source, description, orbit, overrides, sym=None) -> str:
     lines = [_header(source, description, overrides)]
     if not orbit.success:
         lines.append(f"  periodic orbit: FAILED -- {orbit.message}; {orbit.iterations} iterations, "
@@ -334,8 +381,11 @@ def _orbit_summary(source, description, orbit, overrides) -> str:
     lines.append(f"  periodic orbit: converged ({orbit.message}); {orbit.iterations} iterations, "
                  f"{orbit.solve_time_s * 1e3:.0f} ms")
     lines.extend(_parameter_lines(orbit.params, overrides, solved=orbit.free))
+    lines.append(_model_text(orbit.model_options, orbit.transcription))
     lines.append(f"  mean v_x = {_signed(orbit.mean_vx, 6)} m/s   mean v_z = {_signed(orbit.mean_vz, 6)} m/s   "
                  f"mean body pitch = {_signed(orbit.mean_pitch_deg, 4)} deg")
+    if sym is not None:
+        lines.append(_symmetry_text(sym))
     lines.append(f"  body oscillation A_b = {orbit.A_b_deg:.4f} deg, phase Delta Phi = {orbit.delta_phi_deg:.2f} deg")
     if hasattr(orbit, "controller"):
         lines.extend(_controller_lines(orbit))

@@ -3,7 +3,9 @@
 A block is marked by the HTML comment before it, ``<!-- readme-test: expect "TEXT" -->``: it must exit with status 0
 and print TEXT.  An unmarked ``bash``/``python`` block is an error of this test (so no block escapes it); blocks
 without a language (the command synopsis, the layer picture) are not code.  The first block's ``pip install`` lines
-are run by ``.ci/run`` on a fresh machine; here their ``&&`` tail runs (the test command itself is skipped).
+are run by ``.ci/run`` on a fresh machine; here their ``&&`` tail runs (the test command itself is skipped).  The
+blocks of *First steps* run in a venv that holds only what that first command, ``pip install .``, installs
+(tests/core_only.py): they may need no extra.
 """
 
 import os
@@ -31,6 +33,26 @@ def _blocks():
 BLOCKS = _blocks()
 
 
+def _first_steps() -> set[int]:
+    """The fence indices of the blocks of the README's '## First steps' section."""
+    text = README.read_text()
+    start = text.index("\n## First steps")
+    end = text.index("\n## ", start + 5)
+    return {k for k, m in enumerate(FENCE.finditer(text)) if start < m.start() < end and m.group("lang")}
+
+
+FIRST_STEPS = _first_steps()
+
+
+@pytest.fixture(scope="module")
+def core_bin(tmp_path_factory):
+    """The bin directory of a venv with what `pip install .` installs, and nothing else (tests/core_only.py)."""
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    from core_only import core_venv
+
+    return core_venv(tmp_path_factory.mktemp("core") / "venv", README.parent / "pyproject.toml")
+
+
 def _env():
     env = dict(os.environ, MPLBACKEND="Agg")
     env["PATH"] = str(pathlib.Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
@@ -55,16 +77,26 @@ def test_every_code_block_is_marked():
     assert len(BLOCKS) >= 8
 
 
+def test_first_steps_are_found():
+    assert len(FIRST_STEPS) >= 3 and all(k in {b[0] for b in BLOCKS} for k in FIRST_STEPS)
+
+
 @pytest.mark.parametrize("k,lang,body,expect", BLOCKS, ids=[f"{lang}-{k}" for k, lang, _, _ in BLOCKS])
-def test_readme_block_runs_verbatim(tmp_path, k, lang, body, expect):
+def test_readme_block_runs_verbatim(tmp_path, k, lang, body, expect, request):
+    env = _env()
+    python = sys.executable
+    if k in FIRST_STEPS:  # the README's first command, `pip install .`, is all that First steps may need
+        core = request.getfixturevalue("core_bin")
+        env["PATH"] = str(core) + os.pathsep + env["PATH"]
+        python = str(core / "python")
     if k == BLOCKS[0][0]:
         body, expect = _install_block_tail(body), "h* ="
     if lang == "bash":
         cmd = ["bash", "-e", "-c", body]
     else:
         (tmp_path / "block.py").write_text(body)
-        cmd = [sys.executable, "block.py"]
-    r = subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=600)
+        cmd = [python, "block.py"]
+    r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
     assert expect in r.stdout + r.stderr, (expect, r.stdout[-2000:])
     if "demo_dask.nc" in body:  # the cluster started the README's way gives the numbers of a local run
