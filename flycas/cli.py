@@ -27,6 +27,9 @@ __all__ = ["main", "parse_set", "build_parser"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
+SCHEDULER_TIMEOUT_S = 10.0
+"""How long `flycas sweep --scheduler ADDRESS` waits for the scheduler to answer (announced on stderr first)."""
+
 QUANTITY_UNITS = {"mean_vz": "m/s", "mean_vx": "m/s", "A_b_deg": "deg", "delta_phi_deg": "deg",
                   "mean_pitch_deg": "deg"}
 
@@ -101,7 +104,13 @@ def _print_json(obj) -> None:
 
 def _value_text(name: str, value: float) -> str:
     sp = spec(name)
-    return f"{name} = {value:.6g}{sp.unit_text}"
+    return f"{name} = {_clean(value):.6g}{sp.unit_text}"
+
+
+def _clean(value: float) -> float:
+    """A value with round-off below 1e-12 of its unit cleared (4.6e-16 deg is 0 deg: radians converted back)."""
+    value = float(value)
+    return 0.0 if abs(value) < 1e-12 else value
 
 
 def _parameter_lines(params: FlyParams, overrides: dict, solved: Sequence[str] = ()) -> list[str]:
@@ -114,7 +123,7 @@ def _parameter_lines(params: FlyParams, overrides: dict, solved: Sequence[str] =
             parts.append(f"{_value_text(name, values[name])} (solved)")
         elif name in overrides:
             parts.append(f"{_value_text(name, values[name])} (--set)")
-        elif values[name] != default[name]:
+        elif abs(values[name] - default[name]) > 1e-12 * max(1.0, abs(default[name])):
             parts.append(_value_text(name, values[name]))
     return ["  parameters (others as the paper's fly): " + ("; ".join(parts) if parts else "the paper's fly")]
 
@@ -512,10 +521,15 @@ def _cmd_sweep(args) -> int:
             from .errors import MissingDependencyError
 
             raise MissingDependencyError("--scheduler (a Dask cluster)", "dask[distributed]", "dask") from None
+        _stderr(f"flycas: connecting to the Dask scheduler at {args.scheduler} (giving up after "
+                f"{SCHEDULER_TIMEOUT_S:g} s) ...")
         try:
-            client = Client(args.scheduler, timeout=30)
-        except OSError as err:
-            raise FlycasError(f"--scheduler {args.scheduler}: cannot connect ({err})") from None
+            client = Client(args.scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError) as err:
+            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            raise FlycasError(f"--scheduler {args.scheduler}: no Dask scheduler answered within "
+                              f"{SCHEDULER_TIMEOUT_S:g} s ({first[:160]}); start one with `dask scheduler` "
+                              "and its workers with `dask worker ADDRESS --nthreads 1`") from None
         executor = client
     try:
         res = run_sweep(prob.sweep_spec(), out=args.out, executor=executor, workers=args.workers,

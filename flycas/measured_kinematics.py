@@ -137,11 +137,24 @@ def parse_measured_kinematics(text: str, source: str = "<kinematics>", order: in
     if order is not None and (not isinstance(order, int) or isinstance(order, bool) or order < 0):
         raise FlycasError(f"{source}: order = {order!r}: expected an integer >= 0")
     fit = _fit(text, order)
+    _radians_hint(source, dict(fit)["means_deg"], dict(fit)["amplitudes_deg"])
     try:
         fit = dict(fit)
         return MeasuredKinematics(source=source, **fit)
     except ValueError as err:
         raise FlycasError(f"{source}: {err}") from None
+
+
+def _radians_hint(source: str, means_deg, amplitudes_deg) -> None:
+    """Warn when every angle of a file stays within +-pi while the wings move: the file is almost surely in
+    radians (a wing pitch near 90 deg, a stroke of tens of degrees, never fit within +-3.2 deg)."""
+    extent = max(abs(m) + a for m, a in zip(means_deg, amplitudes_deg))
+    if amplitudes_deg[0] > 0.05 and extent <= math.pi + 1e-9:
+        import warnings
+
+        warnings.warn(f"{source}: every angle lies within +-{extent:.3g} deg -- the file looks like radians; the "
+                      "angle columns are degrees (stroke_deg, deviation_deg, wing_pitch_deg): multiply by 180/pi",
+                      UserWarning, stacklevel=3)
 
 
 @functools.lru_cache(maxsize=32)

@@ -11,6 +11,10 @@ when
   maximum) the geometric angle of attack -- psi on the forward stroke, 180 deg - psi on the backward stroke
   (docs/MODEL.md conventions) -- exceeds 90 deg, i.e. the wing moves trailing edge first, or psi leaves [0, 180] deg
   (the wing turns past horizontal);
+* **the pitch axis lies outside the wing**: the wing pitches about the line through its hinge along the span,
+  which crosses the planform only if the chordwise offset of the wing's centre from the hinge, s_y
+  (``wing_com_chord_mm``), is at most half the chord; beyond that the axis runs ahead of the leading edge (or, for
+  s_y < -chord/2, behind the trailing edge), a hinge no wing has;
 * **the Reynolds number is far from the coefficients' data**: Re (:func:`flycas.scaling.dimensionless_numbers`)
   is below a tenth of, or above ten times, the range the coefficient model states (``reynolds_range``).
 
@@ -104,6 +108,12 @@ def check_plausibility(params: FlyParams, options=None, warn: bool = True) -> li
     if np.min(psi_d) < 0.0 or np.max(psi_d) > 180.0:
         messages.append(f"wing pitch spans [{np.min(psi_d):.1f}, {np.max(psi_d):.1f}] deg, beyond [0, 180] deg: the "
                         "wing turns past horizontal")
+    s_y, half = params.morphology.wing_com_chord, params.morphology.wing_chord / 2
+    if abs(s_y) > half * (1 + 1e-12):
+        where = "ahead of the leading edge" if s_y > 0 else "behind the trailing edge"
+        messages.append(f"the wing's pitch axis (through the hinge along the span) lies {abs(s_y) - half:.3g} mm "
+                        f"{where}: wing_com_chord_mm = {s_y:.4g} mm exceeds half the chord, wing_chord_mm / 2 = "
+                        f"{half:.4g} mm")
     re = dimensionless_numbers(params)["reynolds"]
     lo, hi = options.coefficients.reynolds_range
     if re < lo / REYNOLDS_FACTOR or re > hi * REYNOLDS_FACTOR:

@@ -171,6 +171,9 @@ class ControlledOrbit(PeriodicOrbit):
             "open_loop_multipliers": [[float(m.real), float(m.imag)] for m in self.open_loop_multipliers],
             "open_loop_max_abs_multiplier": float(self.open_loop_max_abs_multiplier),
             "open_loop_stable": self.open_loop_stable,
+            # the paper's alpha = exp(mu - 1) describes the fly's own map: of the open-loop multipliers (the closed
+            # loop's include the delay line's zeros, for which exp(-1) would mean nothing)
+            "paper_alpha": [[float(a.real), float(a.imag)] for a in np.exp(self.open_loop_multipliers - 1.0)],
         })
         if lin is not None:
             d["actuator_sensitivity"] = {"B0": [float(v) for v in lin.B0], "B1": [float(v) for v in lin.B1],
