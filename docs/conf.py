@@ -97,7 +97,7 @@ sphinx_gallery_conf = {
     "download_all_examples": False,
     "remove_config_comments": True,
     "abort_on_example_error": True,
-    "matplotlib_animations": False,
+    "matplotlib_animations": (True, "jshtml"),   # plot_09: the flight animated, frames embedded in the page
     "show_memory": False,
     "line_numbers": False,
     "min_reported_time": 1,

@@ -246,3 +246,63 @@ def test_three_pages_in_headless_chromium(site, tmp_path):
             assert "hover amplitude  71.1095 deg" in dom, "the executed example's output"
     assert seen == {"figure", "equation", "code"}
     print(f"\nscreenshots: {shots}")
+
+
+# --- every Python block of the built site runs as copied -------------------------------------------------------
+_PY_BLOCK = re.compile(r'<div class="highlight-(python|Python|python3|pycon) notranslate"><div class="highlight">'
+                       r"<pre>(.*?)</pre>", re.S)
+
+
+def _block_text(kind: str, inner: str) -> str:
+    """A code block's text as the copy button gives it: tags stripped, entities decoded; of a doctest block only
+    the prompt lines, prompts removed (copybutton_prompt_text in docs/conf.py)."""
+    text = html.unescape(re.sub(r"<[^>]+>", "", inner))
+    if kind == "pycon" or text.lstrip().startswith(">>>"):
+        text = "\n".join(line[4:] for line in text.splitlines() if line.startswith((">>> ", "... ")))
+    return text
+
+
+def _site_python(out):
+    """{page: [block text, ...]} of every page with Python blocks (notebooks are executed by
+    tests/test_notebooks.py, from an empty directory too)."""
+    pages = {}
+    for path in sorted(out.rglob("*.html")):
+        rel = path.relative_to(out).as_posix()
+        if rel.startswith(("_", "notebooks/", "screenshots/")) or rel in ("genindex.html", "search.html",
+                                                                             "py-modindex.html"):
+            continue
+        blocks = [_block_text(k, inner) for k, inner in _PY_BLOCK.findall(path.read_text())]
+        if blocks:
+            pages[rel] = blocks
+    return pages
+
+
+def test_every_python_block_of_the_site_runs_verbatim_in_an_empty_directory(site, tmp_path):
+    """Each block of a page runs on its own, as copied; a gallery page's blocks are one script (the page links its
+    download, 'Download Python source code'), run as a whole.  In an empty directory, with the installed flycas."""
+    out, _ = site
+    pages = _site_python(out)
+    assert {"getting_started.html", "howto/continuation.html", "howto/result_files.html"} <= set(pages), set(pages)
+    env = dict(os.environ, MPLBACKEND="Agg")
+    env.pop("FLYCAS_QUICK", None)
+    runs, failures = 0, []
+    for page, blocks in pages.items():
+        if page.startswith("auto_examples/"):
+            if page == "auto_examples/index.html":
+                continue
+            assert re.search(r'download="" href="[^"]+\.py"|href="[^"]+\.py" download', (out / page).read_text()) \
+                or ".py</span></code>" in (out / page).read_text(), f"{page}: no download link of its script"
+            scripts = ["\n".join(blocks)]
+        else:
+            scripts = blocks
+        for k, code in enumerate(scripts):
+            work = tmp_path / f"{page.replace('/', '_')}_{k}"
+            work.mkdir()
+            (work / "block.py").write_text(code)
+            r = subprocess.run([sys.executable, "block.py"], cwd=work, env=env, capture_output=True, text=True,
+                               timeout=600)
+            runs += 1
+            if r.returncode != 0:
+                failures.append(f"{page} block {k}: exit {r.returncode}\n{code[:300]}\n{r.stderr[-1500:]}")
+    assert not failures, "\n\n".join(failures)
+    assert runs >= 15

@@ -8,13 +8,9 @@ intervals of 8 RK4 steps per wing beat) and IPOPT. This is ``flycas orbit hover`
 eigenvalues of the monodromy matrix, beside them the paper's alpha = exp(mu - 1) (eq. 2.20).
 """
 
-import tempfile
-import pathlib
-
-import matplotlib.pyplot as plt
 import numpy as np
 
-from flycas import Condition, FlyParams, Ipopt, MultipleShooting, PeriodicOrbit, PeriodicProblem, solve_orbit
+from flycas import Condition, FlyParams, Ipopt, MultipleShooting, PeriodicProblem, solve_orbit
 
 params = FlyParams().with_values(hinge_height_mm=1.0, stroke_amplitude_deg=70)
 hover = PeriodicProblem(params, free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
@@ -30,6 +26,8 @@ print(f"max|mu| = {orbit.max_abs_multiplier:.4f}: {'stable' if orbit.stable else
 # %%
 # The orbit over one wing beat: the body pitch oscillates at the wing-beat frequency, with amplitude
 # A_b = 2|Theta_1| and the phase Delta Phi by which it leads the stroke angle (figure 3 of the paper).
+import matplotlib.pyplot as plt  # noqa: E402
+
 t, states = orbit.t, orbit.states          # (n,) ms and (n, 6): x, z, theta_b, v_x, v_z, omega_y
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8, 3.2), layout="constrained")
 ax1.plot(t / orbit.period, np.degrees(states[:, 2]))
@@ -48,6 +46,11 @@ plt.show()
 # %%
 # An orbit is data: it writes to and reads from JSON (``flycas orbit hover --out hover.json``; every key is listed
 # in the reference, :doc:`/reference/result_files`).
+import pathlib  # noqa: E402
+import tempfile  # noqa: E402
+
+from flycas import PeriodicOrbit  # noqa: E402
+
 path = pathlib.Path(tempfile.mkdtemp()) / "hover.json"
 orbit.save(path)
 again = PeriodicOrbit.load(path)

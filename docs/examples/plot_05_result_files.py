@@ -6,23 +6,14 @@ Reading a sweep results file: figure 2(d) from the committed data
 heights); ``docs/data/fig2d.nc`` is that file, committed. :func:`flycas.sweep.load` opens it as an
 ``xarray.Dataset``; every variable carries its units (and, in files written by flycas 0.2 or later, a CF long name:
 :doc:`/reference/result_files`).
-``docs/data/stability_boundary.nc`` is the Neimark-Sacker curve of ``flycas continue stability_boundary``.
+``docs/data/stability_boundary.nc`` is the Neimark-Sacker curve of ``flycas continue stability_boundary``.  Both
+ship with flycas: :func:`flycas.problems.shipped_data` finds them from any directory.
 """
 
-import pathlib
-
-import matplotlib.pyplot as plt
-import numpy as np
-
-from flycas import plots
+from flycas.problems import shipped_data
 from flycas.sweep import load
 
-try:
-    DATA = pathlib.Path(__file__).resolve().parents[1] / "data"
-except NameError:  # run as a notebook
-    DATA = pathlib.Path("../data").resolve()
-
-ds = load(DATA / "fig2d.nc")
+ds = load(shipped_data("fig2d.nc"))                  # the committed docs/data/fig2d.nc, shipped with flycas
 print(dict(ds.sizes))
 print("variables:", list(ds.data_vars))
 print("written by flycas", ds.attrs["flycas_version"], "; mean_vz in", ds["mean_vz"].attrs["units"])
@@ -41,10 +32,18 @@ for a in (60.0, 70.0, 80.0, 90.0):
     print(f"phi_m = {a:.0f} deg: grid maximum of v_z at h = {float(best.sel(stroke_amplitude_deg=a)):.2f} mm")
 
 # %%
-# Figure 2(d), as ``flycas figure 2d --from docs/data/fig2d.nc --curve docs/data/stability_boundary.nc`` draws it:
+# Figure 2(d), as ``flycas figure 2d --from docs/data/fig2d.nc --curve docs/data/stability_boundary.nc`` draws it
+# (this block runs on its own):
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
-with xr.open_dataset(DATA / "stability_boundary.nc") as curve:
+from flycas import plots  # noqa: E402
+from flycas.problems import shipped_data  # noqa: E402
+from flycas.sweep import load  # noqa: E402
+
+ds = load(shipped_data("fig2d.nc"))
+with xr.open_dataset(shipped_data("stability_boundary.nc")) as curve:
     fig = plots.fig2d(ds, curve=curve.load())
 plt.show()
 print("boundary crossings located along the chains:", ds.sizes["crossing"])
