@@ -31,7 +31,7 @@ from .orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, Per
 from .stability3d import full_model_multipliers  # noqa: E402
 from .optimize import continue_optimum, optimize_design, optimize_hinge  # noqa: E402
 from .sweep import SweepSpec, run_sweep  # noqa: E402
-from .branches import continue_orbit  # noqa: E402
+from .continuing import continue_orbit  # noqa: E402
 from .reduced import ReducedModel, h_star_formula, scan_hinge  # noqa: E402
 from .backend import compile_function  # noqa: E402
 from .export import export_c  # noqa: E402

@@ -32,7 +32,7 @@ from .model import ModelOptions
 from .params import FlyParams, ParamView, SPECS
 from .states import STATE_NAMES, long_to_full
 
-__all__ = ["animate", "FlightAnimation", "trajectory", "Trajectory", "wing_outlines", "TIP_COLOURS"]
+__all__ = ["animate", "FlightAnimation", "trajectory", "Trajectory", "wing_outlines", "wing_axes_function", "TIP_COLOURS"]
 
 TIP_COLOURS = {"right": (1.0, 0.0, 0.0), "left": (0.0, 0.0, 1.0)}
 """Marker colours of the right and left wing tips (pure red and blue: the animation test finds them in frames)."""
@@ -117,7 +117,7 @@ def _load(path):
 
 
 @functools.lru_cache(maxsize=8)
-def _wing_axes_function(options: ModelOptions) -> ca.Function:
+def wing_axes_function(options: ModelOptions) -> ca.Function:
     """(t, p) -> (s_right, c_right, s_left, c_left): the wing axes in body components (flycas.kinematics)."""
     from .kinematics import wing_axes
     from .kinematics_families import kinematics_from
@@ -138,7 +138,7 @@ def wing_outlines(traj: Trajectory, i: int, n: int = 48) -> dict[str, Any]:
     P = traj.params
     x = traj.X[i]
     r, R = x[0:3], _rotmat(x[6:10])
-    f = _wing_axes_function(traj.options)
+    f = wing_axes_function(traj.options)
     axes = [np.asarray(v).ravel() for v in f(traj.t[i], P.to_vector())]
     m = P.morphology
     a, b = m.wing_span / 2, m.wing_chord / 2

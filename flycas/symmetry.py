@@ -18,9 +18,6 @@ either.  :func:`orbit_symmetry` measures both properties so that a report can sa
 
 from __future__ import annotations
 
-import functools
-
-import casadi as ca
 import numpy as np
 
 __all__ = ["orbit_symmetry", "model_symmetry_deviation", "SYMMETRY_TOL"]
@@ -32,16 +29,11 @@ _R = np.array([-1.0, 1.0, -1.0, -1.0])
 _M = np.array([-1.0, 1.0, 1.0])
 
 
-@functools.lru_cache(maxsize=8)
-def _axes_function(options):
-    from .animation import _wing_axes_function
-
-    return _wing_axes_function(options)
-
-
 def model_symmetry_deviation(params, options, n: int = 64) -> float:
     """max over n phases of |s_hat(t + T/2) - M s_hat(t)| and |c_hat(t + T/2) - M c_hat(t)| (right wing)."""
-    f = _axes_function(options)
+    from .animation import wing_axes_function
+
+    f = wing_axes_function(options)
     T = params.period
     p = params.to_vector()
     t = T * np.arange(n) / n
@@ -90,5 +82,3 @@ def orbit_symmetry(orbit) -> dict:
     return {"model_symmetric": msym, "model_deviation": mdev,
             "orbit_symmetric": bool(dev <= SYMMETRY_TOL) if msym else None, "deviation": dev}
 
-
-_ = ca  # the axes function is a casadi.Function

@@ -155,8 +155,9 @@ def _curve(stable, special):
 
 def test_segments_split_at_located_points_and_never_guess():
     sp = diagrams.SpecialPoint
-    # a located change inside (1, 2); an unlocated change between 3 and 4
-    c = _curve([True, True, False, False, True, True], [sp("neimark_sacker", "NS", 1.5, 2.25, 1, True, True)])
+    # a located change inside (1, 2); a change between 3 and 4 that was only bracketed, not located
+    c = _curve([True, True, False, False, True, True], [sp("neimark_sacker", "NS", 1.5, 2.25, 1, True, True),
+                                                       sp("neimark_sacker", "NS", 3.5, 12.25, 3, False, True)])
     segs = diagrams.segments(c)
     assert [s["stable"] for s in segs] == [True, False, None, True]
     assert segs[0]["x"][-1] == 1.5 == segs[1]["x"][0]
