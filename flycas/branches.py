@@ -394,10 +394,11 @@ def _changes_stability(b) -> bool:
 
 
 def load(path):
-    """Read a ``flycas continue --out`` file back as an xarray Dataset."""
-    import xarray as xr
+    """Read a ``flycas continue --out`` file back as an xarray Dataset (FlycasError for a missing or non-netCDF
+    file)."""
+    from .io import load_netcdf
 
-    return xr.load_dataset(path, engine="netcdf4")
+    return load_netcdf(path)
 
 
 def _select(bifs, kind: str):

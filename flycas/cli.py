@@ -619,17 +619,10 @@ def _continuation_spec(prob, args):
 
     from .branches import ContinuationSpec
 
-    if args.parameter is not None:
-        sp = _any_spec(args.parameter)
-        if args.parameter not in PARAM_NAMES:
-            raise FlycasError(f"--parameter {args.parameter}: only model parameters are continued "
-                              f"(`flycas params` lists them)")
-        del sp
     if prob.kind == "orbit":
-        spec_ = ContinuationSpec(parameter=args.parameter, stop=args.stop, params=prob.params, free=prob.free,
-                                 conditions=prob.conditions, transcription=prob.transcription,
-                                 backend=prob.backend, model=prob.model, floquet_method=prob.floquet_method)
-        return spec_
+        return ContinuationSpec(parameter=args.parameter, stop=args.stop, params=prob.params, free=prob.free,
+                                conditions=prob.conditions, transcription=prob.transcription, backend=prob.backend,
+                                model=prob.model, floquet_method=prob.floquet_method)
     c = dict(prob.continuation)
     if args.parameter is not None and args.parameter != c["parameter"]:
         c["parameter"] = args.parameter
@@ -720,17 +713,10 @@ def _cmd_plot(args) -> int:
 
 def _load_results(path, branch: bool = False):
     """A results file of flycas sweep or flycas continue (``branch``: only the latter) as a Dataset."""
-    import xarray as xr
-
     from .diagrams import is_branch_file
+    from .io import load_netcdf
 
-    p = pathlib.Path(path)
-    if not p.is_file():
-        raise FlycasError(f"{path}: no such results file")
-    try:
-        ds = xr.load_dataset(p, engine="netcdf4")
-    except (OSError, ValueError) as err:
-        raise FlycasError(f"{path}: not a netCDF results file ({str(err).splitlines()[0][:120]})") from None
+    ds = load_netcdf(path)
     if is_branch_file(ds):
         return ds
     if branch:

@@ -23,7 +23,7 @@ from .problems import Problem, load_problem
 __all__ = ["continue_orbit"]
 
 
-def continue_orbit(problem_or_orbit, parameter: str, stop: float, *, max_steps: int = 200,
+def continue_orbit(problem_or_orbit, parameter: str, stop: float, *, max_steps: int | None = None,
                    options: ContinuationOptions | None = None, detect=None, transcription=None,
                    backend: str | None = None, floquet_method: str | None = None,
                    progress: Callable[[str, Any], None] | None = None) -> ContinuationResult:
@@ -39,13 +39,13 @@ def continue_orbit(problem_or_orbit, parameter: str, stop: float, *, max_steps: 
     parameter : the continued parameter by its user-facing name, e.g. ``"stroke_amplitude_deg"``; it starts at
         the start's value
     stop : where the branch ends, in the parameter's user unit (deg, mm, ...)
-    max_steps : the step limit
+    max_steps : the step limit (default: a 'continue' file's, else 200)
     options : :class:`~flycas.periodic.ContinuationOptions` (steps in the engine's scaled arclength);
     detect : the bifurcation kinds to locate (default all: 'fold', 'period_doubling', 'neimark_sacker',
         'branch_point'); overrides ``options.detect``
     transcription, backend, floquet_method : for a problem (default: the problem file's, else multiple shooting
         20 x 8, the compiled backend where a C compiler exists, 'schur'); an orbit keeps its own
-    progress : ``progress(stage, solution)`` after every point, as for :func:`run_continuation`
+    progress : ``progress(stage, solution)`` after every point, as for ``flycas.branches.run_continuation``
 
     Returns
     -------
@@ -61,7 +61,7 @@ def continue_orbit(problem_or_orbit, parameter: str, stop: float, *, max_steps: 
     >>> import flycas                                                              # doctest: +SKIP
     >>> start = flycas.PeriodicProblem(flycas.FlyParams().with_values(stroke_amplitude_deg=50))  # doctest: +SKIP
     >>> res = flycas.continue_orbit(start, parameter="stroke_amplitude_deg", stop=70)  # doctest: +SKIP
-    >>> [(b["kind"], round(b["value"], 3)) for b in res.located]                   # doctest: +SKIP
+    >>> [(b["kind"], round(b["value"], 2)) for b in res.located]                   # doctest: +SKIP
     [('neimark_sacker', 59.44)]
     """
 
@@ -109,7 +109,8 @@ def continue_orbit(problem_or_orbit, parameter: str, stop: float, *, max_steps: 
         opts = dataclasses.replace(opts, detect=tuple(detect))
     if parameter != base.get("parameter", parameter) or base.get("curve_parameter") == parameter:
         base.update(curve=None, curve_parameter=None, curve_range=None, curve_values=())
-    base.update(parameter=parameter, stop=float(stop), max_steps=max_steps, options=opts)
+    base.update(parameter=parameter, stop=float(stop), options=opts,
+                max_steps=max_steps if max_steps is not None else base.get("max_steps", 200))
     if start is not None and start.solution.ode != fly_ode(base["model"]):
         raise FlycasError("problem_or_orbit: the orbit's model differs from the continuation's")
     return run_continuation(ContinuationSpec(**base), progress=progress, start=start)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["write_json_atomic", "write_bytes_atomic", "write_netcdf_atomic", "jsonable"]
+__all__ = ["write_json_atomic", "write_bytes_atomic", "write_netcdf_atomic", "jsonable", "load_netcdf"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -97,3 +97,19 @@ def write_netcdf_atomic(dataset, path) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def load_netcdf(path):
+    """Read a netCDF results file into memory as an xarray Dataset; FlycasError for a missing file or one that is
+    not netCDF (what it must contain is the caller's check)."""
+    import xarray as xr
+
+    from .errors import FlycasError
+
+    p = pathlib.Path(path)
+    if not p.is_file():
+        raise FlycasError(f"{path}: no such results file")
+    try:
+        return xr.load_dataset(p, engine="netcdf4")
+    except (OSError, ValueError) as err:
+        raise FlycasError(f"{path}: not a netCDF results file ({str(err).splitlines()[0][:120]})") from None

@@ -417,6 +417,7 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
 
     Examples
     --------
+    >>> from flycas import Condition, PeriodicProblem, solve_orbit
     >>> hover = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
     >>> orbit = solve_orbit(hover)                                     # doctest: +SKIP
     >>> orbit.params.get("stroke_amplitude_deg"), orbit.max_abs_multiplier   # doctest: +SKIP

@@ -531,6 +531,7 @@ class FlyParams:
 
     Examples
     --------
+    >>> from flycas.params import SPECS, FlyParams
     >>> p = FlyParams().with_values(hinge_height_mm=2.0, stroke_amplitude_deg=80)
     >>> round(p.kinematics.stroke_amplitude, 6)
     1.396263

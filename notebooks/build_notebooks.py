@@ -240,22 +240,25 @@ Along the hinge height at 70°, the fly's orbit changes stability where a comple
 unit circle (Neimark–Sacker). `problems/stability_boundary.toml` finds it and continues it over stroke amplitudes
 50–100°; `docs/data/stability_boundary.nc` holds the committed result (`python benchmarks/stability_boundary.py`:
 about a minute)."""),
-        ("code", """from flycas.problems import load_problem, shipped_data
-from flycas.branches import run_continuation, load
-from flycas import plots
+        ("code", """import flycas
+from flycas import diagrams, plots
+from flycas.branches import load
+from flycas.problems import shipped_data
 from flycas.sweep import load as load_sweep
-import dataclasses
-spec = load_problem("continue_h").continuation_spec()
 if QUICK:   # the row at 70 deg near the boundary only
-    spec = dataclasses.replace(spec, params=spec.params.with_values(hinge_height_mm=2.0), stop=3.0)
-res = run_continuation(spec)
+    start = flycas.PeriodicProblem(flycas.FlyParams().with_values(stroke_amplitude_deg=70.0, hinge_height_mm=2.0))
+    res = flycas.continue_orbit(start, parameter="hinge_height_mm", stop=3.0)
+else:       # the problem file continue_h: from -2 mm
+    res = flycas.continue_orbit("continue_h", parameter="hinge_height_mm", stop=8.0, max_steps=300)
 print(res.message)
-for b in res.to_dict()["bifurcations"]:
-    print(f"{b['kind']:16s} h = {b['value']:.10f} mm, |critical mu| = {abs(complex(*b['critical'][0])):.12f}")"""),
+for b in res.located:
+    print(f"{b['kind']:16s} h = {b['value']:.10f} mm, |critical mu| = {abs(complex(*b['critical'][0])):.12f}")
+diagrams.bifurcation_diagram(res); plt.show()"""),
         ("code", """if QUICK:
     cont = load(shipped_data("stability_boundary.nc"))
 else:
-    cont = run_continuation(load_problem("stability_boundary").continuation_spec()).to_dataset()
+    cont = flycas.continue_orbit("stability_boundary", parameter="hinge_height_mm", stop=8.0,
+                                 max_steps=300).to_dataset()
 sweep = load_sweep(shipped_data("fig2d.nc"))
 fig = plots.fig2d(sweep, curve=cont); plt.show()
 h, a = cont.curve_hinge_height_mm.values, cont.curve_stroke_amplitude_deg.values

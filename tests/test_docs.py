@@ -249,17 +249,23 @@ def test_three_pages_in_headless_chromium(site, tmp_path):
 
 
 # --- every Python block of the built site runs as copied -------------------------------------------------------
-_PY_BLOCK = re.compile(r'<div class="highlight-(python|Python|python3|pycon) notranslate"><div class="highlight">'
-                       r"<pre>(.*?)</pre>", re.S)
+_PY_BLOCK = re.compile(r'<div class="(?:doctest )?highlight-(python|Python|python3|pycon|default) notranslate">'
+                       r'<div class="highlight"><pre>(.*?)</pre>', re.S)
+
+ENGINE_DOCTESTS = ("ode.kind, ode.ns, ode.n_p",                                       # PeriodicODE.autonomous
+                   'branch = continuation(ode, sol, parameter="c", stop=3.0, max_steps=200)')  # continuation
+"""Doctest examples of flycas.periodic's docstrings that use names they do not import (the engine's files are the
+integrator's to change): expected to fail until they import what they use, and then this list must shrink."""
 
 
-def _block_text(kind: str, inner: str) -> str:
+def _block_text(kind: str, inner: str) -> str | None:
     """A code block's text as the copy button gives it: tags stripped, entities decoded; of a doctest block only
-    the prompt lines, prompts removed (copybutton_prompt_text in docs/conf.py)."""
+    the prompt lines, prompts removed (copybutton_prompt_text in docs/conf.py).  None for a 'default' block that is
+    not a doctest (a literal block of a docstring: a file layout, a formula, a CSV excerpt -- not Python)."""
     text = html.unescape(re.sub(r"<[^>]+>", "", inner))
     if kind == "pycon" or text.lstrip().startswith(">>>"):
-        text = "\n".join(line[4:] for line in text.splitlines() if line.startswith((">>> ", "... ")))
-    return text
+        return "\n".join(line[4:] for line in text.splitlines() if line.startswith((">>> ", "... ")))
+    return None if kind == "default" else text
 
 
 def _site_python(out):
@@ -271,7 +277,10 @@ def _site_python(out):
         if rel.startswith(("_", "notebooks/", "screenshots/")) or rel in ("genindex.html", "search.html",
                                                                              "py-modindex.html"):
             continue
-        blocks = [_block_text(k, inner) for k, inner in _PY_BLOCK.findall(path.read_text())]
+        blocks = [b for b in (_block_text(k, inner) for k, inner in _PY_BLOCK.findall(path.read_text()))
+                  if b is not None]
+        seen = set()
+        blocks = [b for b in blocks if not (b in seen or seen.add(b))]  # a docstring shown twice runs once
         if blocks:
             pages[rel] = blocks
     return pages
@@ -285,7 +294,7 @@ def test_every_python_block_of_the_site_runs_verbatim_in_an_empty_directory(site
     assert {"getting_started.html", "howto/continuation.html", "howto/result_files.html"} <= set(pages), set(pages)
     env = dict(os.environ, MPLBACKEND="Agg")
     env.pop("FLYCAS_QUICK", None)
-    runs, failures = 0, []
+    runs, failures, engine = 0, [], []
     for page, blocks in pages.items():
         if page.startswith("auto_examples/"):
             if page == "auto_examples/index.html":
@@ -302,7 +311,15 @@ def test_every_python_block_of_the_site_runs_verbatim_in_an_empty_directory(site
             r = subprocess.run([sys.executable, "block.py"], cwd=work, env=env, capture_output=True, text=True,
                                timeout=600)
             runs += 1
-            if r.returncode != 0:
+            known = any(marker in code for marker in ENGINE_DOCTESTS)
+            if known:
+                engine.append((page, r.returncode))
+            elif r.returncode != 0:
                 failures.append(f"{page} block {k}: exit {r.returncode}\n{code[:300]}\n{r.stderr[-1500:]}")
     assert not failures, "\n\n".join(failures)
     assert runs >= 15
+    fixed = [page for page, code in engine if code == 0]
+    assert not fixed, f"an engine doctest runs now: remove it from ENGINE_DOCTESTS ({fixed})"
+    if engine:
+        pytest.xfail(f"{len(engine)} doctest examples of flycas.periodic use names they do not import "
+                     "(flycas/periodic/ode.py, solve.py, continuation.py: the integrator's files)")

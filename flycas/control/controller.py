@@ -157,6 +157,7 @@ class Controller:
 
     Examples
     --------
+    >>> from flycas.control import Controller
     >>> c = Controller.from_dict({"controller_gain_pitch": 0.5, "controller_latency_beats": 1})
     >>> c.law().delay, c.to_dict()["controller_gain_pitch"]
     (1, 0.5)
