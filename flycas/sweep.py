@@ -193,6 +193,16 @@ def _axis_spec(name: str):
     return controller_spec(name) if is_controller_parameter(name) else spec(name)
 
 
+def _axis_unit(name: str, controller) -> str:
+    """An axis's unit as a person reads it: a controller gain's actuator unit A replaced by the actuator's own."""
+    unit = _axis_spec(name).unit
+    if controller is not None and is_controller_parameter(name):
+        import re
+
+        unit = re.sub(r"\bA\b", controller.to_dict()["actuator_unit"], unit)
+    return unit
+
+
 def _point_values(spec_: SweepSpec, chain: Chain, value: float) -> dict[str, float]:
     vals = {spec_.axes[-1][0]: value}
     if chain.outer is not None:
@@ -484,7 +494,8 @@ class SweepResult:
         import xarray as xr
 
         dims = list(self.spec.names)
-        coords = {n: (n, np.asarray(v), {"units": _axis_spec(n).unit, "long_name": _axis_spec(n).doc})
+        ctl = self.spec.controller
+        coords = {n: (n, np.asarray(v), {"units": _axis_unit(n, ctl), "long_name": _axis_spec(n).doc})
                   for n, v in self.spec.axes}
         n_modes = self.multipliers.shape[-1]
         nb = len(self.crossings)
@@ -507,10 +518,10 @@ class SweepResult:
                                          {"units": "1", "long_name": "imaginary part of the Floquet multiplier"})
         inner, outer = self.spec.names[-1], self.spec.names[0]
         data_vars["boundary_value"] = (["crossing"], np.array([c["value"] for c in self.crossings], float),
-                                       {"units": _axis_spec(inner).unit, "long_name": f"{inner} where max|mu| = 1"})
+                                       {"units": _axis_unit(inner, ctl), "long_name": f"{inner} where max|mu| = 1"})
         data_vars["boundary_outer"] = (["crossing"], np.array([np.nan if c["outer"] is None else c["outer"]
                                                                for c in self.crossings], float),
-                                       {"units": _axis_spec(outer).unit if len(dims) == 2 else "1",
+                                       {"units": _axis_unit(outer, ctl) if len(dims) == 2 else "1",
                                         "long_name": (f"{outer} of the chain the crossing lies on" if len(dims) == 2
                                                       else "unused (one-axis sweep)")})
         data_vars["boundary_type"] = (["crossing"], np.array([c["type"] for c in self.crossings] if nb else [],
