@@ -65,6 +65,8 @@ def core_venv(where, pyproject) -> pathlib.Path:
                 os.symlink(src, dst)
     bin_dir = where / "bin"
     script = bin_dir / "flycas"
-    script.write_text(f"#!{bin_dir / 'python'}\nimport sys\nfrom flycas.cli import main\nsys.exit(main())\n")
+    # as pip writes console scripts: the guard matters, worker processes started by 'spawn' import this file again
+    script.write_text(f"#!{bin_dir / 'python'}\nimport sys\nfrom flycas.cli import main\n"
+                      "if __name__ == '__main__':\n    sys.exit(main())\n")
     script.chmod(0o755)
     return bin_dir
