@@ -500,11 +500,10 @@ _END_TEXT = {"stop": "reached {v} (the requested stop)", "bounds": "reached the 
 
 
 def _user_value_text(name: str, internal: float, digits: int = 10) -> str:
-    """``name = value unit`` of an internal value, with at most ``digits`` significant digits (70 deg, not
-    69.99999999999999 deg)."""
+    """``name = value unit`` of an internal value, to ``digits`` significant digits (70 deg, not 69.99999999999999
+    deg: the end values a branch lands on are exact to far fewer digits than a float prints)."""
     sp = spec(name)
-    return f"{name} = {float(f'{_user(sp.field, internal):.{digits}g}'):g}{sp.unit_text}" if digits <= 6 else \
-        f"{name} = {_user(sp.field, internal):.{digits}g}{sp.unit_text}"
+    return f"{name} = {_user(sp.field, internal):.{digits}g}{sp.unit_text}"
 
 
 def _translate(text: str) -> str:

@@ -331,10 +331,8 @@ def _model_text(options, transcription: dict | None = None) -> str:
     k, c, b = options.kinematics, options.coefficients, options.body
     family = getattr(k, "family", type(k).__name__)
     kin = {"paper": "the paper's (eqs 2.17-2.19)"}.get(family, family)
-    if family == "fourier":
+    if family == "fourier":  # measured kinematics run as their Fourier fit
         kin = f"Fourier series, orders (stroke, deviation, pitch) = {tuple(k.orders)}"
-    elif hasattr(k, "source") and hasattr(k, "sha256"):
-        kin = f"measured, {k.source} (Fourier orders {tuple(k.orders)})"
     model = getattr(c, "model", type(c).__name__)
     coef = {"wang": "Wang's, C_L = C_T sin 2a, C_D = A - B cos 2a",
             "dickinson": "Dickinson, Lehmann & Sane (1999) robofly fits"}.get(model, model)
