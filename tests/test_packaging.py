@@ -64,6 +64,19 @@ def test_flycas_is_imported_from_the_wheel(installed):
         assert name in names
 
 
+def test_the_wheel_ships_the_committed_data_and_the_kinematics_example(installed):
+    """docs/data (flycas/data) and the measured-kinematics CSV beside its problem file are in the wheel: the
+    examples and notebooks read them by name from any directory."""
+    env_dir, empty = installed
+    code = ("import flycas.problems as p; print(p.shipped_data('fig2d.nc')); "
+            "print(p.load_problem('hover_measured').model.kinematics.orders)")
+    r = subprocess.run([str(env_dir / "bin" / "python"), "-c", code], cwd=empty, capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": ""})
+    assert r.returncode == 0, r.stderr
+    path, orders = r.stdout.splitlines()
+    assert path.startswith(str(env_dir)) and orders == "(7, 0, 7)"
+
+
 def test_orbit_by_a_shipped_problem_name(installed):
     r = _run(installed, "orbit", "hover")
     assert r.returncode == 0, r.stderr
