@@ -605,8 +605,8 @@ def _continue_problem(args):
     if prob.kind == "orbit" and args.parameter is not None and args.stop is not None:
         return prob
     if prob.kind == "orbit":
-        raise FlycasError(f"{prob.source}: kind = 'orbit'; `flycas continue` continues its orbit when given "
-                          "--parameter NAME and --stop VALUE")
+        raise FlycasError(f"{prob.source}: kind = 'orbit'; `flycas continue` needs kind = 'continue', or "
+                          "--parameter NAME and --stop VALUE to continue this problem's orbit")
     return _load_kind(args.problem, "continue", "continue")
 
 
