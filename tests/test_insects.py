@@ -34,4 +34,8 @@ def test_honeybee_hovers_and_is_unstable_like_the_fly():
     assert o.success, o.message
     chord = o.params.get("wing_chord_mm")
     assert 1.5 < chord < 4.0 and o.params.get("stroke_amplitude_deg") == 43.35
-    assert 1.0 < o.max_abs_multiplier < 1.1 and o.plausibility == []
+    assert 1.0 < o.max_abs_multiplier < 1.1
+    # the trimmed chord is narrower than twice the geometrically scaled chordwise COM offset: the pitch axis runs
+    # ahead of the leading edge, the one plausibility warning (issue 28)
+    assert len(o.plausibility) == 1 and "pitch axis" in o.plausibility[0] and \
+        f"{o.params.get('wing_com_chord_mm') - chord / 2:.3g} mm ahead of the leading edge" in o.plausibility[0]
