@@ -537,16 +537,32 @@ def user_message(branch, name: str, names: tuple[str, ...] = (), counts: bool = 
         digits = 10 if status == "max_steps" else 6
         text = _END_TEXT[status].format(v=_user_value_text(name, pts[-1].params[fld], digits), n=len(pts) - 1)
     elif status == "hopf":
-        a, b = (_user(fld, p.params[fld]) for p in pts[-2:]) if len(pts) > 1 else (math.nan, math.nan)
+        end = getattr(branch, "end", None) or {}
         sp = spec(name)
-        text = (f"the orbit shrank to an equilibrium (a Hopf point) between {name} = {a:.8g} and "
-                f"{b:.8g}{sp.unit_text}, where the branch ends (the Hopf point itself is not located)")
+        if end.get("value") is not None and end.get("bracket") is None and end.get("parameter") == fld:
+            text = (f"the orbit shrank to an equilibrium: the branch ends at the Hopf point "
+                    f"{_user_value_text(name, end['value'], 10)} (located on the equilibria)")
+        else:
+            if end.get("bracket") is not None:
+                a, b = (_user(fld, v) for v in end["bracket"])
+            else:
+                a, b = (_user(fld, p.params[fld]) for p in pts[-2:]) if len(pts) > 1 else (math.nan, math.nan)
+            text = (f"the orbit shrank to an equilibrium (a Hopf point) between {name} = {a:.8g} and "
+                    f"{b:.8g}{sp.unit_text}, where the branch ends (the Hopf point itself is not located)")
+    elif status == "homoclinic":
+        hc = getattr(branch, "homoclinic", None) or {}
+        v = hc.get("value", pts[-1].params[fld])
+        text = (f"the period grew to {hc.get('period', pts[-1].period):.6g} ms while the orbit nearly stopped: a "
+                f"homoclinic orbit near {_user_value_text(name, v, 8)}, where the branch ends")
     else:
         last = "; ".join(_user_value_text(n, pts[-1].params[spec(n).field], 8) for n in names)
         reason = branch.message.split("; ")[0] if branch.message else status
         reason = re.sub(r"\s*\(last point:[^)]*\)", "", _translate(reason))
         text = f"{status}: {reason}; last point computed: {last}"
     if counts:
-        n_b = len(branch.bifurcations)
+        located = [b for b in branch.bifurcations if getattr(b, "located", True)]
+        n_b, n_u = len(located), len(branch.bifurcations) - len(located)
         text += f"; {len(pts)} points, {n_b} bifurcation{'s' if n_b != 1 else ''} located"
+        if n_u:
+            text += f", {n_u} detected but not located (bracketed)"
     return text

@@ -252,10 +252,8 @@ def test_three_pages_in_headless_chromium(site, tmp_path):
 _PY_BLOCK = re.compile(r'<div class="(?:doctest )?highlight-(python|Python|python3|pycon|default) notranslate">'
                        r'<div class="highlight"><pre>(.*?)</pre>', re.S)
 
-ENGINE_DOCTESTS = ("ode.kind, ode.ns, ode.n_p",                                       # PeriodicODE.autonomous
-                   'branch = continuation(ode, sol, parameter="c", stop=3.0, max_steps=200)')  # continuation
-"""Doctest examples of flycas.periodic's docstrings that use names they do not import (the engine's files are the
-integrator's to change): expected to fail until they import what they use, and then this list must shrink."""
+ENGINE_DOCTESTS: tuple[str, ...] = ()
+"""Doctest examples known not to run as copied (none: every example imports what it uses)."""
 
 
 def _block_text(kind: str, inner: str) -> str | None:

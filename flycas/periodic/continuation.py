@@ -931,8 +931,21 @@ def continuation(ode: PeriodicODE, sol: PeriodicSolution, parameter: str, stop: 
 
     Examples
     --------
-    >>> branch = continuation(ode, sol, parameter="c", stop=3.0, max_steps=200)        # doctest: +SKIP
-    >>> [(b.kind, b.value, b.status) for b in branch.bifurcations]                      # doctest: +SKIP
+    The cycles r^2 = (1 + sqrt(1 + 4 mu)) / 2 of r' = mu r + r^3 - r^5 (in Cartesian coordinates) meet their
+    unstable twins at the fold mu = -1/4:
+
+    >>> import casadi as ca, numpy as np
+    >>> from flycas.periodic import Collocation, Newton, PeriodicODE, continuation, solve_periodic
+    >>> x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    >>> g = mu + (x[0]**2 + x[1]**2) - (x[0]**2 + x[1]**2)**2
+    >>> f = ca.Function("hopf", [x, mu], [ca.vertcat(g * x[0] - 2 * np.pi * x[1], 2 * np.pi * x[0] + g * x[1])])
+    >>> ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
+    >>> t = 2 * np.pi * np.arange(32) / 32
+    >>> sol = solve_periodic(ode, {"mu": 0.5}, guess=np.c_[1.2 * np.cos(t), 1.2 * np.sin(t)], period=1.0,
+    ...                      transcription=Collocation(20, 4), solver=Newton(), backend="vm")
+    >>> branch = continuation(ode, sol, "mu", stop=-1.0, max_steps=100)
+    >>> [(b.kind, round(b.value, 8), b.status) for b in branch.bifurcations], branch.status
+    ([('fold', -0.25, 'located')], 'hopf')
     """
     start = time.perf_counter()
     check_start(ode, sol)

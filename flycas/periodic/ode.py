@@ -173,6 +173,7 @@ class PeriodicODE:
         Examples
         --------
         >>> import casadi as ca
+        >>> from flycas.periodic import PeriodicODE
         >>> x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
         >>> f = ca.Function("vdp", [x, p], [ca.vertcat(x[1], p * (1 - x[0]**2) * x[1] - x[0])])
         >>> ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
