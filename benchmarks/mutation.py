@@ -247,7 +247,7 @@ MUTANTS = [
     Mutant("an unlocated event dropped", "flycas/periodic/continuation.py",
            'events.append((b.sigma, "unlocated", (kind, why), b))', "pass",
            (f"{T_EDGE}::test_a_failed_location_leaves_an_unlocated_event",)),
-    Mutant("mesh never re-equidistributed", "flycas/periodic/mesh.py",
+    Mutant("mesh never re-equidistributed", "flycas/periodic/solve.py",
            "        if quality <= EQUIDISTRIBUTION:\n            break", "        if True:\n            break",
            (f"{T_EDGE}::test_relaxation_mu10_from_a_circle_meets_its_tolerance",)),
     Mutant("collocation state estimate compares the solution with itself", "flycas/periodic/accuracy.py",

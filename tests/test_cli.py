@@ -97,7 +97,10 @@ def test_collocation_by_option_passes_the_independent_check(capsys):
     code, out, _ = run(capsys, "orbit", "hover", "--method", "collocation", "--json")
     d = json.loads(out)
     assert code == 0 and d["success"], d["message"]
-    assert d["transcription"] == {"type": "Collocation", "intervals": 80, "degree": 4, "scheme": "legendre"}
+    tr = d["transcription"]
+    assert {k: tr[k] for k in ("type", "intervals", "degree", "scheme", "adapt")} == {
+        "type": "Collocation", "intervals": 80, "degree": 4, "scheme": "legendre", "adapt": True}
+    assert len(tr["mesh"]) == 81 and tr["mesh"][0] == 0.0 and tr["mesh"][-1] == 1.0  # the adapted mesh it solved on
     assert d["periodicity_residual"] <= 1e-7
 
 

@@ -380,7 +380,7 @@ def test_neimark_sacker_found_when_another_pair_turns_complex_in_the_same_step(t
     assert sol.success
     br = continuation(ode, sol, "lam", stop=0.3, max_steps=50, options=ContinuationOptions(step=0.2, max_step=0.5))
     lam = br.values("lam")
-    assert np.any((lam[:-1] < -0.01) & (lam[1:] > 0.0))  # one step holds both events
+    assert np.any((lam[:-1] < -0.01) & (lam[1:] > 0.0))  # one step holds both events (the node's pair is far inside)
     assert [b.kind for b in br.bifurcations] == ["neimark_sacker"]
     ns = br.bifurcations[0]
     # the multiplier's modulus e^{lambda T}: at the transcription's own period T = 1 + O(h^p)
@@ -412,10 +412,11 @@ def test_casadi_warnings_do_not_flood_stderr_and_are_logged_once_each(capfd, cap
     import logging
 
     with caplog.at_level(logging.DEBUG, logger="flycas.periodic"):
-        sol = solve_periodic(vdp(), {"mu": 1.0}, guess=[2.0, 0.0], period=4.0, transcription=MultipleShooting(20, 8),
+        sol = solve_periodic(vdp(), {"mu": 1.0}, guess=[5.0, 5.0], period=1.0, transcription=MultipleShooting(20, 8),
                              solver=Ipopt(), backend=BACKEND)
     out, err = capfd.readouterr()
     assert not sol.success
     assert "CasADi" not in err and "CasADi" not in out
     records = [r.getMessage() for r in caplog.records if "CasADi warned" in r.getMessage()]
     assert records and len(records) == len(set(records))
+    assert any("2 times" in r for r in records)  # one line for a warning CasADi printed twice

@@ -78,7 +78,8 @@ class ContinuationOptions:
     orbit): 0.05 moves a parameter by at most 5 % of its scale.
 
     step, min_step, max_step : initial, smallest and largest step
-    max_newton_iter : corrector iteration limit (a step needing more is rejected)
+    max_newton_iter : corrector iteration limit (a step needing more is rejected; an iteration of the chord
+        corrector, with the previous point's Jacobian, counts half)
     fast_iter : a step that converged within this many iterations lets the next one grow by ``grow``
     shrink : factor applied to a rejected step
     max_angle_deg : largest angle between successive tangents of an accepted step
@@ -182,6 +183,7 @@ class Track:
         self.mesh = (discretisation(base, transcription, backend).mesh if mesh is None
                      else np.asarray(mesh, dtype=float))
         self.solver = Newton(float(options.newton_tol), int(options.max_newton_iter))
+        self.chord_solver = Newton(float(options.newton_tol), 2 * int(options.max_newton_iter))
         self.trimmed = bool(len(self.targets))
         self.base_free = tuple(labels[len(labels) - len(self.targets):]) if len(self.targets) else ()
         self.adapt = bool(getattr(transcription, "adapt", False))
@@ -220,10 +222,14 @@ class Track:
         except RuntimeError:
             return None
         jnz = None if previous_at is None else previous_at.jacobian_nz(sys_)
-        run = run_solver(sys_, self.solver, u0, inputs, jnz)
+        run = run_solver(sys_, self.chord_solver if jnz is not None else self.solver, u0, inputs, jnz)
         if not run.solver_success or not np.all(np.isfinite(run.u)):
             return None
-        if run.iterations > self.options.max_newton_iter:
+        # the step control counts Newton iterations; a chord iteration (with the previous point's Jacobian)
+        # contracts about as much as half a Newton step near the solution, so it counts half
+        its = max(run.iterations, 0)
+        effective = int(math.ceil(its / 2)) if run.jacobian == "previous" else its
+        if effective > self.options.max_newton_iter:
             return None
         with captured("continuation"):
             at = session.at_solution(sys_, run.u, inputs, np.zeros(sys_.ode.n_p))
@@ -235,7 +241,7 @@ class Track:
                 u, at = u2, at2
         if at is None or at.lu is None or not accept(at.residual, self.options.newton_tol):
             return None
-        return u, at, max(run.iterations, 0)
+        return u, at, effective
 
     def tangent(self, at) -> np.ndarray:
         """The unit tangent from the factorised Jacobian at a point: Keller's bordered solve (module docstring)."""
@@ -659,7 +665,7 @@ def run_track(track: Track, start: Point, names: Sequence[str], max_steps: int, 
         if b is not None and float(np.sum(W * a.t * b.t)) < cos_max:
             b = None  # the tangent turned too far: the step may have jumped to another branch
         cls = None
-        if b is not None and b.iterations <= opts.max_newton_iter:
+        if b is not None and b.iterations <= opts.max_newton_iter and detect:
             cls = ev.classify(a.tests, b.tests, a.solution.nontrivial_multipliers, b.solution.nontrivial_multipliers,
                               track.trimmed)
             if not cls.consistent and ds > opts.min_step * (1 + 1e-12):

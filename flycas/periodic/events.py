@@ -8,7 +8,9 @@ detection counts:
 * the nontrivial multipliers of consecutive points a, b are matched by continuity (the assignment minimising the
   total distance, :func:`scipy.optimize.linear_sum_assignment`); a matched pair whose modulus crosses 1 is a
   *crossing*: of +1 or of -1 (real at both ends, of the same sign) or of a complex pair (complex at both ends).  A
-  crossing whose type differs at the two ends (a pair that turned real or complex within the step) is *ambiguous*;
+  crossing whose type differs at the two ends (a pair that turned real or complex within the step) is *ambiguous*,
+  and so is a pair that turns real or complex near the unit circle without crossing it (the matching may then have
+  paired the wrong multipliers: a real multiplier leaving the circle where a pair enters it looks like neither);
 * fold and branch point are singularities of the *continued* system, the square system with the arclength row
   that the corrector solves (:mod:`flycas.periodic.system`): a fold is a sign change of the continued parameter's
   component of the unit tangent (the parameter turns back, the bordered Jacobian stays regular); a branch point is a
@@ -69,9 +71,15 @@ def _real(m: complex) -> bool:
     return bool(abs(m.imag) <= bf.REAL_TOL * (1.0 + abs(m)))
 
 
+NEAR_CIRCLE = 1.5
+"""A multiplier that turns real or complex within a step with its modulus within this factor of 1 at either end
+makes the step ambiguous: the matching by continuity may then pair the wrong multipliers and hide a crossing."""
+
+
 def crossings(mu_a, mu_b) -> list[Crossing]:
     """The matched multipliers that cross the unit circle between two points (module docstring); a complex pair
-    counts once (its member in the upper half plane at a)."""
+    counts once (its member in the upper half plane at a).  A pair that turns real or complex near the unit circle
+    (:data:`NEAR_CIRCLE`) is reported as an 'ambiguous' crossing even if its modulus stays on one side."""
     from scipy.optimize import linear_sum_assignment
 
     mu_a, mu_b = np.asarray(mu_a, dtype=complex), np.asarray(mu_b, dtype=complex)
@@ -82,6 +90,9 @@ def crossings(mu_a, mu_b) -> list[Crossing]:
     for ia, jb in zip(i, j):
         ma, mb = mu_a[ia], mu_b[jb]
         if (abs(ma) - 1.0) * (abs(mb) - 1.0) >= 0:
+            near = any(1.0 / NEAR_CIRCLE <= abs(m) <= NEAR_CIRCLE for m in (ma, mb))
+            if near and _real(ma) != _real(mb) and (ma.imag >= 0 or _real(ma)):
+                out.append(Crossing("ambiguous", bool(abs(mb) > 1.0), int(ia), int(jb)))
             continue
         ra, rb = _real(ma), _real(mb)
         if ra and rb:

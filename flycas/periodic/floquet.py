@@ -23,14 +23,17 @@ product resolves well).
 Autonomous orbits (:func:`autonomous_multipliers`): the trivial multiplier is deflated before the nontrivial ones
 are computed.  The interval Jacobian J_k maps the flow direction f(x_k) to f(x_{k+1}) (up to the discretisation
 error), so in the orthonormal bases Q_k = [f(x_k) / |f(x_k)|, V_k] the factors are block upper triangular,
-Q_{k+1}^T J_k Q_k = [[a_k, b_k], [c_k, D_k]] with c_k of the order of the discretisation error: the trivial
-multiplier is prod a_k and the nontrivial ones are those of the periodic product of the (n-1) x (n-1) blocks D_k
-(dropping c_k changes them at second order).  This matters for strongly contracting or relaxation orbits, whose
+Q_{k+1}^T J_k Q_k = [[a_k, b_k], [c_k, D_k]] with c_k of the order of the discretisation error: the nontrivial
+multipliers are those of the periodic product of the (n-1) x (n-1) blocks D_k (dropping c_k changes them at second
+order), and the trivial one is the eigenvalue of the undeflated product nearest prod a_k.  Of the two sets of
+nontrivial multipliers -- the undeflated periodic Schur decomposition's (exact eigenvalues of the discrete
+monodromy, where resolved) and the deflated ones -- the one whose product is closer to the exact determinant
+det M = prod_k det J_k is reported; a planar orbit's one nontrivial multiplier is det M / mu_trivial exactly.  This matters for strongly contracting or relaxation orbits, whose
 nontrivial multipliers are many orders of magnitude below 1 and whose periodic eigenvalue problem, undeflated, is so
 ill-conditioned that even the periodic Schur decomposition loses them (measured: FitzHugh-Nagumo, eps = 0.08, a
 multiplier 1.8e-17 returned as 0; deflated: 1.80677e-17, the exact eigenvalue of the product of the same factors
-to 4e-9).  A planar orbit's one nontrivial multiplier is then a product of scalars, accumulated in logarithms
-(``log_abs``), so that it neither underflows nor loses digits.
+to 4e-9; the shortest Lorenz orbit: the undeflated one is right to 1e-12, the deflated one to 5e-6).  Products
+are accumulated in logarithms (``log_abs``), so that a multiplier neither underflows nor loses digits.
 """
 
 from __future__ import annotations
@@ -198,16 +201,39 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
         sign_a *= math.copysign(1.0, a)
         D.append(Jt[1:, 1:])
         c_rel = max(c_rel, float(np.max(np.abs(Jt[1:, 0]))) / max(float(np.max(np.abs(J))), 1e-300))
-    if n == 2:
-        logs = [sum(math.log(abs(Dk[0, 0])) if Dk[0, 0] != 0 else -math.inf for Dk in D)]
-        sign = float(np.prod([math.copysign(1.0, Dk[0, 0]) for Dk in D]))
-        nontriv = np.array([sign * math.exp(logs[0])], dtype=complex)
-        log_nt = np.array(logs)
-    else:
+    if n > 2:
         nontriv = multipliers(D, method).multipliers
         with np.errstate(divide="ignore"):
             log_nt = np.log(np.abs(nontriv))
-    mu_triv = complex(sign_a * math.exp(log_a))
+    # the determinant of the discrete monodromy, exactly (in logarithms): det M = prod_k det J_k
+    dets = [np.linalg.slogdet(J) for J in factors]
+    log_det, sign_det = float(sum(ld for _, ld in dets)), float(np.prod([sg for sg, _ in dets]))
+    # the trivial multiplier from the undeflated problem: its eigenvalue nearest prod a_k (well conditioned, and not
+    # moved by the basis' misalignment with the discrete flow, which prod a_k is: Stuart-Landau, RK4 40 x 10,
+    # 1 - 9.7e-8 against 1 - 4e-10)
+    mu_d = complex(sign_a * math.exp(log_a))
+    full = np.asarray(_schur_eigenvalues(factors) if method == "schur" else np.linalg.eigvals(monodromy(factors)))
+    k = int(np.argmin(np.abs(full - mu_d)))
+    mu_triv = complex(full[k]) if abs(full[k] - mu_d) <= 1e-3 * max(1.0, abs(mu_d)) else mu_d
+    if abs(mu_triv.imag) <= 1e-12:
+        mu_triv = complex(mu_triv.real, 0.0)
+    log_a = math.log(abs(mu_triv))
+    if n == 2:
+        # one nontrivial multiplier: exactly det M / mu_trivial (the identity holds for the discrete monodromy)
+        log_nt = np.array([log_det - log_a])
+        nontriv = np.array([sign_det * math.copysign(1.0, mu_triv.real) * math.exp(log_nt[0])], dtype=complex)
+    else:
+        # the undeflated periodic Schur multipliers are the exact eigenvalues of the discrete monodromy where they
+        # are resolved, the deflated ones where not (far below the largest): the set whose product is closer to
+        # the exact determinant is taken
+        rest = np.delete(full, k) if mu_triv == complex(full[k]) else full[np.argsort(np.abs(full - mu_d))[1:]]
+        with np.errstate(divide="ignore"):
+            miss_u = abs(float(np.sum(np.log(np.abs(rest)))) + log_a - log_det)
+            miss_d = abs(float(np.sum(log_nt)) + log_a - log_det)
+        if miss_u <= miss_d:
+            nontriv = np.asarray(rest, dtype=complex)
+            with np.errstate(divide="ignore"):
+                log_nt = np.log(np.abs(nontriv))
     mu = np.r_[[mu_triv], nontriv]
     logs = np.r_[[log_a], log_nt]
     order = np.lexsort((-mu.imag, -logs))

@@ -723,6 +723,7 @@ def adaptive_solve(prob, tr, p0, guess, period, reference, e):
     """:func:`~flycas.periodic.solve_periodic` for ``Collocation(adapt=True)`` (module docstring)."""
     t0 = time.perf_counter()
     sol = solve_on_mesh(prob, tr, p0, guess, period, reference, e)
+    first_start = sol.evaluations.get("start")
     remeshes, N = 0, tr.intervals
     history = []
     if sol.success:
@@ -762,6 +763,7 @@ def adaptive_solve(prob, tr, p0, guess, period, reference, e):
                                f"{err:.2e}) failed: {nxt.message}")
                 break
             sol = nxt
+    sol.evaluations["start"] = first_start  # how the adaptation began (its re-solves start from its own solutions)
     sol.evaluations["remeshes"] = remeshes
     sol.evaluations["intervals"] = sol.transcription.intervals
     if history:
