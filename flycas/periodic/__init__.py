@@ -27,6 +27,23 @@ periodic Schur decomposition), :mod:`~flycas.periodic.diagnostics` (Liouville's 
 functions), :mod:`~flycas.periodic.variational` (the orbit with its Floquet eigenfunction),
 :mod:`~flycas.periodic.augmented` (the augmented systems), :mod:`~flycas.periodic.curves` (two-parameter curves,
 branch switching).
+
+Equilibria, where AUTO, MatCont and BifurcationKit.jl start a study: their continuation with folds and Hopf points
+(located to the Newton tolerance, with the first Lyapunov coefficient), and the branch of cycles born at a Hopf
+point::
+
+    from flycas.periodic import solve_equilibrium, continue_equilibria, cycles_from_hopf
+    eq = solve_equilibrium(ode, {"a": 1.0, "b": 1.5}, guess=[1.0, 1.5])
+    branch = continue_equilibria(ode, eq, "b", stop=3.0)          # EquilibriumBranch
+    branch.hopf_points[0].value, branch.hopf_points[0].l1         # HopfPoint: 2.0, -0.5 (supercritical)
+    cycles = cycles_from_hopf(ode, branch.hopf_points[0], stop=2.5)   # a Branch of PeriodicSolutions
+
+Modules: :mod:`~flycas.periodic.equilibrium` (solve and the stability record),
+:mod:`~flycas.periodic.equilibrium_forms` (exact derivatives of f), :mod:`~flycas.periodic.equilibrium_continuation`
+(the branch, detection by counting eigenvalues), :mod:`~flycas.periodic.hopf` (Hopf points, the first Lyapunov
+coefficient, the bialternate product), :mod:`~flycas.periodic.equilibrium_fold` (folds),
+:mod:`~flycas.periodic.hopf_cycles` (branch switching at a Hopf point), :mod:`~flycas.periodic.examples` (Lorenz,
+Brusselator, AUTO's finite-difference Brusselator).
 """
 
 from .bifurcation import Bifurcation
@@ -42,6 +59,11 @@ from .solve import PeriodicSolution, solution_from_unknowns, solve_periodic, tra
 from .solvers import Ipopt, Newton, solver_from
 from .system import PeriodicSystem, discretisation, periodic_system
 from .variational import eigen_ode, jordan_ode
+from .equilibrium import Equilibrium, solve_equilibrium
+from .equilibrium_continuation import EquilibriumBranch, EquilibriumEvent, continue_equilibria
+from .equilibrium_fold import FoldPoint, locate_fold
+from .hopf import HopfPoint, locate_hopf
+from .hopf_cycles import cycle_from_hopf, cycles_from_hopf, hopf_cycle_guess
 
 __all__ = [
     "PeriodicODE",
@@ -74,4 +96,16 @@ __all__ = [
     "doubled_ode",
     "eigen_ode",
     "jordan_ode",
+    "solve_equilibrium",
+    "Equilibrium",
+    "continue_equilibria",
+    "EquilibriumBranch",
+    "EquilibriumEvent",
+    "locate_hopf",
+    "HopfPoint",
+    "locate_fold",
+    "FoldPoint",
+    "cycles_from_hopf",
+    "cycle_from_hopf",
+    "hopf_cycle_guess",
 ]
