@@ -203,7 +203,8 @@ def _load_kind(path, kind: str, command: str):
 
     prob = load_problem(path)
     if prob.kind != kind:
-        cmd = {"orbit": "orbit", "optimize": "optimize", "sweep": "sweep"}.get(prob.kind, prob.kind)
+        cmd = {"orbit": "orbit", "optimize": "optimize", "sweep": "sweep",
+               "equilibrium": "continue"}.get(prob.kind, prob.kind)
         raise FlycasError(f"{prob.source}: kind = {prob.kind!r}; `flycas {command}` needs kind = {kind!r} "
                           f"(use `flycas {cmd}` for this file)")
     return prob
@@ -459,7 +460,10 @@ def _cmd_continue(args) -> int:
     import dataclasses
 
     from .branches import run_continuation
+    from .problems import load_problem
 
+    if load_problem(args.problem).kind == "equilibrium":
+        return _cmd_continue_equilibrium(args)
     prob = _load_kind(args.problem, "continue", "continue")
     overrides = parse_set(args.set)
     prob = prob.with_overrides(overrides)
@@ -501,6 +505,54 @@ def _cmd_continue(args) -> int:
     else:
         print(_continue_summary(prob, res, args.out))
     return EXIT_OK if res.success else EXIT_FAILED
+
+
+def _cmd_continue_equilibrium(args) -> int:
+    """``flycas continue`` on a problem of kind 'equilibrium' (:mod:`flycas.equilibrium_problems`)."""
+    from .equilibrium_problems import run_equilibrium_problem
+    from .io import write_json_atomic
+    from .problems import load_problem
+
+    prob = load_problem(args.problem)
+    if args.n_span is not None:
+        raise FlycasError(f"--n-span applies to the fly's problems; {prob.source} is of kind 'equilibrium'")
+    overrides = {}
+    for item in args.set or []:
+        name, eq_sign, text = item.partition("=")
+        try:
+            if not eq_sign:
+                raise ValueError
+            overrides[name.strip()] = float(text)
+        except ValueError:
+            raise FlycasError(f"--set {item!r}: expected name=number, e.g. --set {prob.ode.param_names[0]}=1.5") \
+                from None
+    prob = prob.with_overrides(overrides)
+    if args.out:
+        _check_out(args.out, (".json",), force=args.force)
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(unit="pt", desc="continue", file=sys.stderr)
+    name = prob.continuation["parameter"]
+
+    def progress(stage, rec):
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{stage} {name} = {rec.params[name]:.6g}")
+
+    try:
+        study = run_equilibrium_problem(prob, backend=args.backend, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.out:
+        write_json_atomic(args.out, study.to_dict())
+    if args.json:
+        _print_json(study.to_dict())
+    else:
+        print(study.summary() + (f"\n  written to {args.out}" if args.out else ""))
+    return EXIT_OK if study.success else EXIT_FAILED
 
 
 def _continue_summary(prob, res, out) -> str:
@@ -746,9 +798,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _sub(sub, "continue", "pseudo-arclength continuation of periodic orbits and their bifurcations",
              "PROBLEM has kind 'continue' (shipped: continue_h, the branch over the hinge height at 70 deg; "
-             "stability_boundary, the Neimark-Sacker curve over the stroke amplitude).", [common, _model_args(), js])
+             "stability_boundary, the Neimark-Sacker curve over the stroke amplitude), or kind 'equilibrium': any "
+             "ODE's equilibria, their folds and Hopf points, and the cycles born there (shipped: brusselator, "
+             "brusselator_fd; --out FILE.json).", [common, _model_args(), js])
     p.add_argument("problem", help="problem file or name, e.g. continue_h")
-    p.add_argument("--out", default=None, metavar="FILE.nc", help="CF netCDF results file")
+    p.add_argument("--out", default=None, metavar="FILE.nc",
+                   help="CF netCDF results file (kind 'equilibrium': a JSON file)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_continue)

@@ -8,6 +8,7 @@ nearest valid key for a typo).
 Layout (every section optional except where a ``kind`` needs it)::
 
     kind = "orbit"                      # what the file describes: "orbit", "optimize", "sweep" or "continue"
+                                        # ("equilibrium": a study of any ODE, flycas.equilibrium_problems)
     description = "..."
 
     [params]                            # any parameter by its user-facing name (see `flycas params`)
@@ -101,7 +102,7 @@ from .control.controller import CONTROLLER_PARAMETERS, CONTROLLER_SPECS, Control
 
 __all__ = ["Problem", "load_problem", "parse_problem", "SCHEMA", "find_problem", "shipped_problems"]
 
-KINDS = ("orbit", "optimize", "sweep", "continue")
+KINDS = ("orbit", "optimize", "sweep", "continue", "equilibrium")
 
 
 @dataclass(frozen=True)
@@ -476,7 +477,12 @@ def _validate_section(where: str, section: str, table: Mapping[str, Any]) -> dic
 
 
 def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
-    """Validate a parsed TOML document and build a :class:`Problem` (raises FlycasError naming the key)."""
+    """Validate a parsed TOML document and build a :class:`Problem` (raises FlycasError naming the key); a document
+    of kind 'equilibrium' (any ODE, not the fly) gives an :class:`~flycas.equilibrium_problems.EquilibriumProblem`."""
+    if doc.get("kind") == "equilibrium":
+        from .equilibrium_problems import parse_equilibrium_problem
+
+        return parse_equilibrium_problem(doc, source)
     sections = set(SCHEMA) - {""} | {"params"}
     top = {k: v for k, v in doc.items() if not isinstance(v, dict)}
     for name, value in doc.items():

@@ -36,7 +36,7 @@ from .equilibrium_forms import check_autonomous, forms
 from .ode import PeriodicODE
 
 __all__ = ["Equilibrium", "solve_equilibrium", "spectrum", "scaled_residual", "complex_to_json",
-           "complex_from_json", "state_vector", "EQUILIBRIUM_TOL"]
+           "complex_from_json", "number", "state_vector", "EQUILIBRIUM_TOL"]
 
 EQUILIBRIUM_TOL = 1e-12
 """Default bound on the measured scaled residual max_i |f_i| / s_i of an accepted equilibrium."""
@@ -50,6 +50,11 @@ def complex_to_json(z) -> dict:
 
 def complex_from_json(d) -> np.ndarray:
     return np.asarray(d["re"], dtype=float) + 1j * np.asarray(d["im"], dtype=float)
+
+
+def number(v) -> float:
+    """float(v), with None (a non-finite number written as JSON null) read as nan."""
+    return float("nan") if v is None else float(v)
 
 
 def spectrum(J) -> tuple[np.ndarray, np.ndarray]:
@@ -177,7 +182,7 @@ class Equilibrium:
         n = len(d["x"])
         return cls(success=bool(d["success"]), status=d["status"], message=d["message"],
                    x=np.asarray(d["x"], dtype=float), params={k: float(v) for k, v in d["params"].items()},
-                   residual=float(d["residual"]), tol=float(d["tol"]),
+                   residual=number(d["residual"]), tol=float(d["tol"]),
                    eigenvalues=complex_from_json(d["eigenvalues"]).reshape(n),
                    eigenvectors=complex_from_json(d["eigenvectors"]).reshape(n, n),
                    jacobian=np.asarray(d["jacobian"], dtype=float).reshape(n, n),

@@ -55,7 +55,7 @@ import numpy as np
 
 from ..errors import FlycasError
 from .continuation import ContinuationOptions
-from .equilibrium import Equilibrium, analysed, scaled_residual, spectrum
+from .equilibrium import Equilibrium, analysed, number, scaled_residual
 from .equilibrium_fold import FoldPoint, locate_fold
 from .equilibrium_forms import check_autonomous, forms
 from .hopf import HopfPoint, bialternate_test, check_parameter, critical_pair, locate_hopf
@@ -135,12 +135,12 @@ class EquilibriumEvent:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "EquilibriumEvent":
-        return cls(kind=d["kind"], status=d["status"], parameter=d["parameter"], value=float(d["value"]),
-                   estimate=float(d["estimate"]), bracket=tuple(float(v) for v in d["bracket"]),
+        return cls(kind=d["kind"], status=d["status"], parameter=d["parameter"], value=number(d["value"]),
+                   estimate=number(d["estimate"]), bracket=tuple(float(v) for v in d["bracket"]),
                    index=int(d["index"]), counts=tuple(tuple(int(v) for v in c) for c in d["counts"]),
                    message=d.get("message", ""), reason=d.get("reason", ""), error_estimate=d.get("error_estimate"),
                    x=None if d.get("x") is None else np.asarray(d["x"], dtype=float),
-                   omega=float(d.get("omega", float("nan"))), point=_point_from_dict(d["kind"], d.get("point")))
+                   omega=number(d.get("omega")), point=_point_from_dict(d["kind"], d.get("point")))
 
 
 @dataclass

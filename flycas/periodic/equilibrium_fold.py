@@ -29,7 +29,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from .equilibrium import (EQUILIBRIUM_TOL, check_iterations, check_tol, complex_from_json, complex_to_json,
+from .equilibrium import (EQUILIBRIUM_TOL, check_iterations, check_tol, complex_from_json, complex_to_json, number,
                           scaled_residual, spectrum, state_vector)
 from .equilibrium_forms import check_autonomous, forms
 from .hopf import check_parameter, left_null_vector
@@ -93,10 +93,10 @@ class FoldPoint:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "FoldPoint":
         return cls(success=bool(d["success"]), status=d["status"], message=d["message"], parameter=d["parameter"],
-                   value=float(d["value"]), params={k: float(v) for k, v in d["params"].items()},
+                   value=number(d["value"]), params={k: float(v) for k, v in d["params"].items()},
                    x=np.asarray(d["x"], dtype=float), q=np.asarray(d["q"], dtype=float),
-                   p=np.asarray(d["p"], dtype=float), a=float(d["a"]), b=float(d["b"]),
-                   eigenvalues=complex_from_json(d["eigenvalues"]), residual=float(d["residual"]),
+                   p=np.asarray(d["p"], dtype=float), a=number(d["a"]), b=number(d["b"]),
+                   eigenvalues=complex_from_json(d["eigenvalues"]), residual=number(d["residual"]),
                    tol=float(d["tol"]), iterations=int(d["iterations"]), solve_time_s=float(d["solve_time_s"]),
                    state_names=tuple(d["state_names"]), param_names=tuple(d["param_names"]),
                    ode_digest=d["ode_digest"], error_estimate=d.get("error_estimate"))

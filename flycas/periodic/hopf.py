@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import FlycasError
-from .equilibrium import (EQUILIBRIUM_TOL, check_iterations, check_tol, complex_from_json, complex_to_json,
+from .equilibrium import (EQUILIBRIUM_TOL, check_iterations, check_tol, complex_from_json, complex_to_json, number,
                           scaled_residual, spectrum, state_vector)
 from .equilibrium_forms import check_autonomous, forms
 from .ode import PeriodicODE
@@ -214,13 +214,13 @@ class HopfPoint:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "HopfPoint":
         return cls(success=bool(d["success"]), status=d["status"], message=d["message"], parameter=d["parameter"],
-                   value=float(d["value"]), params={k: float(v) for k, v in d["params"].items()},
-                   x=np.asarray(d["x"], dtype=float), omega=float(d["omega"]), q=complex_from_json(d["q"]),
-                   p=complex_from_json(d["p"]), c1=complex(complex_from_json(d["c1"])), l1=float(d["l1"]),
-                   criticality=d["criticality"], alpha_prime=float(d["alpha_prime"]),
-                   omega_prime=float(d["omega_prime"]), h20=complex_from_json(d["h20"]),
+                   value=number(d["value"]), params={k: float(v) for k, v in d["params"].items()},
+                   x=np.asarray(d["x"], dtype=float), omega=number(d["omega"]), q=complex_from_json(d["q"]),
+                   p=complex_from_json(d["p"]), c1=complex(complex_from_json(d["c1"])), l1=number(d["l1"]),
+                   criticality=d["criticality"], alpha_prime=number(d["alpha_prime"]),
+                   omega_prime=number(d["omega_prime"]), h20=complex_from_json(d["h20"]),
                    h11=np.asarray(d["h11"], dtype=float), eigenvalues=complex_from_json(d["eigenvalues"]),
-                   residual=float(d["residual"]), tol=float(d["tol"]), iterations=int(d["iterations"]),
+                   residual=number(d["residual"]), tol=float(d["tol"]), iterations=int(d["iterations"]),
                    solve_time_s=float(d["solve_time_s"]), state_names=tuple(d["state_names"]),
                    param_names=tuple(d["param_names"]), ode_digest=d["ode_digest"],
                    error_estimate=d.get("error_estimate"))
