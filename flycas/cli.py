@@ -460,10 +460,7 @@ def _cmd_continue(args) -> int:
     import dataclasses
 
     from .branches import run_continuation
-    from .problems import load_problem
 
-    if load_problem(args.problem).kind == "equilibrium":
-        return _cmd_continue_equilibrium(args)
     prob = _load_kind(args.problem, "continue", "continue")
     overrides = parse_set(args.set)
     prob = prob.with_overrides(overrides)
@@ -507,6 +504,15 @@ def _cmd_continue(args) -> int:
     return EXIT_OK if res.success else EXIT_FAILED
 
 
+def _cmd_continue_any(args) -> int:
+    """``flycas continue``: a problem of kind 'equilibrium' (any ODE) here, the fly's in :func:`_cmd_continue`."""
+    from .problems import load_problem
+
+    if load_problem(args.problem).kind == "equilibrium":
+        return _cmd_continue_equilibrium(args)
+    return _cmd_continue(args)
+
+
 def _cmd_continue_equilibrium(args) -> int:
     """``flycas continue`` on a problem of kind 'equilibrium' (:mod:`flycas.equilibrium_problems`)."""
     from .equilibrium_problems import run_equilibrium_problem
@@ -527,6 +533,7 @@ def _cmd_continue_equilibrium(args) -> int:
             raise FlycasError(f"--set {item!r}: expected name=number, e.g. --set {prob.ode.param_names[0]}=1.5") \
                 from None
     prob = prob.with_overrides(overrides)
+    prob = prob.with_continuation(parameter=getattr(args, "parameter", None), stop=getattr(args, "stop", None))
     if args.out:
         _check_out(args.out, (".json",), force=args.force)
     bar = None
@@ -798,15 +805,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _sub(sub, "continue", "pseudo-arclength continuation of periodic orbits and their bifurcations",
              "PROBLEM has kind 'continue' (shipped: continue_h, the branch over the hinge height at 70 deg; "
-             "stability_boundary, the Neimark-Sacker curve over the stroke amplitude), or kind 'equilibrium': any "
-             "ODE's equilibria, their folds and Hopf points, and the cycles born there (shipped: brusselator, "
-             "brusselator_fd; --out FILE.json).", [common, _model_args(), js])
+             "stability_boundary, the Neimark-Sacker curve over the stroke amplitude).", [common, _model_args(), js])
     p.add_argument("problem", help="problem file or name, e.g. continue_h")
-    p.add_argument("--out", default=None, metavar="FILE.nc",
-                   help="CF netCDF results file (kind 'equilibrium': a JSON file)")
+    p.add_argument("--out", default=None, metavar="FILE.nc", help="CF netCDF results file")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_continue)
+    p.description += ("\n\nPROBLEM may also have kind 'equilibrium': any ODE's equilibria continued in a parameter, "
+                      "their folds and Hopf points located (with the first Lyapunov coefficient), and the cycles born "
+                      "at the Hopf points (shipped: brusselator, brusselator_fd); --out is then a JSON file.")
+    p.set_defaults(func=_cmd_continue_any)
 
     p = _sub(sub, "plot", "draw a figure (2d, 2e, 3a, 3b) from a sweep results file",
              "RESULTS is a netCDF file written by `flycas sweep` over any one or two parameters.", [common])

@@ -276,6 +276,28 @@ class EquilibriumProblem:
         new = dict(self.params, **{k: float(v) for k, v in overrides.items()})
         return replace(self, params=new)
 
+    def with_continuation(self, parameter: str | None = None, stop: float | None = None) -> "EquilibriumProblem":
+        """A copy continued in another ``parameter`` and/or to another ``stop`` (``flycas continue --parameter
+        --stop``); None keeps the file's."""
+        if parameter is None and stop is None:
+            return self
+        co = dict(self.continuation)
+        if parameter is not None:
+            if parameter not in self.ode.param_names:
+                close = difflib.get_close_matches(parameter, self.ode.param_names, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise FlycasError(f"--parameter {parameter}: not a parameter of {self.source}{hint} (parameters: "
+                                  f"{', '.join(self.ode.param_names)})")
+            if parameter != co["parameter"]:
+                co = {k: v for k, v in co.items() if k not in ("stop", "bounds", "user_values", "direction")}
+            co["parameter"] = parameter
+        if stop is not None:
+            if stop == self.params[co["parameter"]]:
+                raise FlycasError(f"--stop {stop:g}: the branch starts there ({co['parameter']} = {stop:g})")
+            co["stop"] = float(stop)
+            co.pop("direction", None)
+        return replace(self, continuation=co)
+
     def options(self, section: dict):
         from .periodic import ContinuationOptions
 

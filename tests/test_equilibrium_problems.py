@@ -93,6 +93,17 @@ def test_a_function_ode_and_the_kind_dispatch():
         parse_problem(dict(doc, ode={"function": "flycas.periodic.examples:nothing"}), "f.toml")
 
 
+def test_another_parameter_and_stop_for_the_command_line():
+    prob = parse_equilibrium_problem(_with(continuation__user_values=[2.0]), "p.toml")
+    moved = prob.with_continuation(parameter="a", stop=0.5)
+    assert moved.continuation == {"parameter": "a", "stop": 0.5}     # the old parameter's values do not carry over
+    assert prob.with_continuation(stop=2.5).continuation["user_values"] == [2.0]
+    with pytest.raises(FlycasError, match="did you mean 'a'"):
+        prob.with_continuation(parameter="aa")
+    with pytest.raises(FlycasError, match="starts there"):
+        prob.with_continuation(stop=1.5)
+
+
 def test_the_shipped_brusselator_study_locates_the_hopf_point_and_its_cycles():
     prob = load_problem("brusselator")
     eq = solve_equilibrium(prob.ode, prob.params, prob.guess)
