@@ -20,7 +20,7 @@ from scipy.optimize import root
 from flycas.errors import FlycasError
 from flycas.periodic import (Collocation, ContinuationOptions, Equilibrium, EquilibriumBranch, HopfPoint,
                              PeriodicODE, continue_equilibria, cycle_from_hopf, cycles_from_hopf, locate_fold,
-                             locate_hopf, solve_equilibrium, solve_periodic)
+                             locate_hopf, locate_hopf_from_orbit, solve_equilibrium, solve_periodic)
 from flycas.periodic.examples import brusselator, brusselator_fd, brusselator_fd_hopf, lorenz
 from flycas.periodic.hopf import bialternate, bialternate_test, lyapunov_coefficient
 
@@ -251,6 +251,9 @@ def test_brusselator_supercritical_hopf_and_the_cycle_branch_from_it():
     assert abs(last.period - T) <= 1e-8 * T, (last.period, T)
     with pytest.raises(FlycasError, match="exist above"):
         cycles_from_hopf(ode, hp, stop=1.5)
+    # the orbit branch's zero-amplitude end: the Hopf point again, from the first (smallest) cycle alone
+    again = locate_hopf_from_orbit(ode, cycles.points[0], "b")
+    assert again.success and abs(again.value - hp.value) <= 1e-12 and again.omega == pytest.approx(1.0, rel=1e-12)
 
 
 # --- a 16-state system: AUTO's finite-difference Brusselator -------------------------------------------------

@@ -367,6 +367,25 @@ class SchemaDirective(SphinxDirective):
         return _parse(self, lines)
 
 
+class EquilibriumSchemaDirective(SphinxDirective):
+    """The schema of problem files of kind 'equilibrium' (:data:`flycas.equilibrium_problems.SCHEMA`)."""
+
+    def run(self):
+        from flycas.equilibrium_problems import SCHEMA
+
+        lines = []
+        for section, keys in SCHEMA.items():
+            title = "top level (kind = \"equilibrium\")" if section == "" else f"[{section}] (kind = \"equilibrium\")"
+            lines += [title, "~" * len(title), ""]
+            rows = [[_literal(name), _type_text(key.type), "yes" if key.required else "", _rst_text(expected(key)),
+                     _rst_text(key.doc)] for name, key in keys.items()]
+            lines += _table(["key", "type", "required", "accepts", "description"], rows, [18, 10, 8, 30, 34])
+        lines += ["[params] (kind = \"equilibrium\")", "~" * 32, "",
+                  "Every parameter of the ODE by its name, a number (with ``[ode] rhs`` the parameters are exactly "
+                  "those named here; with ``[ode] function`` those the function's ODE has, defaults allowed).", ""]
+        return _parse(self, lines)
+
+
 # --- flycas-sweep-variables ----------------------------------------------------------------------------------------
 class SweepVariablesDirective(SphinxDirective):
     """The variables of a sweep results file."""
@@ -584,6 +603,7 @@ def setup(app):
     app.add_directive("flycas-api", ApiDirective)
     app.add_directive("flycas-modules", ModulesDirective)
     app.add_directive("flycas-schema", SchemaDirective)
+    app.add_directive("flycas-equilibrium-schema", EquilibriumSchemaDirective)
     app.add_directive("flycas-sweep-variables", SweepVariablesDirective)
     app.add_directive("flycas-orbit-keys", OrbitKeysDirective)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

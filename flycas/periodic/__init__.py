@@ -62,7 +62,7 @@ from .variational import eigen_ode, jordan_ode
 from .equilibrium import Equilibrium, solve_equilibrium
 from .equilibrium_continuation import EquilibriumBranch, EquilibriumEvent, continue_equilibria
 from .equilibrium_fold import FoldPoint, locate_fold
-from .hopf import HopfPoint, locate_hopf
+from .hopf import HopfPoint, locate_hopf, locate_hopf_from_orbit
 from .hopf_cycles import cycle_from_hopf, cycles_from_hopf, hopf_cycle_guess
 
 __all__ = [
@@ -102,6 +102,7 @@ __all__ = [
     "EquilibriumBranch",
     "EquilibriumEvent",
     "locate_hopf",
+    "locate_hopf_from_orbit",
     "HopfPoint",
     "locate_fold",
     "FoldPoint",

@@ -52,7 +52,7 @@ from .equilibrium import (EQUILIBRIUM_TOL, check_iterations, check_tol, complex_
 from .equilibrium_forms import check_autonomous, forms
 from .ode import PeriodicODE
 
-__all__ = ["HopfPoint", "locate_hopf", "hopf_point_from", "lyapunov_coefficient", "bialternate",
+__all__ = ["HopfPoint", "locate_hopf", "locate_hopf_from_orbit", "hopf_guess_from_orbit", "hopf_point_from", "lyapunov_coefficient", "bialternate",
            "bialternate_test", "critical_pair", "left_null_vector", "check_parameter", "DEGENERATE_L1"]
 
 DEGENERATE_L1 = 1e-8
@@ -443,3 +443,28 @@ def locate_hopf(ode: PeriodicODE, params, parameter: str, x_guess, omega_guess: 
                          iterations=iters, solve_time_s=elapsed)
     hp.message += f"; first Lyapunov coefficient {hp.l1:.6g} ({hp.criticality})"
     return hp
+
+
+def hopf_guess_from_orbit(sol) -> tuple[np.ndarray, float, np.ndarray]:
+    """(x_mean, omega, q) of a small periodic orbit near a Hopf point, the guess of :func:`locate_hopf`: the orbit's
+    mean, 2 pi / T, and its first Fourier coefficient sum_k w_k (x(tau_k) - x_mean) e^{-2 pi i tau_k} (x(t) =
+    x* + 2 Re(z e^{i omega t} q) + O(|z|^2) near the Hopf point, so that coefficient is z q), by the
+    transcription's quadrature (``sol.quadrature_samples()`` of a :class:`~flycas.periodic.PeriodicSolution`)."""
+    tau, X, w = sol.quadrature_samples()
+    X = np.asarray(X, dtype=float)
+    w = np.asarray(w, dtype=float)
+    xm = w @ X
+    c = (w * np.exp(-2j * np.pi * np.asarray(tau))) @ (X - xm)
+    return xm, 2 * math.pi / float(sol.period), c
+
+
+def locate_hopf_from_orbit(ode: PeriodicODE, sol, parameter: str, *, tol: float = EQUILIBRIUM_TOL,
+                           max_iter: int = 30) -> HopfPoint:
+    """Locate the Hopf point where a branch of small periodic orbits ends (their amplitude -> 0): Newton on the
+    defining system (:func:`locate_hopf`) from :func:`hopf_guess_from_orbit` of the orbit ``sol`` at its parameters.
+    The orbit continuation calls this at a zero-amplitude end instead of reporting the last orbit."""
+    xm, om, q = hopf_guess_from_orbit(sol)
+    if not np.any(q):
+        q = None
+    return locate_hopf(ode, dict(sol.params), parameter, xm, omega_guess=om, q_guess=q, tol=tol,
+                       max_iter=max_iter)
