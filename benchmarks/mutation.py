@@ -41,6 +41,7 @@ class Mutant:
 
 T_ORBIT = "tests/test_orbit.py"
 T_PER = "tests/test_periodic.py"
+T_EQ = "tests/test_equilibria.py"
 
 MUTANTS = [
     # --- reported quantities of an orbit ------------------------------------------------------------------
@@ -216,6 +217,59 @@ MUTANTS = [
     Mutant("per-beat mean speed from the wrong position", "flycas/simulate.py",
            "        return self._per_beat_mean(2)\n", "        return self._per_beat_mean(1)\n",
            ("tests/test_simulate.py::test_per_beat_mean_speeds_and_pitch_of_a_simulation",)),
+    # --- equilibria, Hopf points, folds and the cycles born at Hopf points (issue 26) --------------------------
+    Mutant("l1 without the factor 2 on B(q, h11)", "flycas/periodic/hopf.py",
+           "2 * (w @ fm.B_complex(x, p, q, h11))", "(w @ fm.B_complex(x, p, q, h11))",
+           (f"{T_EQ}::test_brusselator_first_lyapunov_coefficient_against_the_planar_formula",)),
+    Mutant("h20 with the resolvent's sign flipped", "flycas/periodic/hopf.py",
+           "h20 = np.linalg.solve(2j * omega * np.eye(n) - A, fm.B_complex(x, p, q, q))",
+           "h20 = np.linalg.solve(A - 2j * omega * np.eye(n), fm.B_complex(x, p, q, q))",
+           (f"{T_EQ}::test_brusselator_first_lyapunov_coefficient_against_the_planar_formula",)),
+    Mutant("Hopf defining system of a real pair", "flycas/periodic/hopf.py",
+           "(Aqr + om * qi) / om_ref", "(Aqr - om * qi) / om_ref",
+           (f"{T_EQ}::test_first_lyapunov_coefficient_of_the_hopf_normal_form",)),
+    Mutant("transversality without the equilibrium's drift", "flycas/periodic/hopf.py",
+           "dAq = fm.Jp_complex(x, p, q, e) + fm.B_complex(x, p, q, x_lam)", "dAq = fm.Jp_complex(x, p, q, e)",
+           (f"{T_EQ}::test_first_lyapunov_coefficient_from_the_amplitudes_of_computed_cycles",)),
+    Mutant("a real pair +-kappa taken for a Hopf pair", "flycas/periodic/hopf.py",
+           "if prod > 0 and a.imag != 0:", "if prod != 0:", (f"{T_EQ}::test_a_neutral_saddle_is_not_a_hopf_point",)),
+    Mutant("bialternate product with a sign flipped", "flycas/periodic/hopf.py",
+           "out[i, j] = -A[p, s]", "out[i, j] = A[p, s]",
+           (f"{T_EQ}::test_bialternate_determinant_is_the_product_of_eigenvalue_sums",)),
+    Mutant("every eigenvalue in the right half plane counted as real", "flycas/periodic/equilibrium.py",
+           "return int(np.sum(pos & (lam.imag == 0))), int(np.sum(pos & (lam.imag != 0)))",
+           "return int(np.sum(pos)), 0",
+           (f"{T_EQ}::test_lorenz_nontrivial_equilibria_lose_stability_at_the_subcritical_hopf_point",)),
+    Mutant("equilibrium accepted on the solver's word", "flycas/periodic/equilibrium.py",
+           "    elif residual > tol:\n", "    elif False:\n",
+           (f"{T_EQ}::test_equilibrium_of_the_brusselator_with_its_spectrum_and_result_discipline",)),
+    Mutant("fold test on the wrong sign", "flycas/periodic/equilibrium_continuation.py",
+           "fold_change = a.t_lambda * b.t_lambda < 0", "fold_change = a.t_lambda * b.t_lambda > 0",
+           (f"{T_EQ}::test_folds_of_equilibria_located_with_the_branch_passing_through_them",)),
+    Mutant("tangent bordered by the parameter, not by the previous tangent", "flycas/periodic/equilibrium_continuation.py",
+           "M = np.vstack([J, border[None, :]])", "M = np.vstack([J, np.eye(self.n + 1)[-1:]])",
+           (f"{T_EQ}::test_folds_of_equilibria_located_with_the_branch_passing_through_them",)),
+    Mutant("two events in one step accepted as one", "flycas/periodic/equilibrium_continuation.py",
+           '    return None, f"{counts}: more than one crossing in one step"', "    return None, \"\"",
+           (f"{T_EQ}::test_two_events_in_one_step_are_separated_or_kept_unlocated",)),
+    Mutant("fold's normal-form coefficient a without the 1/2", "flycas/periodic/equilibrium_fold.py",
+           "a = 0.5 * float(w @ np.asarray(fm.B(x, p, q, q), dtype=float).ravel())",
+           "a = float(w @ np.asarray(fm.B(x, p, q, q), dtype=float).ravel())",
+           (f"{T_EQ}::test_saddle_node_normal_form",)),
+    Mutant("first cycle on the side without cycles", "flycas/periodic/hopf_cycles.py",
+           "dlam = -hopf.c1.real * z * z / hopf.alpha_prime", "dlam = hopf.c1.real * z * z / hopf.alpha_prime",
+           (f"{T_EQ}::test_brusselator_supercritical_hopf_and_the_cycle_branch_from_it",)),
+    Mutant("first cycle ten times the requested amplitude", "flycas/periodic/hopf_cycles.py",
+           "z = amplitude / (math.sqrt(2.0) * float(np.linalg.norm(hopf.q / s)))",
+           "z = 10 * amplitude / (math.sqrt(2.0) * float(np.linalg.norm(hopf.q / s)))",
+           (f"{T_EQ}::test_finite_difference_brusselator_hopf_point_and_branch_switching_without_a_guess",)),
+    Mutant("expressions may call any function", "flycas/ode_expressions.py",
+           "        if name not in FUNCTIONS:\n            raise bad(f\"the function {name!r}\")\n", "",
+           ("tests/test_equilibrium_problems.py::test_expressions_that_are_not_arithmetic_are_refused",)),
+    Mutant("equilibria drawn stable where they are not", "flycas/diagrams.py",
+           "return Curve(branch.parameter, \"\", qname, \"\", x, yy, branch.stable, tuple(special), None, label=\"equilibria\")",
+           "return Curve(branch.parameter, \"\", qname, \"\", x, yy, ~branch.stable, tuple(special), None, label=\"equilibria\")",
+           ("tests/test_equilibrium_diagrams.py::test_the_equilibria_change_from_solid_to_dashed_exactly_at_the_hopf_point",)),
 ]
 
 EQUIVALENT: dict[str, str] = {}

@@ -48,6 +48,8 @@ def test_expressions_build_the_same_ode_as_casadi():
 
 @pytest.mark.parametrize("rhs, needle", [
     (["__import__('os').system('true')", "0"], "not allowed"),
+    (["__import__('os')", "0"], "the function '__import__' is not allowed"),
+    (["open('/etc/passwd')", "0"], "the function 'open' is not allowed"),
     (["u.real", "0"], "not allowed"),
     (["c * u", "0"], "unknown name 'c'"),
     (["bb * u", "0"], "did you mean 'b'"),

@@ -363,11 +363,9 @@ class _Track:
         if not eq.success:
             return None
         try:
-            t = self.tangent(y, border)
+            t = self.tangent(y, border)  # border . t > 0 by construction: the orientation carries through folds
         except np.linalg.LinAlgError:
             return None
-        if float(border @ t) < 0:
-            t = -t
         return _Point(y, t, eq, sigma, iterations, _det_test(eq.eigenvalues), bialternate_test(eq.eigenvalues))
 
     def step(self, a: _Point, sigma: float):
