@@ -22,7 +22,7 @@ from flycas.periodic import (Collocation, ContinuationOptions, Equilibrium, Equi
                              PeriodicODE, continue_equilibria, cycle_from_hopf, cycles_from_hopf, locate_fold,
                              locate_hopf, locate_hopf_from_orbit, solve_equilibrium, solve_periodic)
 from flycas.periodic.examples import brusselator, brusselator_fd, brusselator_fd_hopf, lorenz
-from flycas.periodic.hopf import bialternate, bialternate_test, lyapunov_coefficient
+from flycas.periodic.hopf import bialternate, bialternate_test
 
 BACKEND = "vm"
 SIGMA, BETA = 10.0, 8.0 / 3.0

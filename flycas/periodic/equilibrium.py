@@ -36,7 +36,7 @@ from .equilibrium_forms import check_autonomous, forms
 from .ode import PeriodicODE
 
 __all__ = ["Equilibrium", "solve_equilibrium", "spectrum", "scaled_residual", "complex_to_json",
-           "complex_from_json", "number", "state_vector", "EQUILIBRIUM_TOL"]
+           "complex_from_json", "number", "state_vector", "spectrum_at", "EQUILIBRIUM_TOL"]
 
 EQUILIBRIUM_TOL = 1e-12
 """Default bound on the measured scaled residual max_i |f_i| / s_i of an accepted equilibrium."""
@@ -63,6 +63,16 @@ def spectrum(J) -> tuple[np.ndarray, np.ndarray]:
     lam, V = np.linalg.eig(np.asarray(J, dtype=float))
     order = np.lexsort((-lam.imag, -lam.real))
     return lam[order], V[:, order]
+
+
+def spectrum_at(ode: PeriodicODE, x, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(J, eigenvalues, eigenvectors) of df/dx at (x, p); NaN arrays where x or J is not finite."""
+    n = ode.ns
+    x = np.asarray(x, dtype=float)
+    J = forms(ode).jacobian(x, p) if np.all(np.isfinite(x)) and np.all(np.isfinite(p)) else np.full((n, n), np.nan)
+    if np.all(np.isfinite(J)):
+        return (J, *spectrum(J))
+    return J, np.full(n, np.nan + 0j), np.full((n, n), np.nan + 0j)
 
 
 def counts(lam) -> tuple[int, int]:
@@ -203,15 +213,7 @@ def analysed(ode: PeriodicODE, x, p, *, residual: float, tol: float, iterations:
     """The :class:`Equilibrium` record of a computed point: its spectrum and the acceptance rule (module
     docstring)."""
     x = np.asarray(x, dtype=float)
-    n = ode.ns
-    if np.all(np.isfinite(x)):
-        J = forms(ode).jacobian(x, p)
-    else:
-        J = np.full((n, n), np.nan)
-    if np.all(np.isfinite(J)):
-        lam, V = spectrum(J)
-    else:
-        lam, V = np.full(n, np.nan + 0j), np.full((n, n), np.nan + 0j)
+    J, lam, V = spectrum_at(ode, x, p)
     nr, nc = counts(lam)
     finite = bool(np.all(np.isfinite(x)) and np.isfinite(residual) and np.all(np.isfinite(lam)))
     if not finite:

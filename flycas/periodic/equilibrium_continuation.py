@@ -492,6 +492,23 @@ def _discrepancy(track: _Track, v1: float, v2: float) -> float:
     return max(abs(v1 - v2), 4 * np.finfo(float).eps * max(abs(v1), track.lam_scale))
 
 
+def _polished(kind: str, track: _Track, a: _Point, b: _Point, index: int, pt, lam_c: float) -> EquilibriumEvent:
+    """The event from the Newton solve ``pt`` (a FoldPoint or HopfPoint) of its defining system started at the
+    test function's zero lam_c: located if it converged to the same point, else unlocated with the reason."""
+    name = track.ode.param_names[track.ip]
+    what = "fold" if kind == "fold" else "Hopf point"
+    if not pt.success:
+        return _unlocated(kind, track, a, b, index, f"the {what}'s defining system failed from the test "
+                                                    f"function's zero {name} = {lam_c:.12g}: {pt.message}")
+    err = _discrepancy(track, pt.value, lam_c)
+    if err > _same_point_tol(track, lam_c):
+        return _unlocated(kind, track, a, b, index, f"the {what}'s defining system converged to {name} = "
+                                                    f"{pt.value:.12g}, away from the test function's zero {lam_c:.12g}")
+    pt.error_estimate = err
+    return _event(kind, track, a, b, index, "located", pt.value, lam_c, message=pt.message, error=err, x=pt.x,
+                  omega=getattr(pt, "omega", float("nan")), point=pt)
+
+
 def _locate(kind: str, track: _Track, a: _Point, b: _Point, index: int, tol: float) -> EquilibriumEvent:
     """Locate the event ``kind`` found between a and b (module docstring)."""
     name = track.ode.param_names[track.ip]
@@ -507,18 +524,7 @@ def _locate(kind: str, track: _Track, a: _Point, b: _Point, index: int, tol: flo
     lam_c = track.lam(c.y)
     eq = c.eq
     if kind == "fold":
-        fp = locate_fold(track.ode, eq.params, name, eq.x, tol=tol)
-        if not fp.success:
-            return _unlocated(kind, track, a, b, index, f"the fold's defining system failed from the test "
-                                                        f"function's zero {name} = {lam_c:.12g}: {fp.message}")
-        err = _discrepancy(track, fp.value, lam_c)
-        if err > _same_point_tol(track, lam_c):
-            return _unlocated(kind, track, a, b, index, f"the fold's defining system converged to {name} = "
-                                                        f"{fp.value:.12g}, away from the test function's zero "
-                                                        f"{lam_c:.12g}")
-        fp.error_estimate = err
-        return _event(kind, track, a, b, index, "located", fp.value, lam_c, message=fp.message, error=err, x=fp.x,
-                      point=fp)
+        return _polished(kind, track, a, b, index, locate_fold(track.ode, eq.params, name, eq.x, tol=tol), lam_c)
     if kind == "branch_point":
         err = lt * track.lam_scale * abs(c.t_lambda)
         return _event(kind, track, a, b, index, "located", lam_c, lam_c, error=err, x=eq.x, point=eq,
@@ -538,17 +544,7 @@ def _locate(kind: str, track: _Track, a: _Point, b: _Point, index: int, tol: flo
                                                     f"a {pair.replace('_', ' ')} pair, not on a complex pair "
                                                     "(counts and test function disagree)")
     hp = locate_hopf(track.ode, eq.params, name, eq.x, omega_guess=om, q_guess=eq.eigenvectors[:, i], tol=tol)
-    if not hp.success:
-        return _unlocated(kind, track, a, b, index, f"the Hopf defining system failed from the test function's "
-                                                    f"zero {name} = {lam_c:.12g}: {hp.message}")
-    err = _discrepancy(track, hp.value, lam_c)
-    if err > _same_point_tol(track, lam_c):
-        return _unlocated(kind, track, a, b, index, f"the Hopf defining system converged to {name} = "
-                                                    f"{hp.value:.12g}, away from the test function's zero "
-                                                    f"{lam_c:.12g}")
-    hp.error_estimate = err
-    return _event(kind, track, a, b, index, "located", hp.value, lam_c, message=hp.message, error=err, x=hp.x,
-                  omega=hp.omega, point=hp)
+    return _polished(kind, track, a, b, index, hp, lam_c)
 
 
 # --- the loop ---------------------------------------------------------------------------------------------------

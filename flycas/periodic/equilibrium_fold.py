@@ -30,7 +30,7 @@ import casadi as ca
 import numpy as np
 
 from .equilibrium import (EQUILIBRIUM_TOL, check_iterations, check_tol, complex_from_json, complex_to_json, number,
-                          scaled_residual, spectrum, state_vector)
+                          scaled_residual, spectrum, spectrum_at, state_vector)
 from .equilibrium_forms import check_autonomous, forms
 from .hopf import check_parameter, left_null_vector
 from .ode import PeriodicODE
@@ -177,11 +177,7 @@ def locate_fold(ode: PeriodicODE, params, parameter: str, x_guess, *, v_guess=No
 
     def failed(status, message, x, p, res=math.inf, iters=0):
         nan = np.full(n, np.nan)
-        lam = np.full(n, np.nan + 0j)
-        if np.all(np.isfinite(x)):
-            J = fm.jacobian(x, p)
-            if np.all(np.isfinite(J)):
-                lam, _ = spectrum(J)
+        lam = spectrum_at(ode, x, p)[1]
         return FoldPoint(success=False, status=status, message=message, parameter=parameter, value=float(p[ip]),
                          params=ode.param_dict(p), x=np.asarray(x, dtype=float), q=nan, p=nan, a=float("nan"),
                          b=float("nan"), eigenvalues=lam, residual=float(res), tol=tol, iterations=iters,

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import FlycasError
 from .equilibrium import (EQUILIBRIUM_TOL, check_iterations, check_tol, complex_from_json, complex_to_json, number,
-                          scaled_residual, spectrum, state_vector)
+                          scaled_residual, spectrum, spectrum_at, state_vector)
 from .equilibrium_forms import check_autonomous, forms
 from .ode import PeriodicODE
 
@@ -324,11 +324,7 @@ def _hopf_newton(ode: PeriodicODE, ip: int, tol: float, max_iter: int) -> ca.Fun
 def _failed(ode, parameter, x, p, status, message, tol, residual=math.inf, iterations=0, elapsed=0.0) -> HopfPoint:
     n = ode.ns
     nan_c = np.full(n, np.nan + 0j)
-    lam = np.full(n, np.nan + 0j)
-    if np.all(np.isfinite(x)) and np.all(np.isfinite(p)):
-        J = forms(ode).jacobian(x, p)
-        if np.all(np.isfinite(J)):
-            lam, _ = spectrum(J)
+    lam = spectrum_at(ode, x, p)[1]
     ip = ode.param_names.index(parameter)
     return HopfPoint(success=False, status=status, message=message, parameter=parameter, value=float(p[ip]),
                      params=ode.param_dict(p), x=np.asarray(x, dtype=float), omega=float("nan"), q=nan_c, p=nan_c,
