@@ -811,6 +811,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite an existing --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_continue)
+    # problems of kind 'equilibrium' (any ODE) dispatch to their own command; kept below the fly's lines above
     p.description += ("\n\nPROBLEM may also have kind 'equilibrium': any ODE's equilibria continued in a parameter, "
                       "their folds and Hopf points located (with the first Lyapunov coefficient), and the cycles born "
                       "at the Hopf points (shipped: brusselator, brusselator_fd); --out is then a JSON file.")

@@ -435,6 +435,7 @@ def run_equilibrium_problem(prob: EquilibriumProblem, *, backend: str | None = N
     ``progress(stage, record)`` is called per accepted point ('branch' with an Equilibrium, 'cycles' with a
     PeriodicSolution).  Solver failures are results (``success=False``), never exceptions."""
     from .periodic import Collocation, continue_equilibria, cycles_from_hopf, solve_equilibrium
+    from .periodic.hopf_cycles import side
 
     t0 = time.perf_counter()
     times = {}
@@ -474,8 +475,6 @@ def run_equilibrium_problem(prob: EquilibriumProblem, *, backend: str | None = N
                 notes.append(f"Hopf point {i} is degenerate (l1 = {hp.l1:.3g}): no cycles started")
                 continue
             stop = cy.get("stop")
-            from .periodic.hopf_cycles import side
-
             if stop is not None and (stop - hp.value) * side(hp) <= 0:
                 notes.append(f"Hopf point {i} ({hp.criticality}): [cycles] stop = {stop:g} lies on the side without "
                              "cycles")
@@ -483,7 +482,8 @@ def run_equilibrium_problem(prob: EquilibriumProblem, *, backend: str | None = N
             b = cycles_from_hopf(prob.ode, hp, stop=stop, max_steps=cy.get("max_steps", 100),
                                  amplitude=cy.get("amplitude", 0.02), transcription=tr, backend=backend,
                                  options=prob.options(cy), user_values=cy.get("user_values"),
-                                 callback=None if progress is None else (lambda s: progress("cycles", s)))
+                                 callback=None if progress is None else
+                                 (lambda pt: progress("cycles", getattr(pt, "solution", pt))))
             cycles.append((i, b))
     times["cycles"] = time.perf_counter() - t2
     times["total"] = time.perf_counter() - t0

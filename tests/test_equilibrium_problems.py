@@ -110,8 +110,10 @@ def test_the_shipped_brusselator_study_locates_the_hopf_point_and_its_cycles():
     prob = load_problem("brusselator")
     eq = solve_equilibrium(prob.ode, prob.params, prob.guess)
     assert eq.success
-    study = run_equilibrium_problem(prob, backend="vm")
+    seen = []
+    study = run_equilibrium_problem(prob, backend="vm", progress=lambda stage, rec: seen.append((stage, rec.params["b"])))
     assert study.success, study.message
+    assert {s for s, _ in seen} == {"branch", "cycles"} and seen[-1] == ("cycles", 3.0)
     (hp,) = study.branch.hopf_points
     assert abs(hp.value - 2.0) <= 1e-10 and hp.criticality == "supercritical"
     ((i, cycles),) = study.cycles

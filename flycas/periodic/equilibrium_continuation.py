@@ -84,7 +84,8 @@ class EquilibriumEvent:
 
     Attributes
     ----------
-    kind : 'fold', 'hopf', 'branch_point' or 'neutral_saddle'
+    kind : 'fold', 'hopf', 'branch_point' or 'neutral_saddle'; 'unknown' for an unlocated change of the counts that
+        the test functions could not tell apart at the minimum step
     status : 'located' or 'unlocated';  reason : why it could not be located ('' if located);  message
     parameter : the continued parameter;  value : its value at the event (nan if unlocated)
     estimate : the zero of the test function (Brent), or the bracket's midpoint if there is none
@@ -388,8 +389,9 @@ class _Track:
         if out is None:
             return None
         pt = self.point(out[0], a.t, out[1], float(a.t @ (out[0] - a.y)))
-        if pt is not None:
-            pt.y[-1] = value / self.lam_scale  # exact, as solved
+        if pt is not None:  # exact, as solved (the hyperplane is linear: Newton meets it to the last bit)
+            pt.y[-1] = value / self.lam_scale
+            pt.eq.params[self.ode.param_names[self.ip]] = float(value)
         return pt
 
 
