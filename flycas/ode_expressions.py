@@ -1,7 +1,7 @@
 """An autonomous ODE from expression strings: :func:`ode_from_expressions` (the ``[ode] rhs`` of problem files).
 
 Each right-hand side is a Python-syntax arithmetic expression in the state and parameter names, parsed by
-:mod:`ast` and translated node by node into a CasADi SX graph -- never evaluated by Python, so a problem file
+Python's ``ast`` and translated node by node into a CasADi SX graph -- never evaluated by Python, so a problem file
 cannot run code through it.  Allowed: numbers; the names of states and parameters; the constants ``pi`` and ``e``;
 ``+ - * /``, powers ``**`` or ``^``, unary minus; and the functions ``sin cos tan asin acos atan atan2 sinh cosh
 tanh exp log log10 sqrt abs min max``.  Anything else is a :class:`~flycas.errors.FlycasError` naming the

@@ -376,11 +376,11 @@ class EquilibriumSchemaDirective(SphinxDirective):
         lines = []
         for section, keys in SCHEMA.items():
             title = "top level (kind = \"equilibrium\")" if section == "" else f"[{section}] (kind = \"equilibrium\")"
-            lines += [title, "~" * len(title), ""]
+            lines += [title, "^" * len(title), ""]  # under the page's section of kind 'equilibrium' ('~')
             rows = [[_literal(name), _type_text(key.type), "yes" if key.required else "", _rst_text(expected(key)),
                      _rst_text(key.doc)] for name, key in keys.items()]
             lines += _table(["key", "type", "required", "accepts", "description"], rows, [18, 10, 8, 30, 34])
-        lines += ["[params] (kind = \"equilibrium\")", "~" * 32, "",
+        lines += ["[params] (kind = \"equilibrium\")", "^" * 32, "",
                   "Every parameter of the ODE by its name, a number (with ``[ode] rhs`` the parameters are exactly "
                   "those named here; with ``[ode] function`` those the function's ODE has, defaults allowed).", ""]
         return _parse(self, lines)

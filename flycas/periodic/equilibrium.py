@@ -1,6 +1,6 @@
 """Equilibria of an autonomous ODE and their linear stability: :func:`solve_equilibrium` -> :class:`Equilibrium`.
 
-An equilibrium of ``dx/dt = f(x, p)`` (a :meth:`PeriodicODE.autonomous <flycas.periodic.ode.PeriodicODE.autonomous>`
+An equilibrium of ``dx/dt = f(x, p)`` (a :meth:`PeriodicODE.autonomous <flycas.periodic.PeriodicODE.autonomous>`
 ODE) is a root of f at fixed parameters.  It is solved by CasADi's Newton rootfinder (plugin ``'newton'``: full
 Newton with a line search and the exact Jacobian by algorithmic differentiation) on the *scaled* residual
 
