@@ -234,7 +234,8 @@ def _load_kind(path, kind: str, command: str):
 
     prob = load_problem(path)
     if prob.kind != kind:
-        cmd = {"orbit": "orbit", "optimize": "optimize", "sweep": "sweep"}.get(prob.kind, prob.kind)
+        cmd = {"orbit": "orbit", "optimize": "optimize", "sweep": "sweep",
+               "equilibrium": "continue"}.get(prob.kind, prob.kind)
         raise FlycasError(f"{prob.source}: kind = {prob.kind!r}; `flycas {command}` needs kind = {kind!r} "
                           f"(use `flycas {cmd}` for this file)")
     return prob
@@ -635,6 +636,64 @@ def _continuation_spec(prob, args):
     return dataclasses.replace(prob, continuation=c).continuation_spec()
 
 
+def _cmd_continue_any(args) -> int:
+    """``flycas continue``: a problem of kind 'equilibrium' (any ODE) here, the fly's in :func:`_cmd_continue`."""
+    from .problems import load_problem
+
+    if load_problem(args.problem).kind == "equilibrium":
+        return _cmd_continue_equilibrium(args)
+    return _cmd_continue(args)
+
+
+def _cmd_continue_equilibrium(args) -> int:
+    """``flycas continue`` on a problem of kind 'equilibrium' (:mod:`flycas.equilibrium_problems`)."""
+    from .equilibrium_problems import run_equilibrium_problem
+    from .io import write_json_atomic
+    from .problems import load_problem
+
+    prob = load_problem(args.problem)
+    if args.n_span is not None:
+        raise FlycasError(f"--n-span applies to the fly's problems; {prob.source} is of kind 'equilibrium'")
+    overrides = {}
+    for item in args.set or []:
+        name, eq_sign, text = item.partition("=")
+        try:
+            if not eq_sign:
+                raise ValueError
+            overrides[name.strip()] = float(text)
+        except ValueError:
+            raise FlycasError(f"--set {item!r}: expected name=number, e.g. --set {prob.ode.param_names[0]}=1.5") \
+                from None
+    prob = prob.with_overrides(overrides)
+    prob = prob.with_continuation(parameter=getattr(args, "parameter", None), stop=getattr(args, "stop", None))
+    if args.out:
+        _check_out(args.out, (".json",), force=args.force)
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(unit="pt", desc="continue", file=sys.stderr)
+    name = prob.continuation["parameter"]
+
+    def progress(stage, rec):
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{stage} {name} = {rec.params[name]:.6g}")
+
+    try:
+        study = run_equilibrium_problem(prob, backend=args.backend, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.out:
+        write_json_atomic(args.out, study.to_dict())
+    if args.json:
+        _print_json(study.to_dict())
+    else:
+        print(study.summary() + (f"\n  written to {args.out}" if args.out else ""))
+    return EXIT_OK if study.success else EXIT_FAILED
+
+
 def _continue_summary(prob, res, out, overrides=None, changes=()) -> str:
     lines = [_header(prob.source, prob.description, overrides or {}, changes)]
     if not res.success:
@@ -946,6 +1005,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite an existing --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_continue)
+    # problems of kind 'equilibrium' (any ODE) dispatch to their own command; kept below the fly's lines above
+    p.description += ("\n\nPROBLEM may also have kind 'equilibrium': any ODE's equilibria continued in a parameter, "
+                      "their folds and Hopf points located (with the first Lyapunov coefficient), and the cycles born "
+                      "at the Hopf points (shipped: brusselator, brusselator_fd); --out is then a JSON file.")
+    p.set_defaults(func=_cmd_continue_any)
 
     p = _sub(sub, "plot", "draw a results file: a map of any sweep variable, a bifurcation diagram of a branch",
              "RESULTS is a netCDF file written by `flycas sweep` (one or two axes) or `flycas continue`.\n\n"

@@ -12,7 +12,9 @@ x, y, where along the branch it lies, whether it was located and whether the sta
 - a ``flycas continue --out`` file, read as an xarray Dataset (:func:`curve_from_dataset`).
 
 Other kinds of branches (e.g. branches of equilibria) plot with the same functions once an adapter for them is
-registered with :func:`register_adapter` -- it only needs to fill a :class:`Curve`.
+registered with :func:`register_adapter` -- it only needs to fill a :class:`Curve`.  Branches of equilibria
+(:class:`flycas.periodic.EquilibriumBranch`) have one (:func:`curve_from_equilibrium_branch`), and
+:func:`equilibrium_diagram` joins them to the branches of cycles born at their Hopf points.
 
 Drawing (each function takes an optional ``ax`` and returns the figure; none calls ``plt.show()``):
 
@@ -44,7 +46,7 @@ from .errors import FlycasError
 __all__ = ["Curve", "SpecialPoint", "TwoParameterCurve", "as_curve", "register_adapter", "curve_from_branch",
            "curve_from_result", "curve_from_dataset", "bifurcation_diagram", "multiplier_diagram", "sweep_map",
            "two_parameter_diagram", "two_parameter_curve", "default_variable", "LABELS", "KIND_NAMES",
-           "is_branch_file", "user_unit", "segments"]
+           "is_branch_file", "user_unit", "segments" "curve_from_equilibrium_branch", "cycle_curve", "equilibrium_diagram", "EQUILIBRIUM_LABELS",]
 
 LABELS = {"fold": "LP", "period_doubling": "PD", "neimark_sacker": "NS", "branch_point": "BP", "hopf": "HB"}
 """Short labels of the special points (AUTO's: limit point, period doubling, torus/Neimark-Sacker, branch point,
@@ -686,3 +688,121 @@ def two_parameter_diagram(ds, curves: Sequence = (), var: str | None = None, ax=
     ax.legend(handles, labels, fontsize=7, framealpha=0.75)
     return fig
 
+
+# --- branches of equilibria and the cycles born at their Hopf points (issue 26) ------------------------------------
+EQUILIBRIUM_LABELS = {"fold": "LP", "hopf": "HB", "branch_point": "BP", "neutral_saddle": "NSd", "unknown": "?"}
+"""Short labels of the special points of a branch of equilibria (AUTO's LP, HB, BP; 'NSd' a neutral saddle, which
+is not a bifurcation; '?' an event the counts saw but could not tell apart)."""
+
+
+def _is_equilibrium_branch(obj) -> bool:
+    from .periodic import EquilibriumBranch
+
+    return isinstance(obj, EquilibriumBranch)
+
+
+def _equilibrium_values(X, state_names, y) -> tuple[np.ndarray, str]:
+    """y of equilibria X (n, ns): 'norm' (the Euclidean norm |x|), a state's name, or a function of the state."""
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    if y is None or y == "norm":
+        return np.linalg.norm(X, axis=1), "norm"
+    if callable(y):
+        return np.array([float(y(x)) for x in X]), getattr(y, "__name__", "y")
+    if y in state_names:
+        return X[:, list(state_names).index(y)], y
+    raise FlycasError(f"y = {y!r}: expected 'norm', a state ({', '.join(state_names)}) or a function of the state")
+
+
+def curve_from_equilibrium_branch(branch, y=None) -> Curve:
+    """The :class:`Curve` of a :class:`flycas.periodic.EquilibriumBranch`: y 'norm' (default, |x|), a state's
+    name, or a function of the state vector; stable where every eigenvalue has Re < 0; its folds (LP), Hopf points
+    (HB), branch points (BP) and neutral saddles (NSd) as special points (unlocated ones drawn hollow, at the
+    bracket's midpoint)."""
+    X = branch.states
+    yy, qname = _equilibrium_values(X, branch.state_names, y)
+    x = branch.values(branch.parameter)
+    special = []
+    for e in branch.bifurcations:
+        if e.located:
+            ex, ey = float(e.value), float(_equilibrium_values(e.x, branch.state_names, y)[0][0])
+        else:
+            ex = float(e.estimate)
+            ey = float(np.interp(ex, *_monotone(x[e.index: e.index + 2], yy[e.index: e.index + 2])))
+        crit = (1j * e.omega, -1j * e.omega) if e.kind == "hopf" else (e.omega, -e.omega) \
+            if e.kind == "neutral_saddle" else (0.0,) if e.kind in ("fold", "branch_point") else ()
+        special.append(SpecialPoint(e.kind, EQUILIBRIUM_LABELS.get(e.kind, e.kind[:2].upper()), ex, ey,
+                                    int(e.index), bool(e.located), bool(e.changes_stability), crit))
+    return Curve(branch.parameter, "", qname, "", x, yy, branch.stable, tuple(special), None, label="equilibria")
+
+
+register_adapter(_is_equilibrium_branch, curve_from_equilibrium_branch)
+
+
+def _cycle_norm(sol) -> float:
+    """The orbit's L2 norm sqrt((1/T) int |x|^2 dt) (AUTO's), by the transcription's quadrature; |x*| at zero
+    amplitude, so that a branch of cycles meets its equilibrium at the Hopf point."""
+    _, X, w = sol.quadrature_samples()
+    return float(np.sqrt(np.sum(w * np.sum(np.asarray(X) ** 2, axis=1))))
+
+
+def cycle_curve(cycles, y=None, hopf=None, which: str = "max") -> Curve:
+    """The :class:`Curve` of a branch of cycles in the quantity of an equilibrium diagram: y 'norm' (default: the
+    L2 norm over the orbit) or a state's name (its ``which`` = 'max' or 'min' over the orbit), starting at ``hopf``
+    (a HopfPoint: the equilibrium where the cycles are born) so that the two branches join."""
+    if which not in ("max", "min"):
+        raise FlycasError(f"which = {which!r}: expected 'max' or 'min'")
+    names = cycles.ode.state_names
+    if y is None or y == "norm":
+        qy, qname = _cycle_norm, "norm"
+    elif y in names:
+        qy, qname = f"{which}:{y}", y
+    else:
+        raise FlycasError(f"y = {y!r}: expected 'norm' or a state ({', '.join(names)})")
+    c = curve_from_branch(cycles, y=qy)
+    if hopf is None or not len(c.x):
+        return Curve(c.parameter, c.unit, qname, "", c.x, c.y, c.stable, c.special, c.multipliers, label="cycles")
+    h_y = float(_equilibrium_values(hopf.x, hopf.state_names, "norm" if qname == "norm" else y)[0][0])
+    special = tuple(SpecialPoint(s.kind, s.label, s.x, s.y, s.index + 1 if s.index >= 0 else -1, s.located,
+                                 s.changes_stability, s.critical) for s in c.special)
+    return Curve(c.parameter, c.unit, qname, "", np.r_[hopf.value, c.x], np.r_[h_y, c.y], np.r_[c.stable[0], c.stable],
+                 special, None, label="cycles")
+
+
+def equilibrium_diagram(branch, cycles=(), y=None, ax=None, title: str | None = None, annotate: bool = True):
+    """The bifurcation diagram of a branch of equilibria joined to the branches of cycles born at its Hopf points:
+    ``y`` over the parameter -- 'norm' (default; |x| of the equilibria, the L2 norm of the cycles) or a state (the
+    equilibria's value, the cycles' maximum and minimum) -- stable solid, unstable dashed, special points labelled
+    (:func:`bifurcation_diagram` draws each curve).
+
+    Parameters
+    ----------
+    branch : a :class:`flycas.periodic.EquilibriumBranch`
+    cycles : Branches of cycles (:func:`flycas.periodic.cycles_from_hopf`), each joined at the Hopf point of
+        ``branch`` it starts nearest to
+    y, ax, title, annotate : as for :func:`bifurcation_diagram`
+
+    Returns
+    -------
+    matplotlib.figure.Figure (lines with the gids of :func:`bifurcation_diagram`)
+    """
+    fig, ax = _axes(ax)
+    eq_curve = curve_from_equilibrium_branch(branch, y)
+    bifurcation_diagram(eq_curve, ax=ax, color="k", label="equilibria", annotate=annotate)
+    hopfs = branch.hopf_points
+    for k, cyc in enumerate(cycles):
+        hopf = None
+        if hopfs and len(cyc.points):
+            start = cyc.points[0].params[branch.parameter]
+            hopf = min(hopfs, key=lambda h: abs(h.value - start))
+        col = f"C{k}"
+        label = f"cycles{'' if len(cycles) == 1 else f' {k + 1}'}"
+        bifurcation_diagram(cycle_curve(cyc, y, hopf, "max"), ax=ax, color=col, label=label, annotate=annotate)
+        if y is not None and y != "norm":
+            bifurcation_diagram(cycle_curve(cyc, y, hopf, "min"), ax=ax, color=col, annotate=False)
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    ax.legend(list(unique.values()), list(unique.keys()), fontsize=7, framealpha=0.7)
+    ax.set_ylabel(eq_curve.quantity if y is None or y == "norm" else y)
+    if title:
+        ax.set_title(title)
+    return fig
