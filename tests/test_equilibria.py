@@ -393,3 +393,22 @@ def test_bad_input_raises_before_any_work():
         solve_equilibrium(forced, [0.0], [0.0])
     assert isinstance(HopfPoint.from_dict(locate_hopf(ode, {"a": 1.0, "b": 2.1}, "b", [1.0, 2.0]).to_dict()),
                       HopfPoint)
+
+
+def test_a_cycle_branch_ends_at_the_hopf_point_of_the_equilibria():
+    """Issue 26 item 4: the cycles of the 16-state Brusselator continued back towards their Hopf point shrink onto
+    the equilibrium; the branch ends with status 'hopf' at the Hopf point located on the equilibria (Newton on its
+    defining system from the small orbit), not at the first orbit past it -- equal to the equilibrium branch's own
+    Hopf point to 1e-8."""
+    from flycas.periodic import ContinuationOptions, continuation
+
+    ode = brusselator_fd(8)
+    eq = solve_equilibrium(ode, {"L": 0.4}, np.r_[np.full(8, 2.0), np.full(8, 2.725)])
+    (hp,) = continue_equilibria(ode, eq, "L", stop=0.8).hopf_points
+    cycles = cycles_from_hopf(ode, hp, max_steps=3, transcription=Collocation(16, 4), backend=BACKEND)
+    assert cycles.success, cycles.message
+    back = continuation(ode, cycles.points[-1], "L", stop=0.3, max_steps=60,
+                        options=ContinuationOptions(max_step=0.2))
+    assert back.status == "hopf", back.message
+    assert back.end.get("bracket") is None and abs(back.end["value"] - hp.value) <= 1e-8, back.end
+    assert abs(back.end["value"] - brusselator_fd_hopf(8)) <= 1e-8
