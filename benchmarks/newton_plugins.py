@@ -1,4 +1,5 @@
-"""Which of CasADi's Newton rootfinders to use where (flycas.periodic.solvers.Newton, plugin 'auto').
+"""KINSOL or CasADi's Newton, cold and warm (flycas.periodic.solvers.Newton; 'auto' is CasADi's Newton, with a
+chord iteration on the previous solution's Jacobian from a warm start).
 
 Three measurements, A/B interleaved so that a drifting machine does not bias the ratios:
 
@@ -8,8 +9,7 @@ Three measurements, A/B interleaved so that a drifting machine does not bias the
 3. the size at which KINSOL's dense LU stops paying: warm solves of the Van der Pol orbit (mu = 1) on collocation
    meshes of growing size, both plugins.
 
-Run: ``python benchmarks/newton_plugins.py`` (about a minute).  The README and ``solvers.KINSOL_MAX_UNKNOWNS``
-quote its output.
+Run: ``python benchmarks/newton_plugins.py`` (about a minute).  The README's performance section quotes its output.
 """
 
 from __future__ import annotations
