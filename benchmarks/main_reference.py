@@ -17,7 +17,7 @@ import numpy as np
 from flycas.model import FlyModel, ModelOptions
 from flycas.orbit import Condition, MultipleShooting, Newton, PeriodicProblem, solve_orbit
 from flycas.params import FlyParams
-from flycas.simulate import tethered_force
+from flycas.free_flight import tethered_force
 
 HERE = pathlib.Path(__file__).resolve().parents[1]
 

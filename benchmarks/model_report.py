@@ -15,7 +15,7 @@ import numpy as np
 from flycas.baselines import fly_numpy
 from flycas.model import FlyModel, ModelOptions, long_to_full, rest_state
 from flycas.params import FlyParams, param_index, symbolic_vector
-from flycas.simulate import simulate, tethered_force
+from flycas.free_flight import simulate, tethered_force
 
 
 def _rng_state(rng, sv=0.3, sw=0.05):

@@ -25,7 +25,7 @@ from .version import __version__  # noqa: E402
 from .errors import FlycasError  # noqa: E402
 from .params import Aerodynamics, FlyParams, Morphology, WingKinematics, symbolic_vector  # noqa: E402
 from .model import FlyModel, ModelOptions  # noqa: E402
-from .simulate import perturbation_experiment, simulate, tethered_force  # noqa: E402
+from .free_flight import perturbation_experiment, simulate, tethered_force  # noqa: E402
 from .orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, PeriodicOrbit,  # noqa: E402
                     PeriodicProblem, solve_orbit)
 from .stability3d import full_model_multipliers  # noqa: E402

@@ -1,7 +1,7 @@
 """The flight animated: the body ellipsoid and both wings in 3-D over one or more wing beats, with the body's path.
 
 :func:`animate` draws any trajectory of the fly -- a longitudinal :class:`~flycas.orbit.PeriodicOrbit` (repeated
-over ``beats``, advanced by its mean speeds each beat), a 3-D :class:`~flycas.simulate.SimulationResult`, or a
+over ``beats``, advanced by its mean speeds each beat), a 3-D :class:`~flycas.free_flight.SimulationResult`, or a
 trajectory file written by ``flycas orbit --out`` / ``flycas simulate --out`` -- and writes it with matplotlib's
 animation writers: GIF through Pillow (a matplotlib dependency), MP4 through ffmpeg (on the PATH, or the binary of
 the ``imageio-ffmpeg`` wheel: ``pip install 'flycas[video]'``).  No encoder of our own.
@@ -65,7 +65,7 @@ def trajectory(source, beats: int = 1, frames_per_beat: int = 24) -> Trajectory:
         of a JSON file written by ``flycas orbit --out`` or ``flycas simulate --out``.
     """
     from .orbit import PeriodicOrbit
-    from .simulate import SimulationResult
+    from .free_flight import SimulationResult
 
     if isinstance(beats, bool) or not isinstance(beats, (int, np.integer)) or beats < 1:
         raise FlycasError(f"beats = {beats!r}: expected an integer >= 1")

@@ -1,6 +1,6 @@
 """The fly's branches of periodic flight and their bifurcations, in user-facing parameters.
 
-A client of :mod:`flycas.periodic.continuation` and :mod:`flycas.periodic.curves` as :mod:`flycas.orbit` is of the
+A client of :mod:`flycas.periodic.orbit_continuation` and :mod:`flycas.periodic.curves` as :mod:`flycas.orbit` is of the
 orbit solver: a :class:`ContinuationSpec` names the continued parameter by its user-facing name and unit
 (``hinge_height_mm``, ``stroke_amplitude_deg``), :func:`run_continuation` solves the starting orbit (IPOPT from a cold
 start, with the independent periodicity check of :func:`flycas.orbit.solve_orbit`), continues it by pseudo-arclength

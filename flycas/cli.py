@@ -153,7 +153,7 @@ def _check_out(path: str | None, suffixes: tuple[str, ...], force: bool = True) 
 # --- commands -------------------------------------------------------------------------------------------------
 def _cmd_simulate(args) -> int:
     from .model import ModelOptions
-    from .simulate import simulate, tethered_force
+    from .free_flight import simulate, tethered_force
 
     overrides = parse_set(args.set)
     params = FlyParams().with_values(_where="--set ", **overrides)

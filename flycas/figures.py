@@ -27,7 +27,7 @@ def quick_mode() -> bool:
 def _perturbation(name: str, quick: bool):
     from .orbit import Condition, PeriodicProblem, solve_orbit
     from .params import FlyParams
-    from .simulate import perturbation_experiment
+    from .free_flight import perturbation_experiment
 
     if name == "2b":
         prob = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))

@@ -208,7 +208,7 @@ class PeriodicOrbit:
     @property
     def error_estimate(self) -> dict | None:
         """The Richardson estimate of the discretisation error (multipliers, mean speeds), or None
-        (:func:`flycas.periodic.solve.richardson_estimate`; computed when first read)."""
+        (:func:`flycas.periodic.accuracy.estimate`; computed when first read)."""
         return self.loaded_error_estimate if self.solution is None else self.solution.error_estimate
 
     @property

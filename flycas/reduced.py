@@ -232,7 +232,7 @@ def comparison_with_full_model(orbit, lift_to_drag: float = 1.2, n_time: int = 4
     Returns 't' [ms] and, for 'full' and 'reduced', 'F_x', 'F_z' [mg mm/ms^2 = mN] and 'tau_y' [mg mm^2/ms^2 = mN mm].
     """
     from .model import FlyModel, ModelOptions
-    from .simulate import simulate
+    from .free_flight import simulate
     from .states import long_to_full, poincare_to_long
 
     params = orbit.params

@@ -17,7 +17,7 @@ from flycas.coefficients import (DickinsonCoefficients, ExpressionCoefficients, 
 from flycas.errors import FlycasError
 from flycas.model import ModelOptions
 from flycas.params import FlyParams, ParamView
-from flycas.simulate import tethered_force
+from flycas.free_flight import tethered_force
 
 MODELS = {"wang": WangCoefficients(), "dickinson": DickinsonCoefficients(),
           "expression": ExpressionCoefficients(lift="1.8*sin(2*alpha)", drag="1.9 - 1.5*cos(2*alpha)")}

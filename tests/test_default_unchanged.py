@@ -16,7 +16,7 @@ from flycas.body_aero import BodyAero, Surface
 from flycas.model import FlyModel, ModelOptions
 from flycas.orbit import Condition, MultipleShooting, PeriodicProblem, solve_orbit
 from flycas.params import FlyParams
-from flycas.simulate import tethered_force
+from flycas.free_flight import tethered_force
 
 from .conftest import DATA
 

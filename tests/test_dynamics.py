@@ -6,7 +6,7 @@ import pytest
 
 from flycas.model import FlyModel, ModelOptions, long_to_full
 from flycas.params import FlyParams, param_index, symbolic_vector
-from flycas.simulate import simulate
+from flycas.free_flight import simulate
 
 from .conftest import random_params, random_state
 from .independent import fly_numpy as ref

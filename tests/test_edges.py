@@ -392,7 +392,7 @@ def test_neimark_sacker_found_when_another_pair_turns_complex_in_the_same_step(t
 def test_a_failed_location_leaves_an_unlocated_event(monkeypatch):
     import importlib
 
-    cont = importlib.import_module("flycas.periodic.continuation")
+    cont = importlib.import_module("flycas.periodic.orbit_continuation")
 
     ode = coincident()
     sol = solve_periodic(ode, {"lam": -0.3}, guess=circle(1.0, extra=4), period=1.0, transcription=Collocation(20, 4),

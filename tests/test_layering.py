@@ -116,7 +116,7 @@ def test_one_assembler_and_one_solve_path():
                 fn = node.func
                 name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", "")
                 assert name != "PeriodicSystem", f"{m} builds a PeriodicSystem itself"
-                if name in ("nlpsol", "rootfinder") and m != "flycas.periodic.continuation":
+                if name in ("nlpsol", "rootfinder") and m != "flycas.periodic.orbit_continuation":
                     # the homoclinic end's equilibrium (continuation) is a small root of f, not a square system
                     raise AssertionError(f"{m} calls casadi.{name}: solves go through flycas.periodic.solvers")
             if (isinstance(node, ast.Attribute) and node.attr in ("residual_parts_m", "chain_blocks")
@@ -125,7 +125,7 @@ def test_one_assembler_and_one_solve_path():
 
 
 def test_no_package_attribute_shadows_a_module():
-    """``import flycas.periodic.continuation`` must give the module, not a function of the same name."""
+    """``import flycas.periodic.orbit_continuation`` must give the module, not a function of the same name."""
     import importlib
     import pkgutil
     import types

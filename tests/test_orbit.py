@@ -16,7 +16,7 @@ from flycas.orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newto
 from flycas.phase import fly_ode
 from flycas.stability3d import full_model_multipliers
 from flycas.params import FlyParams
-from flycas.simulate import perturbation_experiment
+from flycas.free_flight import perturbation_experiment
 
 HOVER = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
 
@@ -175,7 +175,7 @@ def test_body_oscillation_of_the_orbit_against_an_fft_of_an_independent_simulati
     """The orbit's A_b and Delta Phi against an FFT of theta_b(t) from a CVODES run of one period from s0 (rtol
     1e-12, 512 uniform samples; spectrally accurate) with the stroke angle from eq. 2.17 in NumPy.  Agreement is
     bounded by the transcription's state error (RK4 20 x 10: ~1e-10 rad)."""
-    from flycas.simulate import simulate
+    from flycas.free_flight import simulate
     from flycas.states import poincare_to_long
 
     prm = hover.params
@@ -196,7 +196,7 @@ def test_body_oscillation_of_the_orbit_against_an_fft_of_an_independent_simulati
 def test_orbit_positions_integrate_the_velocities(nominal):
     """The reported positions x(t), z(t) against a CVODES run of one period from s0 (the trapezoid on the RK4 step
     points has error ~T h^2 max|v''| / 12 ~ 1e-6 mm with h = T/200), and z(T)/T is the mean climb speed."""
-    from flycas.simulate import simulate
+    from flycas.free_flight import simulate
     from flycas.states import poincare_to_long
 
     n = len(nominal.t)
@@ -211,7 +211,7 @@ def test_orbit_positions_integrate_the_velocities(nominal):
 def test_mean_pitch_against_an_independent_simulation():
     """With the stroke shifted forward (phi_0 = 10 deg) the fly flies with a non-zero mean pitch; the reported mean
     against the time average of theta_b from a CVODES run of one period (400 samples, trapezoid: ~1e-7 deg)."""
-    from flycas.simulate import simulate
+    from flycas.free_flight import simulate
     from flycas.states import poincare_to_long
 
     o = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_mean_deg=10.0)), solver=Newton())
@@ -285,7 +285,7 @@ def test_lateral_multiplier_confirmed_by_3d_simulation():
     """At the descending orbit the longitudinal multipliers say stable, the 3-D ones a lateral mode unstable: a
     small roll-rate perturbation integrated by CVODES in the 3-D model grows at the predicted rate per beat."""
     from flycas.model import long_to_full
-    from flycas.simulate import simulate
+    from flycas.free_flight import simulate
 
     o = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=55.0)), solver=Newton())
     assert o.stable

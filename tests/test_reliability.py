@@ -14,7 +14,7 @@ from flycas.errors import FlycasError
 from flycas.model import FlyModel, ModelOptions
 from flycas.params import SPECS, FlyParams
 from flycas.problems import parse_problem
-from flycas.simulate import simulate
+from flycas.free_flight import simulate
 
 
 def _cli(*args, **kw):

@@ -9,7 +9,7 @@ import pytest
 
 from flycas.model import full_to_long, long_to_full
 from flycas.params import FlyParams
-from flycas.simulate import simulate, tethered_force
+from flycas.free_flight import simulate, tethered_force
 
 from .conftest import random_params
 

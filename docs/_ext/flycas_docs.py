@@ -266,7 +266,7 @@ class ModulesDirective(SphinxDirective):
                 logger.warning(f"module {name} has no docstring", location=self.get_location(),
                                type="flycas", subtype="docstring")
             title = f"``{name}``"
-            # a module named like a public function (flycas.simulate, flycas.periodic.continuation) links there
+            # a module whose name is also a public function (kept for safety: the layering test forbids it) links there
             clash = name in everything and not inspect.ismodule(everything[name])
             lines += [title, "-" * len(title), "", f".. automodule:: {name}", "   :no-members:"]
             lines += (["   :no-index:"] if clash else []) + [""]

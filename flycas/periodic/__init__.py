@@ -23,7 +23,7 @@ transcription), :mod:`~flycas.periodic.shooting`, :mod:`~flycas.periodic.colloca
 (phase conditions, free parameters, extra conditions), :mod:`~flycas.periodic.system` (the square system),
 :mod:`~flycas.periodic.solvers`, :mod:`~flycas.periodic.solve`, :mod:`~flycas.periodic.floquet` (multipliers by
 periodic Schur decomposition), :mod:`~flycas.periodic.diagnostics` (Liouville's identity),
-:mod:`~flycas.periodic.continuation` (pseudo-arclength continuation), :mod:`~flycas.periodic.bifurcation` (test
+:mod:`~flycas.periodic.orbit_continuation` (pseudo-arclength continuation), :mod:`~flycas.periodic.bifurcation` (test
 functions), :mod:`~flycas.periodic.variational` (the orbit with its Floquet eigenfunction), :mod:`~flycas.periodic.curves`
 (two-parameter curves, branch switching), :mod:`~flycas.periodic.session` (warm starts), :mod:`~flycas.periodic.guards`
 (degenerate solutions), :mod:`~flycas.periodic.accuracy` (error estimates), :mod:`~flycas.periodic.mesh` (mesh
@@ -49,7 +49,7 @@ Brusselator, AUTO's finite-difference Brusselator).
 
 from .bifurcation import Bifurcation
 from .collocation import Collocation
-from .continuation import Branch, ContinuationOptions, continuation
+from .orbit_continuation import Branch, ContinuationOptions, continuation
 from .curves import continue_bifurcation, doubled_ode, switch_period_doubling
 from .conditions import IntegralPhase, PoincarePhase, with_entries
 from .diagnostics import LiouvilleCheck, liouville_check

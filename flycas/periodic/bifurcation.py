@@ -1,7 +1,7 @@
 """Bifurcations of periodic orbits: the record (:class:`Bifurcation`) and the test functions that locate them.
 
 Along a branch, bifurcations are *detected* by counting multipliers outside the unit circle and by the singularities
-of the continued system (:mod:`flycas.periodic.events`); the continuation (:mod:`flycas.periodic.continuation`)
+of the continued system (:mod:`flycas.periodic.events`); the continuation (:mod:`flycas.periodic.orbit_continuation`)
 then *locates* each one as the zero of its test function by Brent's method in the arclength, with the orbit
 re-solved at every trial point.  The test functions, of the multipliers mu_i of the monodromy matrix with the
 trivial multiplier of an autonomous orbit removed (it is exactly 1 and carries no information), and of the

@@ -298,7 +298,7 @@ class CollocationDiscretisation(Discretisation):
         return np.array([self.B[j] * h[k] for k in range(self.N) for j in range(len(self.r) - 1)])
 
     def phase_weights_sym(self, mesh):
-        """:meth:`phase_weights_of` of a symbolic (N + 1) x 1 mesh, as a 1 x K row."""
+        """``phase_weights_of`` of a symbolic (N + 1) x 1 mesh, as a 1 x K row."""
         return ca.reshape(ca.mtimes(ca.DM(self.B), mesh_symbols(mesh)[1]), 1, -1)
 
     dense_tau_of = phase_tau_of

@@ -4,7 +4,7 @@
 The curve solves the variational extension of :mod:`flycas.periodic.variational` -- the orbit together with its
 critical Floquet eigenfunction, with the normalisations of :mod:`flycas.periodic.system` -- with both parameters
 free (and the multiplier's argument theta free for the eigen extension), closed by the pseudo-arclength equation, on the loop of
-:mod:`flycas.periodic.continuation`.  This is the *fully extended* system of AUTO (Doedel, Govaerts & Kuznetsov,
+:mod:`flycas.periodic.orbit_continuation`.  This is the *fully extended* system of AUTO (Doedel, Govaerts & Kuznetsov,
 SIAM J. Numer. Anal. 41, 2002), chosen over the minimally augmented scalar of MatCont and BifurcationKit.jl because
 CasADi's Newton needs every condition as an expression with exact derivatives, and a bordered linear solve inside
 the residual would put a dense row into the Jacobian and need second derivatives through the solve; for the small
@@ -42,7 +42,7 @@ from ..errors import FlycasError
 from . import bifurcation as bf
 from .collocation import Collocation
 from .conditions import check_free_conditions
-from .continuation import (ContinuationOptions, Point, Track, check_steps, check_value, make_branch, oriented,
+from .orbit_continuation import (ContinuationOptions, Point, Track, check_steps, check_value, make_branch, oriented,
                            run_track, start_point)
 from .ode import PeriodicODE
 from .shooting import MultipleShooting

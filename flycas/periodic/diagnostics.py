@@ -52,7 +52,7 @@ def liouville_check(sol, rtol: float = 1e-12, atol: float = 1e-14) -> LiouvilleC
 
 def trace_integral(sol) -> float:
     """T int_0^1 tr f_x(x(tau)) dtau by the transcription's own quadrature (its dense points and weights), i.e.
-    log |det M| by Liouville's formula: what :meth:`~flycas.periodic.solve.PeriodicSolution.liouville` compares with
+    log |det M| by Liouville's formula: what ``PeriodicSolution.liouville()`` compares with
     the product of the computed multipliers."""
     ode = sol.ode
     f = ode.phase_rhs("vm")

@@ -3,12 +3,12 @@
 
 The branch is the curve y(s) = (x / s_x, lambda / s_lambda) of solutions of f(x, lambda) = 0 (scaled states and
 parameter; ``ode.state_scale``, ``ode.param_scale``), parametrised by its Euclidean arclength in those scaled
-variables -- the metric of the orbit continuation (:mod:`flycas.periodic.augmented`), in which an orbit's
+variables -- the metric of the orbit continuation (:mod:`flycas.periodic.system`), in which an orbit's
 mean-square weighs like its states.  One step of length ds from y_a with unit tangent t_a is Keller's
 pseudo-arclength method: predictor y_a + ds t_a; corrector CasADi's Newton rootfinder (exact Jacobian) on
 {f / s_x = 0, t_a . (y - y_pred) = 0}; tangent at the new point from [df/dy; t_a^T] v = [0; 1], normalised, so
 that it keeps its orientation through folds.  Step control is that of the orbit continuation, with the same
-:class:`~flycas.periodic.continuation.ContinuationOptions` fields (step, min_step, max_step, max_newton_iter,
+:class:`~flycas.periodic.orbit_continuation.ContinuationOptions` fields (step, min_step, max_step, max_newton_iter,
 fast_iter, grow, shrink, max_angle_deg, newton_tol, locate_tol; ``detect`` is this function's own argument): a
 failed corrector or a tangent that turns by more than max_angle_deg halves the step.  Every accepted point is an
 :class:`~flycas.periodic.equilibrium.Equilibrium` whose measured scaled residual is at most ``newton_tol``.
@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import FlycasError
-from .continuation import ContinuationOptions
+from .orbit_continuation import ContinuationOptions
 from .equilibrium import Equilibrium, analysed, number, scaled_residual
 from .equilibrium_fold import FoldPoint, locate_fold
 from .equilibrium_forms import check_autonomous, forms

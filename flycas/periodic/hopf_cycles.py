@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import FlycasError
 from .collocation import Collocation
-from .continuation import Branch, ContinuationOptions, continuation
+from .orbit_continuation import Branch, ContinuationOptions, continuation
 from .equilibrium import solve_equilibrium
 from .hopf import HopfPoint
 from .ode import PeriodicODE

@@ -20,7 +20,7 @@ within :data:`EQUIDISTRIBUTION` (or :data:`MAX_REMESH` times), and, with ``Collo
 of intervals until the error estimate of :mod:`flycas.periodic.accuracy` is within the tolerance -- doubling them,
 from the estimate's own refined solution, whose system is then built already -- or fails with status
 'accuracy_not_reached', saying what it reached.  Continuation re-meshes between steps the same way
-(:mod:`flycas.periodic.continuation`).  The mesh is an input of the compiled system (:mod:`flycas.periodic.system`):
+(:mod:`flycas.periodic.orbit_continuation`).  The mesh is an input of the compiled system (:mod:`flycas.periodic.system`):
 re-meshing changes numbers, not graphs.
 """
 

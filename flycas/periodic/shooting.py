@@ -189,7 +189,7 @@ class ShootingDiscretisation(Discretisation):
         return np.diff(np.asarray(mesh, dtype=float))
 
     def phase_weights_sym(self, mesh):
-        """:meth:`phase_weights_of` of a symbolic (N + 1) x 1 mesh, as a 1 x K row."""
+        """``phase_weights_of`` of a symbolic (N + 1) x 1 mesh, as a 1 x K row."""
         return mesh_symbols(mesh)[1]
 
     def point_tau_of(self, mesh) -> np.ndarray:

@@ -3,7 +3,7 @@
 Every square system that flycas.periodic solves -- a periodic orbit, a point of its continuation (with the
 pseudo-arclength row), a trial of a bifurcation's location, a landing on a parameter value, a point of a
 two-parameter curve of bifurcations (with the orbit's critical Floquet eigenfunction), a period-doubled orbit -- is
-an instance of this class, built by :func:`periodic_system` and solved by :func:`flycas.periodic.solvers.solve_system`
+an instance of this class, built by :func:`periodic_system` and solved by :func:`flycas.periodic.solvers.run_solver`
 with one acceptance rule.  Mathematically, with unknowns w (the transcription's scaled states), the period T of an
 autonomous orbit (scaled: T / T_scale) and the free parameters z (scaled by their scales)::
 

@@ -91,10 +91,10 @@ class Discretisation:
     interval_jacobians_m : (w, p, T, mesh) -> (ns, ns N), [J_0 ... J_{N-1}] exact (AD): the interval transition
         matrices whose periodic product is the monodromy matrix;  interval_jacobians : the same at the view's mesh
     interval_jacobians_averages_m : (w, p, T, mesh) -> (J, means) in one evaluation
-    phase_points : casadi.Function (w) -> (ns, K), states at the phases :attr:`phase_tau` (linear in w, mesh
-        independent) with quadrature weights :attr:`phase_weights` -- what the integral phase condition integrates;
+    phase_points : casadi.Function (w) -> (ns, K), states at the phases ``phase_tau`` (linear in w, mesh
+        independent) with quadrature weights ``phase_weights`` -- what the integral phase condition integrates;
         ``phase_per_interval`` of them per interval, interval by interval
-    dense_m : (w, p, T, mesh) -> (ns, K'), states at :attr:`dense_tau` with weights :attr:`dense_weights`
+    dense_m : (w, p, T, mesh) -> (ns, K'), states at ``dense_tau`` with weights ``dense_weights``
         (quadrature of smooth periodic functionals, e.g. Fourier coefficients of the orbit)
     point_tau : the phases of the points whose (scaled) states make up w: w is N contiguous blocks, one per
         interval, each the states at that interval's points one after the other, the first being x(0); and the

@@ -77,17 +77,28 @@ class ContinuationOptions:
     Steps are arclengths in the metric of :mod:`flycas.periodic.system` (scaled parameters, RMS of the scaled
     orbit): 0.05 moves a parameter by at most 5 % of its scale.
 
-    step, min_step, max_step : initial, smallest and largest step
-    max_newton_iter : corrector iteration limit (a step needing more is rejected; an iteration of the chord
-        corrector, with the previous point's Jacobian, counts half)
-    fast_iter : a step that converged within this many iterations lets the next one grow by ``grow``
-    shrink : factor applied to a rejected step
-    max_angle_deg : largest angle between successive tangents of an accepted step
-    newton_tol : the acceptance tolerance of every point: the measured infinity norm of the scaled residual
-    locate_tol : Brent's tolerance in the arclength sigma when locating bifurcations and landing on values
-    detect : the bifurcation kinds to detect (any of 'fold', 'period_doubling', 'neimark_sacker', 'branch_point')
-    homoclinic_period_ratio : an autonomous branch ends with status 'homoclinic' when its period exceeds this many
-        times the smallest period met on it while the orbit's slowest point nearly stops (module docstring)
+    Parameters
+    ----------
+    step, min_step, max_step : float
+        Initial, smallest and largest step.
+    max_newton_iter : int
+        Corrector iteration limit (a step needing more is rejected; an iteration of the chord corrector, with the
+        previous point's Jacobian, counts half).
+    fast_iter : int
+        A step that converged within this many iterations lets the next one grow by ``grow``.
+    grow, shrink : float
+        Factors applied to the step after a fast step and after a rejected one.
+    max_angle_deg : float
+        Largest angle between successive tangents of an accepted step, in degrees.
+    newton_tol : float
+        The acceptance tolerance of every point: the measured infinity norm of the scaled residual.
+    locate_tol : float
+        Brent's tolerance in the arclength sigma when locating bifurcations and landing on values.
+    detect : tuple of str
+        The bifurcation kinds to detect (any of 'fold', 'period_doubling', 'neimark_sacker', 'branch_point').
+    homoclinic_period_ratio : float
+        An autonomous branch ends with status 'homoclinic' when its period exceeds this many times the smallest
+        period met on it while the orbit's slowest point nearly stops (module docstring).
     """
 
     step: float = 0.05
