@@ -273,6 +273,10 @@ MUTANTS = [
     Mutant("hinge parameters accepted with the pitch prescribed", "flycas/problems.py",
            'if hinge and joint == "prescribed":', 'if hinge and joint == "never":',
            ("tests/test_wing_pitch.py::test_problem_file_errors_name_the_key",)),
+    Mutant("a chord iteration's NaN residual trusted (wing pitch)", "flycas/periodic/solvers.py",
+           "                  and np.all(np.isfinite(np.asarray(system.residual_fn()(u, *args), dtype=float))))",
+           "                  and True)",
+           ("tests/test_wing_pitch_orbits.py::test_stiff_limit_driven_tends_to_prescribed_as_one_over_k",)),
     # --- issue 25: the engine at the edges ------------------------------------------------------------------
     Mutant("acceptance trusts the solver's flag", "flycas/periodic/solvers.py",
            "return bool(np.isfinite(residual) and residual <= tol)", "return bool(np.isfinite(residual))",

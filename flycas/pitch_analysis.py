@@ -210,7 +210,7 @@ def orbit_guess(params: FlyParams, options: ModelOptions, samples: int = 64) -> 
 
 def _uniform_samples(orbit, n: int):
     """(tau, S) at n uniform phases of the orbit, by CVODES from s0 (the simulation's integrator)."""
-    from .simulate import simulate
+    from .free_flight import simulate
     from .states import long_to_poincare, poincare_to_long
 
     sim = simulate(orbit.params, beats=1, x0=poincare_to_long(orbit.s0), samples_per_beat=n, rtol=1e-11,

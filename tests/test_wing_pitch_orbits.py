@@ -165,7 +165,13 @@ def test_continuation_in_stiffness_lands_on_direct_solves():
     assert len(pts) >= 2
     last = pts[-1]
     k, amp = last["params"]["wing_pitch_stiffness_uNmm_rad"], last["params"]["stroke_amplitude_deg"]
-    assert 6.0 < k <= 6.5 + 1e-12  # (user units from internal ones: 6.500000000000001 at the stop)
+    # the stop is landed on by a Newton solve on the hyperplane k = 6.5, exact to the corrector's tolerance on the
+    # scaled unknown: newton_tol times k's scale (internal units / 1e-3 = uN mm/rad); measured 2.5e-11 over
+    from flycas.phase import fly_ode
+
+    ode = fly_ode(PASSIVE)
+    landing = spec.options.newton_tol * ode.param_scale[ode.param_names.index("wing_pitch_stiffness")] / 1e-3
+    assert 6.0 < k and abs(k - 6.5) <= landing
     direct = solve_orbit(PeriodicProblem(K6.with_values(wing_pitch_stiffness_uNmm_rad=k), ("stroke_amplitude_deg",),
                                          (Condition("mean_vz", 0.0),), PASSIVE), MESH, Newton())
     assert direct.success

@@ -295,7 +295,11 @@ def run_solver(system, solver, u0, inputs, previous_jnz=None, lbx=None, ubx=None
             with captured("chord") as box:
                 u = np.asarray(engine(u0, *args, previous_jnz)).ravel()
             st = engine.stats()
-            ok = bool(st.get("success", False)) and np.all(np.isfinite(u))
+            # CasADi's Newton can report success at a point where some of F is NaN (its max|F| test passes NaN;
+            # seen on a stiff driven wing-pitch hinge warm-started at twice its stiffness): the chord's point is
+            # kept only if its residual is finite, else the solve is repeated with Jacobians of its own
+            ok = (bool(st.get("success", False)) and np.all(np.isfinite(u))
+                  and np.all(np.isfinite(np.asarray(system.residual_fn()(u, *args), dtype=float))))
         except RuntimeError:
             ok = False
         if ok:
