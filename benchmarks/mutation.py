@@ -277,6 +277,13 @@ MUTANTS = [
            "                  and np.all(np.isfinite(np.asarray(system.residual_fn()(u, *args), dtype=float))))",
            "                  and True)",
            ("tests/test_wing_pitch_orbits.py::test_stiff_limit_driven_tends_to_prescribed_as_one_over_k",)),
+    Mutant("orbit mirror without the pitch's mirror image", "flycas/symmetry.py",
+           "np.r_[np.zeros(4), np.pi, 0.0]", "np.zeros(6)",
+           ("tests/test_wing_pitch_orbits.py::test_fore_aft_symmetry_with_the_pitch_state",)),
+    Mutant("passive hinge's symmetry judged by the prescribed pitch", "flycas/symmetry.py",
+           "    f = _reference_axes_function(options) if options.pitch_state else wing_axes_function(options)",
+           "    f = wing_axes_function(options)",
+           ("tests/test_wing_pitch_orbits.py::test_fore_aft_symmetry_with_the_pitch_state",)),
     # --- issue 25: the engine at the edges ------------------------------------------------------------------
     Mutant("acceptance trusts the solver's flag", "flycas/periodic/solvers.py",
            "return bool(np.isfinite(residual) and residual <= tol)", "return bool(np.isfinite(residual))",

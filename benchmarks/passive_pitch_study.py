@@ -428,13 +428,25 @@ def report(out=None) -> str:
          f"{lp['periodicity_residual']:.1e}"),
     ]
     lines += [f"| {' | '.join(r)} |" for r in rows]
+    fh = out.get("passive_first_harmonic")
+    if fh is not None:
+        w = fh["wing_pitch"]
+        lines += ["", f"passive hover whose pitch has the paper's first harmonic (2|Psi_1| = "
+                      f"{fh['paper_first_harmonic_deg']:.4f} deg): k = {fh['k_uNmm_rad']:.4f} uN mm/rad "
+                      f"({fh['pitch_natural_frequency_hz']:.1f} Hz), stroke amplitude {fh['stroke_amplitude_deg']:.4f} "
+                      f"deg (fine mesh {fh['stroke_amplitude_fine_mesh_deg']:.4f}), pitch amplitude "
+                      f"{w['psi_amplitude_deg']:.4f} deg, rotation leads by {w['rotation_lead_deg']:.3f} deg, max abs "
+                      f"multiplier {fh['max_abs_multiplier']:.5f} (3-D, heading excluded, "
+                      f"{fh['max_abs_multiplier_3d']:.5f}), mean joint power {uw * fh['mean_joint_power_mW']:.4f} uW "
+                      f"/ {uw * fh['mean_positive_joint_power_mW']:.4f} uW without elastic storage"]
     lines += ["", "3-D multipliers of the passive hover at k_53: " + ", ".join(
         f"{_mu([m])} ({lab})" for m, lab in zip(p53["multipliers_3d"], p53["multipliers_3d_modes"])),
         "", "| fastest climb (design NLP over h) | stroke amplitude [deg] | h* [mm] | v_z* [m/s] | max abs mu |",
         "|---|---|---|---|---|"]
     for key, c in out["fastest_climb"].items():
         lines.append(f"| {key.replace('_', ' ')} | {c['stroke_amplitude_deg']:.4f} | {c['h_star_mm']:.4f} | "
-                     f"{c['mean_vz']:+.5f} | {c['max_abs_multiplier']:.5f} |" + ("" if c["success"] else " FAILED"))
+                     f"{c['mean_vz']:+.5f} | {c['max_abs_multiplier']:.5f}"
+                     + (" |" if c["success"] else f" (FAILED: {c['message'].split(';')[0]}) |"))
     lines += ["", f"rest angle trimmed with mean v_x = 0: {out['rest_angle_trim']}",
               f"drift with other rest angles: {out['rest_angle_drift']}",
               f"least-power check either side: {lp['check_either_side']}",

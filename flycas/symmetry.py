@@ -11,7 +11,10 @@ own mirror image half a beat later: with s = (v_x, v_z, theta_b, omega_y),
 
     s(t + T/2) = R s(t),   R = diag(-1, 1, -1, -1),
 
-so its mean forward speed is zero.  At a symmetry-breaking branch point (a real multiplier +1 of the full beat, -1
+so its mean forward speed is zero.  With the wing pitch a state (:mod:`flycas.wing_pitch`) the mirror also takes
+the pitch to its mirror image, psi -> pi - psi, psi_dot -> -psi_dot; the model has the symmetry when the spring's
+reference angle has it (the rest angle psi_0 = 90 deg of a passive hinge, the driven hinge's psi(t) as above).
+At a symmetry-breaking branch point (a real multiplier +1 of the full beat, -1
 of the half-beat map) a pair of mirror-image asymmetric orbits branches off; a solve from rest near one may land on
 either.  :func:`orbit_symmetry` measures both properties so that a report can say which orbit was found.
 """
@@ -29,11 +32,32 @@ _R = np.array([-1.0, 1.0, -1.0, -1.0])
 _M = np.array([-1.0, 1.0, 1.0])
 
 
+def _reference_axes_function(options):
+    """(t, p) -> the wing axes with the pitch at the spring's reference angle (a pitch state; module docstring):
+    the family's psi(t) for a driven hinge, the rest angle psi_0 for a passive one."""
+    import casadi as ca
+
+    from .animation import wing_axes_function
+    from .kinematics import wing_axes
+    from .params import ParamView
+
+    if options.wing_pitch.joint != "passive":
+        return wing_axes_function(options)
+    f = wing_axes_function(options)
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", f.size1_in(1))
+    phi, theta, _ = options.kinematics.angles(t, ParamView(p))
+    outs = []
+    for side in ("right", "left"):
+        s_, c_, _ = wing_axes(phi, theta, ParamView(p).wing_pitch_rest, side)
+        outs += [s_, c_]
+    return ca.Function("flycas_reference_wing_axes", [t, p], outs)
+
+
 def model_symmetry_deviation(params, options, n: int = 64) -> float:
     """max over n phases of |s_hat(t + T/2) - M s_hat(t)| and |c_hat(t + T/2) - M c_hat(t)| (right wing)."""
     from .animation import wing_axes_function
 
-    f = wing_axes_function(options)
+    f = _reference_axes_function(options) if options.pitch_state else wing_axes_function(options)
     T = params.period
     p = params.to_vector()
     t = T * np.arange(n) / n
@@ -77,7 +101,13 @@ def orbit_symmetry(orbit) -> dict:
         return {"model_symmetric": bool(mdev <= SYMMETRY_TOL), "model_deviation": mdev, "orbit_symmetric": None,
                 "deviation": float("nan")}
     shifted = _half_shift(t, S, orbit.period)
-    dev = float(np.max(np.abs(shifted - _R * S) / np.asarray(STATE_SCALE)))
+    R, offset, scale = _R, 0.0, np.asarray(STATE_SCALE)
+    if S.shape[1] == 6:  # the pitch state (psi, psi_dot) -> (pi - psi, -psi_dot)
+        from .phase import PITCH_STATE_SCALE
+
+        R, offset = np.r_[_R, -1.0, -1.0], np.r_[np.zeros(4), np.pi, 0.0]
+        scale = np.r_[scale, PITCH_STATE_SCALE]
+    dev = float(np.max(np.abs(shifted - (R * S + offset)) / scale))
     msym = bool(mdev <= SYMMETRY_TOL)
     return {"model_symmetric": msym, "model_deviation": mdev,
             "orbit_symmetric": bool(dev <= SYMMETRY_TOL) if msym else None, "deviation": dev}

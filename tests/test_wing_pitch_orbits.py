@@ -207,3 +207,14 @@ def test_orbit_file_round_trip_names_the_pitch_states(passive_orbit, tmp_path):
     assert back.pitch_state and back.model_options == PASSIVE
     assert np.array_equal(back.s0, passive_orbit.s0) and np.array_equal(back.multipliers, passive_orbit.multipliers)
     assert back.energetics["mean_stroke_power_mW"] == passive_orbit.energetics["mean_stroke_power_mW"]
+
+
+def test_fore_aft_symmetry_with_the_pitch_state(passive_orbit):
+    """The mirror half a beat later takes the pitch to pi - psi: the passive orbit with psi_0 = 90 deg is its own
+    mirror image (to the orbit's accuracy; measured 4e-14), and a rest angle of 80 deg breaks the model's symmetry."""
+    from flycas.symmetry import SYMMETRY_TOL, model_symmetry_deviation, orbit_symmetry
+
+    s = orbit_symmetry(passive_orbit)
+    assert s["model_symmetric"] and s["orbit_symmetric"] and s["deviation"] <= 1e-9
+    assert model_symmetry_deviation(K6, PASSIVE) <= 1e-12
+    assert model_symmetry_deviation(K6.with_values(wing_pitch_rest_deg=80.0), PASSIVE) > 1e3 * SYMMETRY_TOL
