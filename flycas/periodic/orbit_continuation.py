@@ -224,9 +224,12 @@ class Track:
         return sys_.inputs(self.p_fixed, self.targets, ref, sys_.eigen_reference(w), self.T_scale, border, pred, mesh)
 
     # --- steps -------------------------------------------------------------------------------------------------
-    def correct(self, y_pred, inputs: SystemInputs, previous_at=None):
+    def correct(self, y_pred, inputs: SystemInputs, previous_at=None, polish: bool = False):
         """Newton from y_pred on the system with the hyperplane of ``inputs``; (u, at, iterations) accepted by the
-        acceptance rule, or None."""
+        acceptance rule, or None.  ``polish``: one more Newton step with the solution's own Jacobian, kept if it is
+        accepted too -- a landing's hyperplane row z_k = value is linear, so after that step it holds to
+        round-off (a chord iteration, whose Jacobian carries the previous point's border, leaves it at the
+        tolerance)."""
         sys_ = self.system
         try:
             u0 = sys_.from_y(y_pred, inputs)
@@ -252,6 +255,11 @@ class Track:
                 u, at = u2, at2
         if at is None or at.lu is None or not accept(at.residual, self.options.newton_tol):
             return None
+        if polish:
+            u2 = u - at.lu.solve(at.F)
+            at2 = session.at_solution(sys_, u2, inputs, np.zeros(sys_.ode.n_p))
+            if at2 is not None and at2.lu is not None and accept(at2.residual, self.options.newton_tol):
+                u, at = u2, at2
         return u, at, effective
 
     def tangent(self, at) -> np.ndarray:
@@ -339,7 +347,7 @@ class Track:
         y[j] = value / sys_.zscale[k]
         border = np.zeros(sys_.ny)
         border[j] = 1.0
-        got = self.correct(y, pt.inputs.replace(tangent=border, predictor=y), pt.at)
+        got = self.correct(y, pt.inputs.replace(tangent=border, predictor=y), pt.at, polish=True)
         if got is None:
             return pt
         u, at, it = got
@@ -534,7 +542,7 @@ def _land_value(track: Track, a: Point, b: Point, k: int, value: float, tol: flo
         y[j] = value / sys_.zscale[k]
         border = np.zeros(sys_.ny)
         border[j] = 1.0
-        got = track.correct(y, a.inputs.replace(tangent=border, predictor=y), a.at)
+        got = track.correct(y, a.inputs.replace(tangent=border, predictor=y), a.at, polish=True)
         if got is not None:
             u, at, it = got
             d = sys_.y_of(u) - sys_.y_of(a.u)

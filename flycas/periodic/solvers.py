@@ -296,6 +296,11 @@ def run_solver(system, solver, u0, inputs, previous_jnz=None, lbx=None, ubx=None
                 u = np.asarray(engine(u0, *args, previous_jnz)).ravel()
             st = engine.stats()
             ok = bool(st.get("success", False)) and np.all(np.isfinite(u))
+            if ok:
+                # CasADi's Newton can report success for a chord iteration that diverged (its step test on
+                # non-finite values): the measured residual decides, and a failed chord falls back to Newton
+                F = np.asarray(system.residual_fn()(u, *args)).ravel()
+                ok = accept(float(np.max(np.abs(F))) if F.size else 0.0, solver.tol)
         except RuntimeError:
             ok = False
         if ok:
