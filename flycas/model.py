@@ -62,11 +62,11 @@ class ModelOptions:
     coefficients : translational force-coefficient model (:mod:`flycas.coefficients`; default Wang's)
     body : body aerodynamics (:mod:`flycas.body_aero`; default none, as in the paper)
     wing_pitch : the wing-pitch joint (:class:`flycas.wing_pitch.WingPitch`: 'prescribed', the default and the
-        paper's, 'passive' or 'driven'); with a pitch state the model's states grow by (psi, psi_dot) per wing
-        (:mod:`flycas.states`)
+    paper's, 'passive' or 'driven'); with a pitch state the model's states grow by (psi, psi_dot) per wing
+    (:mod:`flycas.states`)
 
-    ``kinematics``, ``coefficients``, ``body`` and ``wing_pitch`` also accept the dicts ``dataclasses.asdict`` writes (and names
-    such as ``'dickinson'``), so ``ModelOptions(**asdict(options))`` round-trips through JSON.
+    ``kinematics``, ``coefficients``, ``body`` and ``wing_pitch`` also accept the dicts ``dataclasses.asdict``
+    writes (and names such as ``'dickinson'``), so ``ModelOptions(**asdict(options))`` round-trips through JSON.
     """
 
     aero: bool = True

@@ -363,7 +363,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "wing_pitch": {
         "joint": Key(str, "the wing-pitch joint: 'prescribed' (psi(t) of [kinematics]), 'passive' (a torsional "
-                          "spring, [params] wing_pitch_*) or 'driven' (the spring's rest angle follows psi(t))",
+                          "spring, [params] wing_pitch_stiffness_uNmm_rad and the like) or 'driven' (the spring's "
+                          "rest angle follows psi(t))",
                      _one_of("prescribed", "passive", "driven"), required=True),
     },
     "scale": {

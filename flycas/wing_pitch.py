@@ -118,7 +118,7 @@ class PitchWing:
     """One wing whose pitch is a state, at one instant (body components).
 
     state : the :class:`~flycas.dynamics.WingState` with psi, psi_dot from the state and psi_ddot = 0 (its kappa,
-        eps are kappa_0, eps_0 of the module docstring)
+    eps are kappa_0, eps_0 of the module docstring)
     axis : the pitch axis e_psi;  u : e_psi x d, the coefficient of psi_ddot in a_w
     psi, psi_dot : the state [rad, rad/ms];  psi_ref, psi_ref_dot : the spring's rest angle and its rate
     couple : the hinge's pitch-axis couple on the wing, Q = -k (psi - psi_ref) - c (psi_dot - psi_ref_dot)
