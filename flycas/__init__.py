@@ -18,6 +18,7 @@ WangCoefficients, DickinsonCoefficients,
 ExpressionCoefficients                                 force-coefficient models
 BodyAero, Surface                                      body drag and attached surfaces
 scale_params, check_plausibility                       geometric scaling, validity warnings
+orbit_multiplier_sensitivities, pareto_front           multiplier gradients; design for stability (issue 30)
 """
 
 from .version import __version__  # noqa: E402
@@ -28,7 +29,7 @@ from .simulate import perturbation_experiment, simulate, tethered_force  # noqa:
 from .orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, PeriodicOrbit,  # noqa: E402
                     PeriodicProblem, solve_orbit)
 from .stability3d import full_model_multipliers  # noqa: E402
-from .optimize import continue_optimum, optimize_design, optimize_hinge  # noqa: E402
+from .optimize import continue_optimum, optimize_design, optimize_hinge, pareto_front  # noqa: E402
 from .sweep import SweepSpec, run_sweep  # noqa: E402
 from .reduced import ReducedModel, h_star_formula, scan_hinge  # noqa: E402
 from .backend import compile_function  # noqa: E402
@@ -39,6 +40,7 @@ from .coefficients import DickinsonCoefficients, ExpressionCoefficients, WangCoe
 from .body_aero import BodyAero, Surface  # noqa: E402
 from .scaling import scale_params  # noqa: E402
 from .plausibility import check_plausibility  # noqa: E402
+from .stability_design import orbit_multiplier_sensitivities  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -82,4 +84,6 @@ __all__ = [
     "Surface",
     "scale_params",
     "check_plausibility",
+    "orbit_multiplier_sensitivities",
+    "pareto_front",
 ]

@@ -28,7 +28,7 @@ __all__ = ["main", "parse_set", "build_parser"]
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 QUANTITY_UNITS = {"mean_vz": "m/s", "mean_vx": "m/s", "A_b_deg": "deg", "delta_phi_deg": "deg",
-                  "mean_pitch_deg": "deg"}
+                  "mean_pitch_deg": "deg", "max_abs_multiplier": "1"}
 
 
 class _ArgumentError(Exception):
@@ -258,8 +258,43 @@ def _classify_3d(mu3, mu_long) -> list[str]:
     return labels
 
 
+def _sensitivity_names(text: str | None) -> tuple[str, ...]:
+    """The parameters of --sensitivities (checked: user-facing names of parameters that may vary)."""
+    if text is None:
+        return ()
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise FlycasError("--sensitivities: give at least one parameter name, e.g. hinge_height_mm")
+    for n in names:
+        spec(n)
+    return names
+
+
+def _multiplier_sensitivity_lines(s) -> list[str]:
+    """--sensitivities as text: d|mu| and d arg(mu) per multiplier and parameter, d max|mu|, clusters."""
+    lines = ["  multiplier gradients (exact: left/right eigenvectors and the orbit's implicit derivative):"]
+    for j, name in enumerate(s.parameters):
+        unit = spec(name).unit
+        lines.append(f"    per {unit} of {name}:  d max|mu| = {s.dmax_abs[j]:+.6g}")
+        for i, m in enumerate(s.multipliers):
+            if np.isnan(s.dabs[i, j]):
+                lines.append(f"      mu = {_format_multipliers([m])}: in a near-multiple cluster (not differentiated)")
+                continue
+            lines.append(f"      mu = {_format_multipliers([m])}: d mu = {s.dmu[i, j]:.6g}, d|mu| = "
+                         f"{s.dabs[i, j]:+.6g}, d arg mu = {np.degrees(s.darg[i, j]):+.6g} deg")
+    lines += [f"    note: {m}" for m in s.messages]
+    return lines
+
+
 def _report_orbit(args, source, description, orbit, overrides) -> int:
     d = orbit.to_dict()
+    sens_names = _sensitivity_names(getattr(args, "sensitivities", None))
+    sens = None
+    if sens_names and orbit.success:
+        from .stability_design import orbit_multiplier_sensitivities
+
+        sens = orbit_multiplier_sensitivities(orbit, sens_names)
+        d["multiplier_sensitivities"] = sens.to_dict()
     full = None
     if args.full_3d and orbit.success:
         from .stability3d import full_model_multipliers
@@ -284,6 +319,8 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
                 f"{_format_multipliers([m])} ({lab})" for m, lab in zip(full, d["multipliers_3d_modes"])))
             verdict = "stable" if d["stable_3d"] else "unstable"
             print(f"  in 3-D: max |mu| = {d['max_abs_multiplier_3d']:.5f} (heading mode excluded) -> {verdict}")
+        if sens is not None:
+            print("\n".join(_multiplier_sensitivity_lines(sens)))
         if args.out:
             print(f"  orbit written to {args.out}")
     return EXIT_OK if orbit.success else EXIT_FAILED
@@ -371,7 +408,8 @@ def _cmd_optimize(args) -> int:
     prob = dataclasses.replace(prob, model=_model_options(prob.model, args))
     res = optimize_design(prob.params, prob.design, prob.bounds, prob.objective, prob.transcription,
                           backend=args.backend or prob.backend, sensitivities=prob.sensitivities,
-                          model=prob.model)
+                          model=prob.model, radius=prob.radius, controller=prob.controller,
+                          conditions=prob.design_conditions)
     d = res.to_dict()
     if args.json:
         _print_json(d)
@@ -388,6 +426,7 @@ def _cmd_optimize(args) -> int:
         print(f"  {_value_text(n, v)}")
     print(f"  h* = {res.h_star_mm:.6f} mm   mean v_z* = {res.mean_vz:+.6f} m/s   "
           f"(objective {res.objective} = {res.objective_value:.6g})")
+    print("\n".join(_stability_design_lines(res)))
     if res.objective.startswith("max_vz") and res.mean_vz < 0:
         print("  note: the fastest climb at these kinematics is a descent (v_z* < 0): within the bounds no hinge "
               "position lets the fly hover at this stroke amplitude")
@@ -399,6 +438,24 @@ def _cmd_optimize(args) -> int:
     for k, v in res.sensitivities.items():
         print(f"  {k} = {v:.6g} {_sensitivity_unit(k)}")
     return EXIT_OK
+
+
+def _stability_design_lines(res) -> list[str]:
+    """The stability constraint of a design NLP (text output of `flycas optimize`)."""
+    if res.radius is None:
+        return []
+    loop = "closed-loop" if res.controller is not None else "open-loop"
+    state = "active" if res.active else "inactive"
+    what = "smallest reachable" if res.objective == "min_radius" else "constraint"
+    lines = [f"  stability ({loop}): {what} rho = {res.radius:.10g}; max |mu| at the optimum = "
+             f"{res.spectral_radius:.10g} ({state}; "
+             + ("periodic Schur" if res.controller is None else "flycas.control's closed-loop matrix") + ")"]
+    if res.controller is not None:
+        c = res.controller
+        lines.append(f"  controller ({c.actuator}, latency {c.latency_beats:g} beats): K_theta = {c.gain_pitch:.6g} "
+                     f"{'deg/deg'}, K_omega = {c.gain_pitch_rate:.6g} deg ms/deg, K_v = {c.gain_velocity_x:.6g} "
+                     "deg/(m/s)")
+    return lines
 
 
 def _cmd_sweep(args) -> int:
@@ -724,6 +781,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="ORBIT.json", help="write the orbit (with time series) as JSON")
     p.add_argument("--full-3d", action="store_true",
                    help="also the multipliers of the full 3-D model at the orbit (lateral modes)")
+    p.add_argument("--sensitivities", default=None, metavar="NAME[,NAME...]",
+                   help="exact gradients of the (open-loop) Floquet multipliers with respect to these parameters, "
+                        "per user unit (e.g. hinge_height_mm,wing_mass_mg)")
     p.set_defaults(func=_cmd_orbit)
 
     p = _sub(sub, "optimize", "direct NLP: the design (by default the hinge height) of fastest ascent",

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import functools
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -33,14 +32,16 @@ import numpy as np
 from .errors import FlycasError
 from .model import FlyModel, ModelOptions
 from .orbit import PeriodicOrbit, PeriodicProblem, free_fields, orbit_from_solution, solve_orbit
+from .control.controller import controller_spec
 from .params import DESIGN_PARAMETERS, FlyParams, is_design_parameter, spec
-from .periodic import Ipopt, discretisation, solution_from_unknowns, transcription_from, with_entries
+from .periodic import Ipopt, discretisation, solution_from_unknowns, transcription_from
 from .phase import fly_ode
 from .states import long_to_full
 
-__all__ = ["OBJECTIVES", "DesignResult", "optimize_design", "optimize_hinge", "continue_optimum", "mean_power"]
+__all__ = ["OBJECTIVES", "DesignResult", "optimize_design", "optimize_hinge", "continue_optimum", "mean_power",
+           "pareto_front"]
 
-OBJECTIVES = ("max_vz", "min_A_b", "max_vz_fixed_power")
+OBJECTIVES = ("max_vz", "min_A_b", "max_vz_fixed_power", "min_radius")
 
 _OBJ_SCALE = {"max_vz": 0.1, "min_A_b": 0.01, "max_vz_fixed_power": 0.1}
 
@@ -85,6 +86,13 @@ class DesignResult:
     objective : name; objective_value : mean v_z [m/s] or A_b [deg] at the optimum
     orbit : the optimal PeriodicOrbit (with its multipliers)
     sensitivities : {"d<quantity>/d<param>": value} (user units), filled by :func:`optimize_design`
+    radius : the stability constraint's rho (the minimised one for objective 'min_radius'), or None
+    spectral_radius : max|mu| at the optimum by an independent route -- the orbit's periodic-Schur multipliers
+        (open loop) or :func:`flycas.control.controlled_orbit`'s closed-loop multipliers; nan without a constraint
+    active : |spectral_radius - radius| <= 1e-8 (the constraint binds);  stability_margins : the smooth
+        conditions at the optimum (all > 0 inside; :mod:`flycas.periodic.stability_constraints`)
+    controller : the controller with the optimal gains (closed loop), or None;  closed_loop_multipliers
+    conditions : the equalities imposed ({'mean_vz': 0.0} for hover)
     """
 
     success: bool
@@ -98,6 +106,13 @@ class DesignResult:
     solve_time_s: float
     sensitivities: dict[str, float] = field(default_factory=dict)
     bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    radius: float | None = None
+    spectral_radius: float = float("nan")
+    active: bool = False
+    stability_margins: list = field(default_factory=list)
+    controller: Any = None
+    closed_loop_multipliers: Any = None
+    conditions: dict = field(default_factory=dict)
 
     @property
     def h_star_mm(self) -> float:
@@ -129,62 +144,67 @@ class DesignResult:
             "solve_time_s": float(self.solve_time_s),
             "sensitivities": {k: float(v) for k, v in self.sensitivities.items()},
             "bounds": {k: [float(a), float(b)] for k, (a, b) in self.bounds.items()},
+            "radius": None if self.radius is None else float(self.radius),
+            "spectral_radius": float(self.spectral_radius),
+            "active": bool(self.active),
+            "stability_margins": [float(v) for v in self.stability_margins],
+            "controller": None if self.controller is None else self.controller.to_dict(),
+            "closed_loop_multipliers": (None if self.closed_loop_multipliers is None else
+                                        [[float(m.real), float(m.imag)] for m in self.closed_loop_multipliers]),
+            "conditions": {k: float(v) for k, v in self.conditions.items()},
             "params": o.params.to_dict(),
             "backend": o.backend,
         }
 
 
-class _DesignNLP:
-    def __init__(self, ode, tr, design_idx, objective, backend, tol, max_iter, print_level, model_options=None):
-        disc = discretisation(ode, tr, backend)
-        self.disc = disc
-        self.idx = list(design_idx)
-        self.zscale = np.asarray([ode.param_scale[i] for i in design_idx], dtype=float)
-        w = ca.MX.sym("w", disc.nw)
-        z = ca.MX.sym("z", len(design_idx))
-        pfix = ca.MX.sym("p", disc.n_p)
-        paux = ca.MX.sym("paux", 1)  # target mean power (objective 'max_vz_fixed_power')
-        p = with_entries(pfix, self.idx, z * ca.DM(self.zscale))
-        T = ode.period_function(p)
-        g = disc.residual(w, p, T)
-        self.n_extra = 0
-        if objective == "max_vz_fixed_power":
-            # the mean power is held at its value for the parameters given (an extra equality, target in p_aux)
-            g = ca.vertcat(g, _mean_power_expr(disc, w, p, model_options) / ca.fabs(paux[0]) - 1.0)
-            self.n_extra = 1
-        if objective in ("max_vz", "max_vz_fixed_power"):
-            f = -disc.averages(w, p, T)[ode.average_names.index("mean_vz")] / _OBJ_SCALE[objective]
-        elif objective == "min_A_b":
-            S = disc.dense(w, p, T)  # ns x n samples
-            tau = disc.dense_tau
-            c = ca.DM(disc.dense_weights * np.cos(2 * np.pi * tau)).T
-            s = ca.DM(disc.dense_weights * np.sin(2 * np.pi * tau)).T
-            th = S[2, :]
-            re, im = ca.dot(c, th), ca.dot(s, th)
-            f = 2 * ca.sqrt(re * re + im * im + 1e-30) * (180 / math.pi) / _OBJ_SCALE[objective]
-        else:
-            raise FlycasError(f"objective {objective!r}: expected one of {OBJECTIVES}")
-        x = ca.vertcat(w, z)
-        self.nx = disc.nw + len(design_idx)
-        opts = {
-            "ipopt.tol": tol,
-            "ipopt.constr_viol_tol": 1e-10,
-            "ipopt.max_iter": max_iter,
-            "ipopt.print_level": print_level,
-            "ipopt.hessian_approximation": "limited-memory",
-            "ipopt.limited_memory_max_history": 20,
-            "ipopt.sb": "yes",
-            "print_time": False,
-            "error_on_fail": False,
-        }
-        self.solver = ca.nlpsol("design_ipopt", "ipopt", {"x": x, "p": ca.vertcat(pfix, paux), "f": f, "g": g},
-                                opts)
-        self.objective = objective
+def _objective_hook(objective: str, model_options):
+    """The fly's objective as an expression of the NLP's symbols (a :class:`~flycas.periodic.design_nlp.DesignContext`)."""
+    def mean_vz(ctx):
+        return ctx.disc.averages(ctx.w, ctx.p, ctx.T)[ctx.ode.average_names.index("mean_vz")]
+
+    def A_b(ctx):
+        S = ctx.disc.dense(ctx.w, ctx.p, ctx.T)  # ns x n samples
+        tau = ctx.disc.dense_tau
+        c = ca.DM(ctx.disc.dense_weights * np.cos(2 * np.pi * tau)).T
+        s = ca.DM(ctx.disc.dense_weights * np.sin(2 * np.pi * tau)).T
+        th = S[2, :]
+        re, im = ca.dot(c, th), ca.dot(s, th)
+        return 2 * ca.sqrt(re * re + im * im + 1e-30) * (180 / math.pi)
+
+    if objective in ("max_vz", "max_vz_fixed_power"):
+        return mean_vz, "max"
+    if objective == "min_A_b":
+        return A_b, "min"
+    raise FlycasError(f"objective {objective!r}: expected one of {OBJECTIVES}")
+
+
+def _power_equality(model_options):
+    """The mean power held at its target (objective 'max_vz_fixed_power'; the target is the NLP's auxiliary input)."""
+    def eq(ctx):
+        return _mean_power_expr(ctx.disc, ctx.w, ctx.p, model_options) / ca.fabs(ctx.aux[0]) - 1.0
+    return eq
 
 
 @functools.lru_cache(maxsize=16)
-def _design_nlp(ode, tr, design_idx, objective, backend, tol, max_iter, print_level, model_options) -> _DesignNLP:
-    return _DesignNLP(ode, tr, design_idx, objective, backend, tol, max_iter, print_level, model_options)
+def _design_nlp(ode, tr, design_fields, objective, backend, tol, max_iter, print_level, model_options,
+                stability=None, conditions=(), extra=(), extra_scale=()):
+    """The design NLP of :func:`optimize_design` (:class:`~flycas.periodic.design_nlp.DesignNLP`), built once per
+    structure.  ``stability``: None, 'open' (the monodromy) or a closed-loop key (:mod:`flycas.stability_design`)."""
+    from .periodic.design_nlp import DesignNLP
+
+    if stability is None or stability == "open":
+        hook = None if stability is None else "monodromy"  # noqa: SIM108
+    else:
+        from .stability_design import closed_loop_hook
+
+        hook = closed_loop_hook(stability)
+    minimize = objective == "min_radius"
+    f, sense = (None, "min") if minimize else _objective_hook(objective, model_options)
+    eq = _power_equality(model_options) if objective == "max_vz_fixed_power" else None
+    return DesignNLP(ode, tr, backend, design_fields, extra=extra, extra_scale=extra_scale,
+                     objective=f if f is not None else "", sense=sense, objective_scale=_OBJ_SCALE.get(objective, 1.0),
+                     conditions=conditions, equalities=eq, n_aux=1, stability=hook, minimize_radius=minimize,
+                     tol=tol, max_iter=max_iter, print_level=print_level)
 
 
 def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("hinge_height_mm",),
@@ -192,26 +212,36 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
                     transcription=None, guess=None, backend: str | None = None, tol: float = 1e-10,
                     max_iter: int = 500, print_level: int = 0, sensitivities: Sequence[str] = (),
                     sensitivity_step: dict[str, float] | None = None,
-                    model: ModelOptions | None = None) -> DesignResult:
+                    model: ModelOptions | None = None, *, radius: float | None = None, controller=None,
+                    conditions: dict[str, float] | None = None) -> DesignResult:
     """Optimise design parameters for a property of the periodic orbit (module docstring).
 
     Parameters
     ----------
     params : values of all parameters (design parameters: initial guesses)
-    design : user-facing names of the design parameters (default: the hinge height)
+    design : user-facing names of the design parameters (default: the hinge height); with a ``controller``
+        also its gains (:data:`flycas.stability_design.GAIN_NAMES`, user units)
     bounds : {name: (lo, hi)} in user units; default for the hinge height [-2, 8] mm, else the parameter's range
-    objective : 'max_vz' or 'min_A_b'
+    objective : 'max_vz', 'min_A_b', 'max_vz_fixed_power' or 'min_radius' (the smallest spectral radius reachable)
     transcription : MultipleShooting (default) or Collocation
     guess : a PeriodicOrbit (warm start) or None (a periodic orbit at ``params`` is solved first)
     backend : 'c' or 'vm' (default: c when a compiler exists)
     sensitivities : fixed parameters p for which d(objective*)/dp and d(design*)/dp are computed by continuation
     sensitivity_step : {name: delta} (user units) for the central differences (default 1e-3 of the value, or 1e-3)
+    radius : rho: every nontrivial multiplier inside |mu| <= rho (smooth Schur-Cohn conditions,
+        :mod:`flycas.periodic.stability_constraints`); None: no stability constraint
+    controller : a :class:`~flycas.control.Controller` (integer latency, sensing at phase 0): the constraint is on
+        the closed loop's multipliers (its gains named in ``design`` are design variables; multiple shooting)
+    conditions : {'mean_vz' or 'mean_vx': value [m/s]} equalities on the orbit (e.g. hover: {'mean_vz': 0})
 
     Returns
     -------
     DesignResult
     """
     from .backend import resolve_backend
+    from .orbit import QUANTITIES
+    from .periodic.design_nlp import ACTIVE_TOL
+    from .stability_design import GAIN_NAMES, actuated_ode, actuated_vector, closed_loop_key, gain_scale
 
     params = FlyParams() if params is None else params
     model = ModelOptions() if model is None else model
@@ -220,29 +250,54 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
     design = tuple(design)
     if not design:
         raise FlycasError("design: give at least one design parameter")
-    for name in design:
+    if len(set(design)) != len(design):
+        raise FlycasError(f"design parameters must be distinct: {list(design)}")
+    gains = tuple(n for n in design if n in GAIN_NAMES)
+    fly_design = tuple(n for n in design if n not in GAIN_NAMES)
+    if gains and controller is None:
+        raise FlycasError(f"design parameter {gains[0]!r} is a controller gain: give a controller")
+    for name in fly_design:
         spec(name)
         if not is_design_parameter(name):
             raise FlycasError(f"design parameter {name!r} cannot be optimised (allowed: {DESIGN_PARAMETERS} and "
                               "waveform coefficients)")
     if objective not in OBJECTIVES:
         raise FlycasError(f"objective {objective!r}: expected one of {OBJECTIVES}")
+    if radius is not None:
+        if not (isinstance(radius, (int, float)) and math.isfinite(radius) and 0 < radius):
+            raise FlycasError(f"radius = {radius!r}: expected a positive number (the stability margin rho)")
+        if objective == "min_radius":
+            raise FlycasError("objective 'min_radius' minimises the radius itself: give no radius")
+    stable_nlp = radius is not None or objective == "min_radius"
+    if controller is not None and not stable_nlp:
+        raise FlycasError("a controller only changes stability: give a radius or objective 'min_radius'")
+    conditions = dict(conditions or {})
+    for q, v in conditions.items():
+        if q not in QUANTITIES:
+            raise FlycasError(f"conditions: {q!r}: expected one of {QUANTITIES}")
+        if not math.isfinite(float(v)):
+            raise FlycasError(f"conditions: {q} = {v!r} is not finite")
     bnds = {}
     for name in design:
-        sp = spec(name)
+        sp = controller_spec(name) if name in GAIN_NAMES else spec(name)
         lo, hi = (bounds or {}).get(name, (-2.0, 8.0) if name == "hinge_height_mm" else (sp.lo, sp.hi))
         if not (lo < hi):
             raise FlycasError(f"bounds for {name}: ({lo}, {hi}) is empty")
         sp.check(lo, where="lower bound of ")
         sp.check(hi, where="upper bound of ")
         bnds[name] = (float(lo), float(hi))
-    ode = fly_ode(model)
+    base_ode = fly_ode(model)
     model.check_params(params)
-    idx = tuple(params.index(n) for n in design)
-    nlp = _design_nlp(ode, tr, idx, objective, backend, float(tol), int(max_iter), int(print_level), model)
-    zscale = nlp.zscale
-    disc = nlp.disc
-    # warm start: a periodic orbit at the initial design
+    fields = free_fields(fly_design)
+    if controller is None:
+        ode, stability, pv_fixed = base_ode, ("open" if stable_nlp else None), params.to_vector()
+        extra, extra_scale = (), ()
+    else:
+        key = closed_loop_key(controller, gains, params, tr)
+        ode, stability, pv_fixed = actuated_ode(model, controller), key, actuated_vector(params, controller)
+        extra, extra_scale = gains, tuple(gain_scale(n) for n in gains)
+    nlp = _design_nlp(ode, tr, fields, objective, backend, float(tol), int(max_iter), int(print_level), model,
+                      stability, tuple(conditions), extra, extra_scale)
     # the initial orbit: the guess itself if it is the orbit at these parameters, else solved from it
     if not (isinstance(guess, PeriodicOrbit) and guess.solution is not None and guess.solution.transcription == tr
             and np.array_equal(guess.params.to_vector(), params.to_vector())):
@@ -250,52 +305,101 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
                             backend=backend, check=False)
     w0 = guess.solution.w
     pv = params.to_vector()
-    z0 = pv[list(idx)] / np.asarray(zscale)
-    lbx = np.full(nlp.nx, -np.inf)
-    ubx = np.full(nlp.nx, np.inf)
-    for k, name in enumerate(design):
+    idx = [params.index(n) for n in fly_design]
+    zscale, nw = nlp.zscale, nlp.disc.nw
+    lbx, ubx = np.full(nlp.nx, -np.inf), np.full(nlp.nx, np.inf)
+    for k, name in enumerate(fly_design):
         sp = spec(name)
-        lbx[disc.nw + k] = bnds[name][0] * sp.scale / zscale[k]
-        ubx[disc.nw + k] = bnds[name][1] * sp.scale / zscale[k]
-    x0 = np.concatenate([w0, np.clip(z0, lbx[disc.nw:], ubx[disc.nw:])])
-    start = time.perf_counter()
+        lbx[nw + k] = bnds[name][0] * sp.scale / zscale[k]
+        ubx[nw + k] = bnds[name][1] * sp.scale / zscale[k]
+    off = nw + len(fly_design)
+    y0 = np.zeros(len(gains))
+    for k, name in enumerate(gains):
+        lbx[off + k], ubx[off + k] = bnds[name][0] / extra_scale[k], bnds[name][1] / extra_scale[k]
+        y0[k] = controller.get(name) / extra_scale[k]
+    z0 = np.clip(pv[idx] / np.asarray(zscale), lbx[nw:off], ubx[nw:off])
+    y0 = np.clip(y0, lbx[off:off + len(gains)], ubx[off:off + len(gains)])
+    rho0 = 1.0
+    if objective == "min_radius":
+        lbx[nlp.nx - 1] = 1e-6
+        rho0 = 1.01 * _radius_at(guess, controller, gains, y0 * np.asarray(extra_scale, dtype=float))
+    x0 = nlp.pack(w0, [], z0, y0, rho0, [])
     target_power = mean_power(guess) if objective == "max_vz_fixed_power" else 1.0
-    sol = nlp.solver(x0=x0, p=np.concatenate([pv, [target_power]]), lbg=0, ubg=0, lbx=lbx, ubx=ubx)
-    wall = time.perf_counter() - start
-    stats = nlp.solver.stats()
-    u = np.asarray(sol["x"]).ravel()
+    out = nlp.solve(x0, pv_fixed, targets=[conditions[c] for c in nlp.conditions],
+                    rho=1.0 if radius is None else float(radius), aux=[target_power], lbx=lbx, ubx=ubx)
+    wall, stats = out["time_s"], out["stats"]
+    u = out["x"]
     # IPOPT relaxes bounds by a relative 1e-8; put the design back inside them
-    u[disc.nw:] = np.clip(u[disc.nw:], lbx[disc.nw:], ubx[disc.nw:])
-    w, z = u[: disc.nw], u[disc.nw:] * np.asarray(zscale)
+    u = np.where(np.isfinite(lbx), np.maximum(u, lbx), u)
+    u = np.where(np.isfinite(ubx), np.minimum(u, ubx), u)
+    parts = nlp.split(u)
+    w, z = parts["w"], parts["z"] * np.asarray(zscale)
     popt = pv.copy()
-    popt[list(idx)] = z
+    popt[idx] = z
     converged = bool(stats.get("success", False))
     status = str(stats.get("return_status", "unknown"))
-    resid = float(np.max(np.abs(np.asarray(sol["g"])[: disc.nw]))) if np.all(np.isfinite(u)) else float("inf")
-    sol = solution_from_unknowns(ode, tr, w, popt, backend=backend, solver=Ipopt(tol=tol, max_iter=max_iter),
+    resid = float(np.max(np.abs(out["g"][:nw]))) if np.all(np.isfinite(u)) else float("inf")
+    sol = solution_from_unknowns(base_ode, tr, w, popt, backend=backend, solver=Ipopt(tol=tol, max_iter=max_iter),
                                  converged=converged, status=status, iterations=int(stats.get("iter_count", -1)),
-                                 solve_time_s=wall, residual=resid, free=free_fields(design))
+                                 solve_time_s=wall, residual=resid, free=fields)
     orbit = orbit_from_solution(PeriodicProblem(params=params, model=model), sol)
     try:
-        design_vals = {n: orbit.params.get(n) for n in design}
+        design_vals = {n: orbit.params.get(n) for n in fly_design}
     except ValueError:
-        design_vals = {n: float("nan") for n in design}
+        design_vals = {n: float("nan") for n in fly_design}
+    ctl_opt, cl_mu = None, None
+    if controller is not None:
+        gvals = parts["y"] * np.asarray(extra_scale, dtype=float)
+        ctl_opt = controller.with_values(**{n: float(v) for n, v in zip(gains, gvals)})
+        design_vals.update({n: float(v) for n, v in zip(gains, gvals)})
     value = orbit.A_b_deg if objective == "min_A_b" else orbit.mean_vz
-    success = bool(converged and orbit.success)
+    rho = float(parts["rho"][0]) if objective == "min_radius" else radius
+    sr, active, margins = float("nan"), False, []
+    if stable_nlp:
+        if controller is None:
+            sr = float(orbit.max_abs_multiplier)
+        elif orbit.success:
+            from .control.closed_loop import controlled_orbit
+
+            co = controlled_orbit(orbit, ctl_opt)
+            cl_mu, sr = co.multipliers, float(co.max_abs_multiplier)
+        active = bool(abs(sr - rho) <= ACTIVE_TOL)
+        margins = [float(v) for v in out["g"][nlp.n_eq:] / np.where(out["scales"] > 0, out["scales"], 1.0)]
+        if objective == "min_radius":
+            value = sr
+    success = bool(converged and orbit.success and (not stable_nlp or sr <= rho + ACTIVE_TOL))
     message = f"{status}; {orbit.message}" if not success else f"{status}: optimum found"
+    if converged and orbit.success and stable_nlp and sr > rho + ACTIVE_TOL:
+        message += f"; max|mu| = {sr:.10g} exceeds rho = {rho:.10g}"
+    if "Infeasible" in status:
+        message += f" (no design within the bounds has max|mu| <= {rho:g})"
     at_bound = [n for n in design if min(abs(design_vals[n] - bnds[n][0]), abs(design_vals[n] - bnds[n][1]))
                 <= 1e-6 * max(1.0, abs(design_vals[n]))]
     if at_bound:
         message += f" (at a bound: {', '.join(at_bound)})"
     res = DesignResult(success, status, message, design_vals, objective, float(value), orbit,
-                       int(stats.get("iter_count", -1)), wall, {}, bnds)
+                       int(stats.get("iter_count", -1)), wall, {}, bnds, radius=rho, spectral_radius=sr,
+                       active=active, stability_margins=margins, controller=ctl_opt,
+                       closed_loop_multipliers=cl_mu, conditions=conditions)
     for name in sensitivities:
         res.sensitivities.update(_sensitivity(res, name, (sensitivity_step or {}).get(name), design, bnds,
-                                              objective, tr, backend, tol, max_iter, model))
+                                              objective, tr, backend, tol, max_iter, model,
+                                              dict(radius=radius, controller=controller, conditions=conditions)))
     return res
 
 
-def _sensitivity(res: DesignResult, name: str, step, design, bnds, objective, tr, backend, tol, max_iter, model):
+def _radius_at(orbit, controller, gains, gain_values) -> float:
+    """max|mu| of the start orbit (open loop) or of its closed loop with the start gains."""
+    if controller is None:
+        return float(orbit.max_abs_multiplier)
+    from .control.closed_loop import controlled_orbit
+
+    ctl = controller.with_values(**{n: float(v) for n, v in zip(gains, gain_values)})
+    return float(controlled_orbit(orbit, ctl).max_abs_multiplier)
+
+
+def _sensitivity(res: DesignResult, name: str, step, design, bnds, objective, tr, backend, tol, max_iter, model,
+                 stability=None):
     """Central differences of the re-optimised solution with respect to a fixed parameter (continuation)."""
     if name in design:
         raise FlycasError(f"sensitivity parameter {name!r} is a design parameter")
@@ -305,12 +409,12 @@ def _sensitivity(res: DesignResult, name: str, step, design, bnds, objective, tr
     vals = []
     for sgn in (+1, -1):
         r = optimize_design(p0.with_values(**{name: v + sgn * d}), design, bnds, objective, tr, guess=None,
-                            backend=backend, tol=tol, max_iter=max_iter, model=model)
+                            backend=backend, tol=tol, max_iter=max_iter, model=model, **(stability or {}))
         if not r.success:
             return {f"d{objective}/d{name}": float("nan")}
         vals.append(r)
-    q = "A_b_deg" if objective == "min_A_b" else "mean_vz"  # the quantity the objective optimises
-    out = {f"d{q}/d{name}": (getattr(vals[0].orbit, q) - getattr(vals[1].orbit, q)) / (2 * d)}
+    q = {"min_A_b": "A_b_deg", "min_radius": "max_abs_multiplier"}.get(objective, "mean_vz")  # what is optimised
+    out = {f"d{q}/d{name}": (vals[0].objective_value - vals[1].objective_value) / (2 * d)}
     for n in design:
         out[f"d{n}/d{name}"] = (vals[0].design[n] - vals[1].design[n]) / (2 * d)
     return out
@@ -341,3 +445,46 @@ def continue_optimum(name: str, values: Sequence[float], params: FlyParams | Non
         out.append(res)
         prev = res
     return out
+
+
+# --- studies ----------------------------------------------------------------------------------------------------
+def pareto_front(params: FlyParams, design: Sequence[str], bounds: dict, radii: Sequence[float], *,
+                 transcription=None, backend: str | None = None, controller=None, conditions=None, start=None,
+                 progress=None) -> tuple:
+    """The fastest ascent against the stability margin: max mean v_z s.t. max|mu| <= rho for each rho in
+    ``radii`` (decreasing), each NLP warm-started from the previous optimum (continuation in rho).
+
+    Parameters
+    ----------
+    params, design, bounds : as :func:`flycas.optimize.optimize_design` (user-facing names and units)
+    radii : the radii rho, in decreasing order
+    start : the unconstrained optimum (a DesignResult), if known; else it is solved first
+    progress : optional callable (rho or None, DesignResult) called after every NLP
+
+    Returns
+    -------
+    (unconstrained, points): the unconstrained optimum and one DesignResult per radius, up to the first that
+    failed (infeasible within the bounds, or not converged; it is the last element, with its message).
+    """
+    from .stability_design import GAIN_NAMES
+
+    radii = [float(r) for r in radii]
+    if any(b >= a for a, b in zip(radii, radii[1:])):
+        raise FlycasError(f"radii must decrease, got {radii}")
+    kw = dict(transcription=transcription, backend=backend, conditions=conditions)
+    if start is None:  # the unconstrained optimum does not depend on gains
+        fly = tuple(n for n in design if n not in GAIN_NAMES)
+        start = optimize_design(params, fly, {k: v for k, v in bounds.items() if k in fly}, **kw)
+        if progress:
+            progress(None, start)
+    points, prev = [], start
+    for rho in radii:
+        r = optimize_design(prev.orbit.params, design, bounds, guess=prev.orbit, radius=rho, controller=(
+            controller if prev.controller is None else prev.controller), **kw)
+        points.append(r)
+        if progress:
+            progress(rho, r)
+        if not r.success:
+            break
+        prev = r
+    return start, points

@@ -31,10 +31,12 @@ Layout (every section optional except where a ``kind`` needs it)::
     backend = "c"                       # or "vm"; default: "c" when a C compiler is available
 
     [optimize]                          # kind = "optimize" only
-    objective = "max_vz"                # or "min_A_b"
-    design = ["hinge_height_mm"]
+    objective = "max_vz"                # or "min_A_b", "max_vz_fixed_power", "min_radius"
+    design = ["hinge_height_mm"]        # with a [controller] also its gains, e.g. "controller_gain_pitch"
     bounds = { hinge_height_mm = [-2.0, 8.0] }
     sensitivities = ["stroke_amplitude_deg"]
+    radius = 0.95                       # stability margin: every multiplier inside |mu| <= 0.95
+    mean_vz = 0.0                       # hold the mean climb speed (hover); mean_vx likewise
 
     [sweep]                             # kind = "sweep" only; the last axis is the continuation axis
     max_halvings = 3
@@ -161,12 +163,22 @@ def _free_list(v):
     return _names_in(v, DESIGN_PARAMETERS, "parameter names that may be free", distinct=True, coefficients=True)
 
 
+def _design_list(v):
+    """Design variables of [optimize]: parameters that may be free, and (with a [controller]) its gains."""
+    from .stability_design import GAIN_NAMES
+
+    return _names_in(v, DESIGN_PARAMETERS + GAIN_NAMES, "design parameters (or controller gains)", distinct=True,
+                     coefficients=True)
+
+
 NUMBER = (int, float)
 
 
 def _bounds_table(v):
+    from .stability_design import GAIN_NAMES
+
     for name, b in v.items():
-        if not is_design_parameter(name):
+        if not (is_design_parameter(name) or name in GAIN_NAMES):
             return (f"a table of design parameter -> [lo, hi]; {name!r} is not a design parameter"
                     f"{_hint(name, DESIGN_PARAMETERS)}")
         if not (isinstance(b, list) and len(b) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
@@ -294,11 +306,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "backend": Key(str, "'c' (compiled dynamics) or 'vm' (CasADi virtual machine)", _one_of("c", "vm")),
     },
     "optimize": {
-        "objective": Key(str, "'max_vz', 'min_A_b' or 'max_vz_fixed_power'",
-                         _one_of("max_vz", "min_A_b", "max_vz_fixed_power")),
-        "design": Key(list, "design parameters (default: hinge_height_mm)", _free_list),
+        "objective": Key(str, "'max_vz', 'min_A_b', 'max_vz_fixed_power' or 'min_radius'",
+                         _one_of("max_vz", "min_A_b", "max_vz_fixed_power", "min_radius")),
+        "design": Key(list, "design parameters (default: hinge_height_mm); with a [controller] also its gains",
+                      _design_list),
         "bounds": Key(dict, "bounds per design parameter, e.g. { hinge_height_mm = [-2, 8] }", _bounds_table),
         "sensitivities": Key(list, "fixed parameters for d(optimum)/dp by continuation", _param_list),
+        "radius": Key(NUMBER, "stability margin rho: every multiplier inside |mu| <= rho (of the closed loop with a "
+                      "[controller])", _float_range(0.0, 10.0, open_lo=True)),
+        **{q: Key(NUMBER, f"hold {q} at this value [m/s] (hover: mean_vz = 0)", _finite) for q in QUANTITIES},
     },
     "sweep": {
         "axis": Key(list, "the swept axes ([[sweep.axis]] tables)", _axes_list, required=True),
@@ -383,6 +399,8 @@ class Problem:
     locate_boundary: bool = True
     continuation: dict = field(default_factory=dict)
     controller: Controller | None = None
+    radius: float | None = None
+    design_conditions: dict = field(default_factory=dict)
 
     def continuation_spec(self):
         """The :class:`flycas.branches.ContinuationSpec` of a kind = 'continue' file."""
@@ -432,9 +450,11 @@ class Problem:
         ctl = {k: v for k, v in overrides.items() if is_controller_parameter(k)}
         controller = self.controller
         if ctl:
-            if self.kind not in ("orbit", "sweep"):
-                raise FlycasError(f"{where}{sorted(ctl)[0]}: controllers apply to problems of kind 'orbit' or "
-                                  f"'sweep', this one is {self.kind!r}")
+            if self.kind not in ("orbit", "sweep", "optimize"):
+                raise FlycasError(f"{where}{sorted(ctl)[0]}: controllers apply to problems of kind 'orbit', "
+                                  f"'sweep' or 'optimize', this one is {self.kind!r}")
+            if self.kind == "optimize" and self.controller is None:
+                raise FlycasError(f"{where}{sorted(ctl)[0]}: this optimize problem has no [controller]")
             controller = (controller or Controller()).with_values(_where=where, **ctl)
         return dataclasses.replace(self, params=self.params.with_values(_where=where, **fly), controller=controller)
 
@@ -545,6 +565,17 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
     for k in bounds:
         if k not in design:
             raise FlycasError(f"{source}: [optimize] bounds given for {k!r}, which is not in design {list(design)}")
+    from .stability_design import GAIN_NAMES
+
+    gains = [n for n in design if n in GAIN_NAMES]
+    if gains and "controller" not in doc:
+        raise FlycasError(f"{source}: [optimize] design {gains[0]!r} is a controller gain: add a [controller] section")
+    if head["kind"] == "optimize" and "controller" in doc and "radius" not in op \
+            and op.get("objective") != "min_radius":
+        raise FlycasError(f"{source}: [controller] in an optimize problem acts through the stability constraint: give "
+                          "[optimize] radius (or objective = 'min_radius')")
+    if "radius" in op and op.get("objective") == "min_radius":
+        raise FlycasError(f"{source}: [optimize] objective 'min_radius' minimises the radius: give no radius")
     sens = tuple(op.get("sensitivities", ()))
     clash = set(sens) & set(design)
     if clash:
@@ -578,8 +609,9 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
         raise FlycasError(f"{source}: [continue] needs kind = 'continue'")
     controller = None
     if "controller" in doc:
-        if head["kind"] not in ("orbit", "sweep"):
-            raise FlycasError(f"{source}: [controller] applies to kind = 'orbit' or 'sweep', not {head['kind']!r}")
+        if head["kind"] not in ("orbit", "sweep", "optimize"):
+            raise FlycasError(f"{source}: [controller] applies to kind = 'orbit', 'sweep' or 'optimize', not "
+                              f"{head['kind']!r}")
         ctl = _validate_section(source, "controller", doc["controller"])
         controller = Controller.from_dict(ctl, where=f"{source}: [controller] ")
     fl = _validate_section(source, "floquet", doc.get("floquet", {}))
@@ -590,7 +622,9 @@ def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
                       floquet_method=fl.get("method", "schur"), model=model, backend=backend,
                       objective=op.get("objective", "max_vz"), design=design, bounds=bounds, sensitivities=sens,
                       sweep_axes=tuple(axes), max_halvings=sw.get("max_halvings", 3),
-                      locate_boundary=sw.get("locate_boundary", True), continuation=co, controller=controller)
+                      locate_boundary=sw.get("locate_boundary", True), continuation=co, controller=controller,
+                      radius=None if "radius" not in op else float(op["radius"]),
+                      design_conditions={q: float(op[q]) for q in QUANTITIES if q in op})
     if problem.kind == "continue":
         problem.continuation_spec()  # the cross-checks (ranges, the start, the curve) before any work
     return problem

@@ -145,6 +145,34 @@ Beyond the paper, the wing-pitch amplitude and phase can be optimised together w
         ("code", """joint = optimize_design(design=("hinge_height_mm", "wing_pitch_amplitude_deg", "wing_pitch_phase_deg"),
                         bounds={"wing_pitch_amplitude_deg": (20, 70), "wing_pitch_phase_deg": (45, 100)})
 print(joint.design, f"v_z = {joint.mean_vz:+.4f} m/s ({joint.mean_vz - best.mean_vz:+.4f} m/s over h alone)", joint.message)"""),
+        ("md", """## Design for stability (issue 30)
+
+The fastest ascent is unstable. How does each multiplier move with the design? Exact gradients (left and right
+eigenvectors of the monodromy and its total derivative along the orbit; per user unit):"""),
+        ("code", """from flycas import orbit_multiplier_sensitivities
+from flycas.orbit import solve_orbit, PeriodicProblem
+from flycas.params import FlyParams
+fast = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=80, hinge_height_mm=0.8479)))
+s = orbit_multiplier_sensitivities(fast, ["hinge_height_mm", "wing_pitch_amplitude_deg", "wing_pitch_phase_deg"])
+for j, name in enumerate(s.parameters):
+    print(f"{name:26s} d max|mu| = {s.dmax_abs[j]:+.5f} per unit;  d|mu| of each:", np.round(s.dabs[:, j], 5))"""),
+        ("md", """With the smooth stability constraint max|mu| <= rho in the same NLP, the fastest stable ascent over h alone at
+80° (problem file `stable_ascent`), and the Pareto fronts of `benchmarks/stability_design_study.py` (committed in
+`docs/data/stability_design_study.json`; results page, "Design for stability"):"""),
+        ("code", """from flycas.optimize import optimize_design
+if not QUICK:
+    stable = optimize_design(fast.params, ("hinge_height_mm",), radius=1.0)
+    print(f"h = {stable.h_star_mm:.6f} mm, v_z = {stable.mean_vz:+.6f} m/s (v_z* = {fast.mean_vz:+.6f}), "
+          f"max|mu| = {stable.spectral_radius:.10f}, active: {stable.active}, {stable.iterations} iterations, "
+          f"{stable.solve_time_s:.1f} s")
+import json, pathlib
+data = json.loads((pathlib.Path("..") / "docs" / "data" / "stability_design_study.json").read_text())
+fig, ax = plt.subplots(figsize=(5, 3.2))
+for name, label in (("front_wing", "h, wing pitch"), ("front_surface", "+ attached surface")):
+    pts = data[name]["points"]
+    ax.plot([p["spectral_radius"] for p in pts], [p["mean_vz"] for p in pts], "o-", ms=3, label=label)
+ax.axvline(1.0, color="0.6", ls=":"); ax.invert_xaxis()
+ax.set_xlabel("max |mu| <= rho"); ax.set_ylabel("fastest mean climb (m/s)"); ax.legend(); plt.show()"""),
     ],
     "05_reduced_model.ipynb": [
         ("md", """# 5. The reduced two-mass model: anti-resonance and h* (figures 3c-e, 4a, 4b, 4d)"""),

@@ -26,7 +26,15 @@ periodic Schur decomposition), :mod:`~flycas.periodic.diagnostics` (Liouville's 
 :mod:`~flycas.periodic.continuation` (pseudo-arclength continuation), :mod:`~flycas.periodic.bifurcation` (test
 functions), :mod:`~flycas.periodic.variational` (the orbit with its Floquet eigenfunction),
 :mod:`~flycas.periodic.augmented` (the augmented systems), :mod:`~flycas.periodic.curves` (two-parameter curves,
-branch switching).
+branch switching), :mod:`~flycas.periodic.multiplier_sensitivity` (exact d mu / d p),
+:mod:`~flycas.periodic.stability_constraints` (max|mu| < rho as smooth inequalities),
+:mod:`~flycas.periodic.design_nlp` (design NLPs with a stability constraint).
+
+Stability as a design goal (multiplier gradients; the largest mean of an average with max|mu| <= rho)::
+
+    from flycas.periodic import multiplier_sensitivities, optimize_periodic
+    s = multiplier_sensitivities(sol, ["mu"])                 # s.dmu, s.dabs (d|mu|), s.dmax_abs, s.clusters
+    best = optimize_periodic(ode, params, ["mu"], {"mu": (0.0, 2.0)}, "mean_x2", radius=0.9)
 """
 
 from .bifurcation import Bifurcation
@@ -42,6 +50,9 @@ from .solve import PeriodicSolution, solution_from_unknowns, solve_periodic, tra
 from .solvers import Ipopt, Newton, solver_from
 from .system import PeriodicSystem, discretisation, periodic_system
 from .variational import eigen_ode, jordan_ode
+from .multiplier_sensitivity import MultiplierSensitivity, multiplier_sensitivities
+from .stability_constraints import inside_circle, schur_conditions, stability_margins
+from .design_nlp import PeriodicDesign, optimize_periodic
 
 __all__ = [
     "PeriodicODE",
@@ -74,4 +85,11 @@ __all__ = [
     "doubled_ode",
     "eigen_ode",
     "jordan_ode",
+    "multiplier_sensitivities",
+    "MultiplierSensitivity",
+    "schur_conditions",
+    "stability_margins",
+    "inside_circle",
+    "optimize_periodic",
+    "PeriodicDesign",
 ]
