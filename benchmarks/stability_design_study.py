@@ -3,7 +3,7 @@
     python benchmarks/stability_design_study.py            # docs/data/stability_design_study.json and
                                                            # docs/figures/stability_design_pareto.png (~1 h loaded)
     python benchmarks/stability_design_study.py --resume   # continue: every NLP is checkpointed in the JSON file
-    python benchmarks/stability_design_study.py --quick    # three radii per front (a few minutes)
+    python benchmarks/stability_design_study.py --quick    # radius steps of 0.06 instead of 0.02
 
 Every number is an NLP of :func:`flycas.optimize.optimize_design` (IPOPT, exact gradients; the stability constraint
 max|mu| <= rho by the smooth Schur-Cohn conditions of :mod:`flycas.periodic.stability_constraints`), on the default
@@ -13,8 +13,9 @@ shooting mesh (20 x 8), and every optimum is re-evaluated independently: its orb
 Studies (at 80 deg stroke amplitude unless said):
 
 1. ``front_wing``: max mean v_z over (h, wing-pitch amplitude, wing-pitch phase) s.t. max|mu| <= rho, rho from the
-   unconstrained optimum's spectral radius down to the smallest reachable (the 'min_radius' NLP), traced by
-   continuation in rho from both ends (a point reached from both must agree: one front, not two local ones).
+   unconstrained optimum's spectral radius down in steps of 0.02 (and 1), traced by continuation in rho (each NLP
+   from the previous optimum) until no design within the bounds reaches rho; then the smallest radius reachable
+   (the 'min_radius' NLP from the front's last point).
    Bounds: h in [-2, 8] mm (the paper's), amplitude [30, 70] deg, phase [70, 110] deg -- below 70 deg of phase the
    wing's geometric angle of attack exceeds 90 deg in mid-stroke (it moves trailing edge first, outside the force
    coefficients' data: :func:`flycas.plausibility.check_plausibility`).
@@ -24,9 +25,10 @@ Studies (at 80 deg stroke amplitude unless said):
    the PD gains (K_theta, K_omega) chosen together; if no design reaches 0.95, the smallest radius reachable
    ('min_radius' over the same variables).  Against the shipped controller (0.67, 8.8) at h*.
 4. ``hover``: the least unstable hover -- min max|mu| over h in [-2, 8] mm with the stroke amplitude free and
-   mean v_z = 0 -- and ``single_changes``: from the fastest ascent at h*, the fastest stable ascent (rho = 1) when
+   mean v_z = 0, from the best point of a scan of hovers over h (41 points, the independent view) -- and ``single_changes``: from the fastest ascent at h*, the fastest stable ascent (rho = 1) when
    one design parameter alone may change, for each of h, the wing-pitch amplitude and phase, the stroke mean angle,
-   the wing mass and an attached surface's K at z_s = 5 mm; the cost in speed of each.
+   the wing mass and an attached surface's K at z_s = 5 mm; the cost in speed of each (where no value of the
+   parameter is stable: the smallest radius it reaches, from the best point of a 21-point scan).
 """
 
 import argparse
@@ -56,6 +58,7 @@ SURFACE_MODEL = ModelOptions(body=BodyAero(surface=Surface("isotropic")))
 GAINS = ("controller_gain_pitch", "controller_gain_pitch_rate")
 GAIN_BOUNDS = {"controller_gain_pitch": (-2.0, 4.0), "controller_gain_pitch_rate": (-20.0, 60.0)}
 SHIPPED = Controller(gain_pitch=0.67, gain_pitch_rate=8.8)  # problems/controlled_ascent.toml
+MAX_ITER = 150  # IPOPT iterations per NLP (every NLP of the study shares the builds of its structure)
 SINGLE = {  # parameter: bounds for the single-change study (user units)
     "hinge_height_mm": (-2.0, 8.0),
     "wing_pitch_amplitude_deg": (30.0, 70.0),
@@ -108,81 +111,81 @@ def params_of(d) -> FlyParams:
     return FlyParams.from_dict(d["params"])
 
 
-def front(ck, name, params, design, bounds, n_radii, model=None):
-    """A Pareto front by continuation in rho from the unconstrained optimum down and from the min-radius design up."""
-    kw = {"model": model} if model is not None else {}
-    top = ck.get(f"{name}/unconstrained")
-    if top is None:
+def nlp(ck, key, *args, **kw):
+    """One NLP of optimize_design (checkpointed under ``key``), recorded with its independent checks."""
+    d = ck.get(key)
+    if d is None:
         t = time.perf_counter()
-        r = optimize_design(params, design, bounds, **kw)
-        top = record(r, extra={"wall_s": time.perf_counter() - t})
-        ck.put(f"{name}/unconstrained", top)
+        r = optimize_design(*args, max_iter=MAX_ITER, **kw)
+        d = record(r, kw.get("radius"), {"wall_s": time.perf_counter() - t,
+                                         "controller": None if r.controller is None else r.controller.to_dict()})
+        ck.put(key, d)
+    return d
+
+
+def scan(ck, key, params, name, values, model=None, hover=False):
+    """Orbits (or hovers: stroke amplitude trimmed for mean v_z = 0) along one parameter, by continuation; their
+    spectral radii by periodic Schur -- the independent view of what the NLPs should find."""
+    from flycas.orbit import Condition
+
+    d = ck.get(key)
+    if d is not None:
+        return d
+    rows, prev = [], None
+    for v in values:
+        prob = PeriodicProblem(params=params.with_values(**{name: float(v)}), model=model or ModelOptions(),
+                               free=("stroke_amplitude_deg",) if hover else (),
+                               conditions=(Condition("mean_vz", 0.0),) if hover else ())
+        o = solve_orbit(prob, solver="newton", guess=prev)
+        if not o.success:
+            o = solve_orbit(prob)
+        rows.append({"value": float(v), "success": bool(o.success), "max_abs_multiplier": float(o.max_abs_multiplier),
+                     "mean_vz": float(o.mean_vz), "stroke_amplitude_deg": float(o.params.get("stroke_amplitude_deg")),
+                     "multipliers": [[float(m.real), float(m.imag)] for m in o.multipliers],
+                     "params": o.params.to_dict()})
+        prev = o if o.success else prev
+    ck.put(key, rows)
+    return rows
+
+
+def front(ck, name, params, design, bounds, step, model=None):
+    """A Pareto front by continuation in rho: from the unconstrained optimum's spectral radius down in steps of
+    ``step`` (rho = 1 included), each NLP warm-started from the previous optimum, until an NLP fails (no design
+    within the bounds has max|mu| <= rho, or IPOPT stops); then the smallest radius by 'min_radius' from the last
+    point of the front (a short path: from far away L-BFGS crawls along the constraint)."""
+    kw = {"model": model} if model is not None else {}
+    top = nlp(ck, f"{name}/unconstrained", params, design, bounds, **kw)
     log(f"{name}: unconstrained v_z {top['mean_vz']:.6f} m/s, max|mu| {top['open_loop_max_abs_multiplier']:.6f}, "
         f"{top['design']} ({top['solve_time_s']:.1f} s)")
-    low = ck.get(f"{name}/min_radius")
-    if low is None:
-        t = time.perf_counter()
-        r = optimize_design(params_of(top), design, bounds, objective="min_radius", **kw)
-        low = record(r, extra={"wall_s": time.perf_counter() - t})
-        ck.put(f"{name}/min_radius", low)
-    log(f"{name}: smallest radius {low['spectral_radius']:.8f} at {low['design']}, v_z {low['mean_vz']:.6f} "
-        f"({low['message']}; {low['solve_time_s']:.1f} s)")
-    r_hi, r_lo = top["open_loop_max_abs_multiplier"], low["spectral_radius"]
-    radii = list(np.linspace(r_hi, r_lo, n_radii + 2)[1:-1])
-    if r_lo < 1.0 < r_hi:
-        radii = sorted(set(np.round(radii, 6)) | {1.0}, reverse=True)
-    radii = [float(v) for v in radii]
-    down, prev = {}, None
+    r0 = top["open_loop_max_abs_multiplier"]
+    radii = [round(r0 - step * k, 6) for k in range(1, int((r0 - 0.5) / step) + 1)]
+    if r0 > 1.0:
+        radii = sorted(set(radii) | {1.0}, reverse=True)
+    points, prev = [], top
     for rho in radii:
-        key = f"{name}/down/{rho:.6f}"
-        d = ck.get(key)
-        if d is None:
-            start = params_of(top if prev is None else prev)
-            guess = solve_orbit(PeriodicProblem(params=start, model=model or ModelOptions()), solver="newton",
-                                check=False)
-            t = time.perf_counter()
-            r = optimize_design(start, design, bounds, radius=rho, guess=guess, **kw)
-            d = record(r, rho, {"wall_s": time.perf_counter() - t})
-            ck.put(key, d)
-        log(f"  {name} down rho {rho:.6f}: v_z {d['mean_vz']:.6f}, max|mu| {d['spectral_radius']:.10f}, "
-            f"active {d['active']}, {d['iterations']} it, {d['solve_time_s']:.1f} s; {d['message'][:60]}")
-        down[rho] = d
+        d = nlp(ck, f"{name}/rho/{rho:.6f}", params_of(prev), design, bounds, radius=rho, **kw)
+        log(f"  {name} rho {rho:.6f}: {d['success']} v_z {d['mean_vz']:.6f}, max|mu| {d['spectral_radius']:.10f}, "
+            f"active {d['active']}, {d['iterations']} it, {d['solve_time_s']:.1f} s; {d['design']}")
         if not d["success"]:
             break
+        points.append(d)
         prev = d
-    up, prev = {}, low
-    for rho in reversed(radii):
-        if rho in down and down[rho]["success"] and prev is not low:
-            break  # joined the downward branch
-        key = f"{name}/up/{rho:.6f}"
-        d = ck.get(key)
-        if d is None:
-            start = params_of(prev)
-            guess = solve_orbit(PeriodicProblem(params=start, model=model or ModelOptions()), solver="newton",
-                                check=False)
-            t = time.perf_counter()
-            r = optimize_design(start, design, bounds, radius=rho, guess=guess, **kw)
-            d = record(r, rho, {"wall_s": time.perf_counter() - t})
-            ck.put(key, d)
-        log(f"  {name} up rho {rho:.6f}: v_z {d['mean_vz']:.6f}, max|mu| {d['spectral_radius']:.10f}, "
-            f"active {d['active']}, {d['iterations']} it, {d['solve_time_s']:.1f} s")
-        up[rho] = d
-        if not d["success"]:
-            break
-        prev = d
-    points = []
-    for rho in radii:
-        cands = [x for x in (down.get(rho), up.get(rho)) if x is not None and x["success"]]
-        if cands:
-            best = max(cands, key=lambda x: x["mean_vz"])
-            best = dict(best, branches=len(cands),
-                        branch_spread=float(max(x["mean_vz"] for x in cands) - min(x["mean_vz"] for x in cands)))
-            points.append(best)
-    return {"unconstrained": top, "min_radius": low, "radii": radii, "points": points}
+    low = nlp(ck, f"{name}/min_radius", params_of(prev), design, bounds, objective="min_radius", **kw)
+    log(f"{name}: smallest radius {low['spectral_radius']:.8f} ({low['message'][:50]}) at {low['design']}, "
+        f"v_z {low['mean_vz']:.6f} ({low['solve_time_s']:.1f} s)")
+    return {"unconstrained": top, "min_radius": low, "radii": radii[:len(points) + 1], "points": points,
+            "failed": None if len(points) == len(radii) else d}
 
 
 def closed_loop(ck, params_hstar, vz_star):
+    """The co-design at latency 1 and 2: rho = 0.95 over (h, K_theta, K_omega) from the shipped controller at h*;
+    the heave multiplier along h (open loop; pitch feedback hardly moves it) and the smallest closed-loop radius from
+    the h where it is lowest."""
     out = {}
+    heave = scan(ck, "closed_loop/heave_scan", params_hstar, "hinge_height_mm", np.linspace(-2.0, 8.0, 41))
+    out["heave_scan"] = heave
+    design = ("hinge_height_mm",) + GAINS
+    bounds = {"hinge_height_mm": (-2.0, 8.0), **GAIN_BOUNDS}
     for L in (1, 2):
         ctl = SHIPPED.with_values(controller_latency_beats=float(L))
         base = solve_orbit(PeriodicProblem(params=params_hstar))
@@ -191,67 +194,77 @@ def closed_loop(ck, params_hstar, vz_star):
                                 "multipliers": [[float(m.real), float(m.imag)] for m in shipped.multipliers],
                                 "mean_vz": float(base.mean_vz)}
         log(f"closed loop L={L}: shipped controller at h*: max|mu| {shipped.max_abs_multiplier:.6f}")
-        design = ("hinge_height_mm",) + GAINS
-        bounds = {"hinge_height_mm": (-2.0, 8.0), **GAIN_BOUNDS}
-        key = f"closed_loop/L{L}/rho0.95"
-        d = ck.get(key)
-        if d is None:
-            t = time.perf_counter()
-            r = optimize_design(params_hstar, design, bounds, radius=0.95, controller=ctl, guess=base)
-            d = record(r, 0.95, {"wall_s": time.perf_counter() - t,
-                                 "controller": None if r.controller is None else r.controller.to_dict()})
-            ck.put(key, d)
+        d = nlp(ck, f"closed_loop/L{L}/rho0.95", params_hstar, design, bounds, radius=0.95, controller=ctl)
         log(f"  L={L}, rho 0.95: {d['success']} {d['message'][:90]}; v_z {d['mean_vz']:.6f}, closed-loop max|mu| "
-            f"{d['spectral_radius']:.8f}, {d['design']} ({d['solve_time_s']:.1f} s)")
+            f"{d['spectral_radius']:.8f}, {d['design']} ({d['iterations']} it, {d['solve_time_s']:.1f} s)")
         out[f"L{L}/rho0.95"] = d
-        key = f"closed_loop/L{L}/min_radius"
-        m = ck.get(key)
-        if m is None:
-            t = time.perf_counter()
-            r = optimize_design(params_hstar, design, bounds, objective="min_radius", controller=ctl, guess=base)
-            m = record(r, None, {"wall_s": time.perf_counter() - t,
-                                 "controller": None if r.controller is None else r.controller.to_dict()})
-            ck.put(key, m)
-        log(f"  L={L}, smallest closed-loop radius {m['spectral_radius']:.8f} at {m['design']}, v_z "
-            f"{m['mean_vz']:.6f} ({m['message'][:60]}; {m['solve_time_s']:.1f} s)")
-        out[f"L{L}/min_radius"] = m
+        if not d["success"]:
+            ok = [r for r in heave if r["success"]]
+            # the open loop's real multiplier nearest 0.98 whose mode pitch feedback cannot reach
+            best = min(ok, key=lambda r: _heave(r))
+            m = nlp(ck, f"closed_loop/L{L}/min_radius", params_of(best), design, bounds, objective="min_radius",
+                    controller=ctl)
+            log(f"  L={L}, smallest closed-loop radius {m['spectral_radius']:.8f} at {m['design']}, v_z "
+                f"{m['mean_vz']:.6f} ({m['message'][:60]}; {m['iterations']} it, {m['solve_time_s']:.1f} s)")
+            out[f"L{L}/min_radius"] = m
     return out
+
+
+def _heave(row) -> float:
+    """The heave multiplier of an orbit: its real multiplier nearest 0.98 (module docstring of
+    flycas.control.design: the mode pitch feedback hardly moves)."""
+    real = [a for a, b in row["multipliers"] if b == 0.0]
+    return min(real, key=lambda a: abs(a - 0.98)) if real else float("inf")
 
 
 def hover_and_single(ck, params_hstar, vz_star):
     out = {}
-    d = ck.get("hover/min_radius")
-    if d is None:
-        p = FlyParams().with_values(hinge_height_mm=1.0, stroke_amplitude_deg=71.1)
-        t = time.perf_counter()
-        r = optimize_design(p, ("hinge_height_mm", "stroke_amplitude_deg"),
-                            {"hinge_height_mm": (-2.0, 8.0), "stroke_amplitude_deg": (50.0, 100.0)},
-                            objective="min_radius", conditions={"mean_vz": 0.0})
-        d = record(r, None, {"wall_s": time.perf_counter() - t})
-        ck.put("hover/min_radius", d)
+    hov = scan(ck, "hover/scan", FlyParams().with_values(stroke_amplitude_deg=71.1), "hinge_height_mm",
+               np.linspace(-2.0, 8.0, 41), hover=True)
+    ok = [r for r in hov if r["success"]]
+    best = min(ok, key=lambda r: r["max_abs_multiplier"])
+    log(f"hover scan: smallest max|mu| {best['max_abs_multiplier']:.6f} at h {best['value']:.2f} mm "
+        f"({len(ok)} of {len(hov)} hovers converged)")
+    d = nlp(ck, "hover/min_radius", params_of(best), ("hinge_height_mm", "stroke_amplitude_deg"),
+            {"hinge_height_mm": (-2.0, 8.0), "stroke_amplitude_deg": (50.0, 100.0)}, objective="min_radius",
+            conditions={"mean_vz": 0.0})
     log(f"least unstable hover: max|mu| {d['spectral_radius']:.8f} at {d['design']}, v_z {d['mean_vz']:.2e} "
-        f"({d['message'][:60]}; {d['solve_time_s']:.1f} s)")
-    out["hover"] = d
+        f"({d['message'][:60]}; {d['iterations']} it, {d['solve_time_s']:.1f} s)")
+    out["hover_scan"], out["hover"] = hov, d
     single = {}
     for name, b in SINGLE.items():
-        key = f"single/{name}"
-        s = ck.get(key)
-        if s is None:
-            model = SURFACE_MODEL if name.startswith("surface") else None
-            p = params_hstar.with_values(surface_height_mm=5.0) if model else params_hstar
-            kw = {"model": model} if model else {}
-            t = time.perf_counter()
-            r = optimize_design(p, (name,), {name: b}, radius=1.0, **kw)
-            s = record(r, 1.0, {"wall_s": time.perf_counter() - t, "cost_m_s": float(vz_star - r.orbit.mean_vz)})
-            if not r.success:
-                r2 = optimize_design(p, (name,), {name: b}, objective="min_radius", **kw)
-                s["min_radius"] = record(r2)
-            ck.put(key, s)
+        model = SURFACE_MODEL if name.startswith("surface") else None
+        p = params_hstar.with_values(surface_height_mm=5.0) if model else params_hstar
+        kw = {"model": model} if model else {}
+        s = nlp(ck, f"single/{name}", p, (name,), {name: b}, radius=1.0, **kw)
+        s = dict(s, cost_m_s=float(vz_star - s["mean_vz"]))
+        if not s["success"]:
+            sc = scan(ck, f"single/{name}/scan", p, name, np.linspace(b[0], b[1], 21), model)
+            okr = [r for r in sc if r["success"]]
+            bestr = min(okr, key=lambda r: r["max_abs_multiplier"])
+            s["scan"] = sc
+            s["min_radius"] = nlp(ck, f"single/{name}/min_radius", params_of(bestr), (name,), {name: b},
+                                  objective="min_radius", **kw)
         extra = "" if s["success"] else f"; smallest radius {s['min_radius']['spectral_radius']:.6f}"
-        log(f"single change {name}: {s['success']} v_z {s['mean_vz']:.6f} (cost {vz_star - s['mean_vz']:+.6f} m/s), "
+        log(f"single change {name}: {s['success']} v_z {s['mean_vz']:.6f} (cost {s['cost_m_s']:+.6f} m/s), "
             f"{s['design']}, max|mu| {s['spectral_radius']:.8f}{extra}")
         single[name] = s
     out["single_changes"] = single
+    return out
+
+
+def window(ck, params_hstar):
+    """The stable window in h of the single-change optimum (80 deg, nominal wing pitch), resolved by a fine scan of
+    orbits (independent of the NLP): where max|mu| < 1, and how wide."""
+    s = ck.get("single/hinge_height_mm")
+    if not s or not s["success"]:
+        return None
+    h = s["design"]["hinge_height_mm"]
+    rows = scan(ck, "window/scan", params_hstar, "hinge_height_mm", np.linspace(h - 0.06, h + 0.02, 81))
+    stable = [r["value"] for r in rows if r["success"] and r["max_abs_multiplier"] < 1.0]
+    out = {"h_nlp": h, "scan": rows, "stable_from": min(stable) if stable else None,
+           "stable_to": max(stable) if stable else None, "spacing_mm": 0.001}
+    log(f"stable window at 80 deg: h from {out['stable_from']} to {out['stable_to']} mm (NLP optimum {h:.6f} mm)")
     return out
 
 
@@ -291,10 +304,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--only", default=None, help="front_wing, front_surface, closed_loop or hover")
+    ap.add_argument("--only", default=None, help="front_wing, front_surface, closed_loop, hover or window")
     args = ap.parse_args()
     ck = Checkpoint(OUT, args.resume)
-    n = 3 if args.quick else 10
+    step = 0.06 if args.quick else 0.02
     t0 = time.perf_counter()
     p80 = FlyParams().with_values(stroke_amplitude_deg=80.0)
     hstar = ck.get("h_star")
@@ -307,14 +320,16 @@ def main():
         f"max|mu| {hstar['max_abs_multiplier']:.6f}")
     if args.only in (None, "front_wing"):
         ck.put("front_wing", front(ck, "wing", p80.with_values(hinge_height_mm=hstar["h_star_mm"]), WING,
-                                   WING_BOUNDS, n))
+                                   WING_BOUNDS, step))
     if args.only in (None, "front_surface"):
         ck.put("front_surface", front(ck, "surface", p_hstar.with_values(surface_height_mm=5.0), WING + SURFACE,
-                                      {**WING_BOUNDS, **SURFACE_BOUNDS}, n, SURFACE_MODEL))
+                                      {**WING_BOUNDS, **SURFACE_BOUNDS}, step, SURFACE_MODEL))
     if args.only in (None, "closed_loop"):
         ck.put("closed_loop", closed_loop(ck, p_hstar, hstar["mean_vz"]))
     if args.only in (None, "hover"):
         ck.put("hover_single", hover_and_single(ck, p_hstar, hstar["mean_vz"]))
+    if args.only in (None, "hover", "window"):
+        ck.put("window", window(ck, p_hstar))
     figure(ck.data, FIG)
     ck.put("wall_time_s", time.perf_counter() - t0)
     log(f"done in {time.perf_counter() - t0:.0f} s; {OUT.relative_to(ROOT)}, {FIG.relative_to(ROOT)}")

@@ -67,6 +67,10 @@ def test_hopf_gradients_match_central_differences_on_shooting():
 FLY_CASES = {
     "ascent": dict(stroke_amplitude_deg=75.0, free=(), params=("hinge_height", "stroke_amplitude", "wing_mass")),
     "hover": dict(stroke_amplitude_deg=70.0, free=("stroke_amplitude_deg",), params=("hinge_height", "wing_mass")),
+    # hover trimmed by the wing-beat frequency: the stroke amplitude is then a parameter, and the period T = 1/f
+    # moves with every parameter (the forced ODE's period derivative through a free parameter)
+    "hover_frequency": dict(stroke_amplitude_deg=72.0, free=("frequency_hz",),
+                            params=("hinge_height", "stroke_amplitude", "wing_mass")),
 }
 
 
@@ -85,7 +89,7 @@ def fly_case(request):
 
 def test_fly_gradients_match_central_differences_of_re_solved_orbits(fly_case):
     """d mu_i / d p and d|mu_i| / d p for h, stroke amplitude and wing mass (hover: the trimmed amplitude moves with
-    them) against central differences of orbits re-solved by Newton at p -+ d, -+ 2d (d = 1e-3 of the value;
+    them) against central differences of orbits re-solved by Newton at p -+ d, -+ 2d (d = 2e-4 of the value;
     Richardson-extrapolated): within 1e-6 of the largest |d mu|."""
     name, o, params = fly_case
     sol = o.solution
@@ -107,11 +111,12 @@ def test_fly_gradients_match_central_differences_of_re_solved_orbits(fly_case):
             if dv not in cache:
                 cache[dv] = solve(dv)
             return cache[dv]
-        fd, trunc = _central(solve_once, 1e-3 * abs(v))
-        fd_abs, _ = _central(lambda dv: np.abs(solve_once(dv)), 1e-3 * abs(v))
+        fd, trunc = _central(solve_once, 2e-4 * abs(v))
+        fd_abs, _ = _central(lambda dv: np.abs(solve_once(dv)), 2e-4 * abs(v))
         scale = np.max(np.abs(s.dmu[:, j]))
-        # the step: its O(d^2) term |D(d) - D(2d)| is resolved (Richardson leaves O(d^4) ~ 1e-10 relative), and the
-        # re-solves' round-off (~1e-10 in mu, Newton to 1e-12) adds ~1e-7 / d relative: both far below 1e-6
+        # the step: small, because the frequency-trimmed hover is strongly curved in the stroke amplitude (plain
+        # central differences: 5.7e-5 relative at d = 1e-3, 1.4e-7 at 1e-4), and the re-solves (Newton to 1e-12)
+        # agree far better than the difference needs; |D(d) - D(2d)| shows the O(d^2) term is small
         assert np.max(trunc) <= 1e-4 * scale
         assert np.max(np.abs(s.dmu[:, j] - fd)) <= 1e-6 * scale, (name, par, s.dmu[:, j], fd)
         assert np.max(np.abs(s.dabs[:, j] - fd_abs)) <= 1e-6 * scale, (name, par, s.dabs[:, j], fd_abs)
@@ -137,10 +142,13 @@ def test_fly_gradients_in_user_units(fly_case):
         deg = orbit_multiplier_sensitivities(o, ("stroke_amplitude_deg",))
         rad = multiplier_sensitivities(o.solution, ("stroke_amplitude",))
         assert np.allclose(deg.dmu[:, 0], rad.dmu[:, 0] * math.pi / 180, rtol=1e-12)
-    else:
+    elif name == "hover":
         assert "stroke_amplitude_deg" in user.dfree  # the trim moves: deg per mm, deg per mg
         assert np.allclose(user.dfree["stroke_amplitude_deg"],
                            internal.dfree["stroke_amplitude"] * 180 / math.pi, rtol=1e-12)
+    else:  # frequency [Hz] per mm: the internal unit is 1/ms = 1000 Hz
+        assert np.allclose(user.dfree["frequency_hz"], internal.dfree["frequency"] * 1e3, rtol=1e-12)
+        assert np.all(np.abs(user.dperiod) > 0)  # T = 1/f moves with the trim
 
 
 def _double_decay(gap: float) -> PeriodicODE:

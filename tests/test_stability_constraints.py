@@ -175,3 +175,37 @@ def test_stability_constrained_optimum_lies_on_the_analytic_boundary():
     assert m.success, m.message
     exact = math.exp(-2 * math.pi * 0.9 * 2.0)
     assert abs(m.spectral_radius - exact) <= 1e-6 * exact and abs(m.radius - m.spectral_radius) <= 1e-8
+
+
+def test_autonomous_orbit_constrained_by_its_nontrivial_multiplier():
+    """The Hopf normal form r' = mu r + r^3 - r^5 (period 1): on the outer cycle r^2 = R(mu) = (1 + sqrt(1 + 4 mu))/2
+    the nontrivial multiplier exp(mu + 3 R - 5 R^2) grows as mu falls towards the fold at -1/4.  The smallest mean r^2
+    with that multiplier <= rho is where it equals rho -- the trivial multiplier (1, outside rho) deflated by the
+    NLP's extra unknown lambda with det(lambda I - M) = 0."""
+    from scipy.optimize import brentq
+
+    from flycas.periodic import Newton, solve_periodic
+
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
+    r2 = x[0] ** 2 + x[1] ** 2
+    g = p + r2 - r2 ** 2
+    om = 2 * math.pi
+    f = ca.Function("hopf", [x, p], [ca.vertcat(g * x[0] - om * x[1], om * x[0] + g * x[1])])
+    ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu"], averages=ca.Function("r2", [x, p], [r2]),
+                                 average_names=["mean_r2"])
+    t = 2 * np.pi * np.arange(64) / 64
+    R0 = (1 + math.sqrt(1 + 4 * 0.5)) / 2
+    start = solve_periodic(ode, {"mu": 0.5}, guess=np.c_[math.sqrt(R0) * np.cos(t), math.sqrt(R0) * np.sin(t)],
+                           period=1.0, transcription=Collocation(20, 4), solver=Newton(), backend="vm")
+    rho = 0.2
+
+    def log_mu2(mu):
+        R = (1 + math.sqrt(1 + 4 * mu)) / 2
+        return mu + 3 * R - 5 * R * R - math.log(rho)
+    mu_star = brentq(log_mu2, -0.2, 0.5, xtol=1e-15)
+    r = optimize_periodic(ode, {"mu": 0.5}, ["mu"], {"mu": (-0.2, 1.0)}, "mean_r2", sense="min", radius=rho,
+                          guess=start, transcription=Collocation(20, 4))
+    assert r.success and r.active, r.message
+    assert abs(r.design["mu"] - mu_star) <= 1e-8
+    assert abs(r.solution.nontrivial_multipliers[0] - rho) <= 1e-8
+    assert abs(r.solution.multipliers[r.solution.trivial_index] - 1.0) <= 1e-8

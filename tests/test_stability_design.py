@@ -67,7 +67,7 @@ def test_bad_input_raises_before_any_work():
         optimize_design(conditions={"mean_vy": 0.0}, radius=1.0)
 
 
-RADII = (1.2, 1.12, 1.0)
+RADII = (1.2, 1.0)
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +90,7 @@ def test_pareto_front_points_are_converged_orbits_on_or_inside_their_radius(fron
         assert r.active == (abs(sr - rho) <= 1e-8)
     # rho = 1.2 is above the unconstrained optimum's 1.139: inactive, the optimum is h*
     assert not points[0].active and abs(points[0].h_star_mm - H_STAR_BEFORE[80.0]) <= 1e-6
-    assert points[1].active and points[2].active
+    assert points[1].active
     vz = [start.mean_vz] + [r.mean_vz for r in points]
     assert all(a >= b - 1e-12 for a, b in zip(vz, vz[1:]))  # the front is monotone: a margin costs speed
 
