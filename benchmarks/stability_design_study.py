@@ -148,26 +148,62 @@ def scan(ck, key, params, name, values, model=None, hover=False):
     return rows
 
 
-def front(ck, name, params, design, bounds, step, model=None):
+def front(ck, name, params, design, bounds, step, model=None, alternatives=()):
     """A Pareto front by continuation in rho: from the unconstrained optimum's spectral radius down in steps of
     ``step`` (rho = 1 included), each NLP warm-started from the previous optimum, until an NLP fails (no design
     within the bounds has max|mu| <= rho, or IPOPT stops); then the smallest radius by 'min_radius' from the last
-    point of the front (a short path: from far away L-BFGS crawls along the constraint)."""
+    point of the front (a short path: from far away L-BFGS crawls along the constraint).  Where the continuation jumps
+    (the branch from the unconstrained optimum ends), the NLP is restarted from ``alternatives`` ((label, FlyParams)
+    of designs known to reach the radius) and the fastest result continues the front: a front of several branches."""
     kw = {"model": model} if model is not None else {}
     top = nlp(ck, f"{name}/unconstrained", params, design, bounds, **kw)
+    top = dict(top, rho=None)
     log(f"{name}: unconstrained v_z {top['mean_vz']:.6f} m/s, max|mu| {top['open_loop_max_abs_multiplier']:.6f}, "
         f"{top['design']} ({top['solve_time_s']:.1f} s)")
     r0 = top["open_loop_max_abs_multiplier"]
     radii = [round(r0 - step * k, 6) for k in range(1, int((r0 - 0.5) / step) + 1)]
     if r0 > 1.0:
         radii = sorted(set(radii) | {1.0}, reverse=True)
-    points, prev = [], top
+    def continuous(prev, d, drop):
+        """No jump: a step of rho costs about as much speed as the last one did.  IPOPT leaves the branch for a far,
+        slower local optimum where the branch ends (on the wing front near rho = 1.01: v_z 0.478 -> -1.66 m/s)."""
+        return d["success"] and prev["mean_vz"] - d["mean_vz"] <= 0.02 + 3.0 * max(drop, 0.0)
+
+    points, prev, drop, branch = [], top, 0.0, "from the unconstrained optimum"
     for rho in radii:
-        d = nlp(ck, f"{name}/rho/{rho:.6f}", params_of(prev), design, bounds, radius=rho, **kw)
+        d = dict(nlp(ck, f"{name}/rho/{rho:.6f}", params_of(prev), design, bounds, radius=rho, **kw), branch=branch)
+        if not continuous(prev, d, drop):
+            # the branch ends: restart from designs known to be stable (another branch of the front)
+            log(f"  {name} rho {rho:.6f}: the branch ends ({d['message'][:50]}; v_z {prev['mean_vz']:.4f} -> "
+                f"{d['mean_vz']:.4f}); restarting from {len(alternatives)} other start(s)")
+            cands = [d] + [dict(nlp(ck, f"{name}/rho/{rho:.6f}/start{i}", a, design, bounds, radius=rho, **kw),
+                                branch=f"restart from {label}") for i, (label, a) in enumerate(alternatives)]
+            good = [c for c in cands if c["success"]]
+            if not good:
+                d = cands[-1]
+                log(f"  {name} rho {rho:.6f}: no start reaches it; halving the step from {prev['rho']}")
+                # the front's steep end: smaller steps of rho from its last point (three halvings)
+                last = prev
+                for k in range(1, 4):
+                    r2 = round(last["rho"] - (last["rho"] - rho) / 2 ** k, 6) if last["rho"] else None
+                    if r2 is None or r2 >= last["rho"]:
+                        break
+                    e = dict(nlp(ck, f"{name}/rho/{r2:.6f}", params_of(last), design, bounds, radius=r2, **kw),
+                             branch=branch)
+                    log(f"  {name} rho {r2:.6f}: {e['success']} v_z {e['mean_vz']:.6f}, max|mu| "
+                        f"{e['spectral_radius']:.10f}, {e['iterations']} it, {e['solve_time_s']:.1f} s")
+                    if e["success"] and e["spectral_radius"] <= r2 + 1e-8:
+                        points.append(e)
+                        last = e
+                prev = last
+                break
+            d = max(good, key=lambda c: c["mean_vz"])
+            branch = d["branch"]
+            drop = 0.0
+        else:
+            drop = prev["mean_vz"] - d["mean_vz"]
         log(f"  {name} rho {rho:.6f}: {d['success']} v_z {d['mean_vz']:.6f}, max|mu| {d['spectral_radius']:.10f}, "
-            f"active {d['active']}, {d['iterations']} it, {d['solve_time_s']:.1f} s; {d['design']}")
-        if not d["success"]:
-            break
+            f"active {d['active']}, {d['iterations']} it, {d['solve_time_s']:.1f} s; {d['design']} ({d['branch']})")
         points.append(d)
         prev = d
     low = nlp(ck, f"{name}/min_radius", params_of(prev), design, bounds, objective="min_radius", **kw)
@@ -175,6 +211,16 @@ def front(ck, name, params, design, bounds, step, model=None):
         f"v_z {low['mean_vz']:.6f} ({low['solve_time_s']:.1f} s)")
     return {"unconstrained": top, "min_radius": low, "radii": radii[:len(points) + 1], "points": points,
             "failed": None if len(points) == len(radii) else d}
+
+
+def stable_starts(ck, *keys):
+    """(label, FlyParams) of the stable optima computed so far (alternative starts for the fronts)."""
+    out = []
+    for k in keys:
+        d = ck.get(k)
+        if d and d.get("success") and d.get("spectral_radius", 2.0) <= 1.0 + 1e-8:
+            out.append((k, params_of(d)))
+    return out
 
 
 def closed_loop(ck, params_hstar, vz_star):
@@ -230,7 +276,15 @@ def hover_and_single(ck, params_hstar, vz_star):
             conditions={"mean_vz": 0.0})
     log(f"least unstable hover: max|mu| {d['spectral_radius']:.8f} at {d['design']}, v_z {d['mean_vz']:.2e} "
         f"({d['message'][:60]}; {d['iterations']} it, {d['solve_time_s']:.1f} s)")
-    out["hover_scan"], out["hover"] = hov, d
+    # a second start at the negative hinge heights where the 70-degree orbit has a stable window 2 um wide
+    # (results page, "Continuation checks"), finer than the scan's 0.25 mm
+    near = min(ok, key=lambda r: abs(r["value"] + 0.25))
+    d2 = nlp(ck, "hover/min_radius/negative_h", params_of(near), ("hinge_height_mm", "stroke_amplitude_deg"),
+             {"hinge_height_mm": (-2.0, 8.0), "stroke_amplitude_deg": (50.0, 100.0)}, objective="min_radius",
+             conditions={"mean_vz": 0.0})
+    log(f"hover from h = {near['value']:.2f} mm: max|mu| {d2['spectral_radius']:.8f} at {d2['design']} "
+        f"({d2['message'][:60]}; {d2['iterations']} it, {d2['solve_time_s']:.1f} s)")
+    out["hover_scan"], out["hover"], out["hover_negative_h"] = hov, d, d2
     single = {}
     for name, b in SINGLE.items():
         model = SURFACE_MODEL if name.startswith("surface") else None
@@ -266,6 +320,110 @@ def window(ck, params_hstar):
            "stable_to": max(stable) if stable else None, "spacing_mm": 0.001}
     log(f"stable window at 80 deg: h from {out['stable_from']} to {out['stable_to']} mm (NLP optimum {h:.6f} mm)")
     return out
+
+
+def checks(ck):
+    """The acceptance checks' measured figures (the tests assert them; here they are printed for the results page)."""
+    import math
+    import sys
+
+    d = ck.get("checks")
+    if d is not None:
+        return d
+    sys.path.insert(0, str(ROOT))
+    from flycas.orbit import Newton
+    from flycas.periodic import Collocation, MultipleShooting, solve_periodic
+    from flycas.periodic.multiplier_sensitivity import multiplier_sensitivities
+    from flycas.periodic.stability_constraints import inside_circle
+    from tests.test_continuation import circle, hopf_ode
+    from tests.test_stability_constraints import _random_matrices, forced_oscillator
+
+    out = {}
+    # 1. the Hopf normal form's closed-form gradients
+    mu, nu = 0.3, 1.0
+    R = (nu + math.sqrt(nu * nu + 4 * mu)) / 2
+    sol = solve_periodic(hopf_ode(), {"mu": mu, "nu": nu}, guess=1.02 * circle(math.sqrt(R)), period=1.05,
+                         transcription=Collocation(20, 4), solver=Newton(), backend="vm")
+    s = multiplier_sensitivities(sol, ["mu", "nu"])
+    q = math.sqrt(nu * nu + 4 * mu)
+    m2 = math.exp(mu + 3 * nu * R - 5 * R * R)
+    exact = np.array([m2 * (1 + (3 * nu - 10 * R) / q), m2 * (3 * R + (3 * nu - 10 * R) * (1 + nu / q) / 2)])
+    out["hopf_relative_error"] = float(np.max(np.abs(s.dmu[1 - sol.trivial_index] - exact) / np.abs(exact)))
+    # 2. the fly: central differences of re-solved orbits (ascent at 75 deg, 12 x 6 mesh as in the tests)
+    o = solve_orbit(PeriodicProblem(params=FlyParams().with_values(stroke_amplitude_deg=75.0)),
+                    MultipleShooting(12, 6), Newton(), check=False)
+    sol = o.solution
+    pars = ("hinge_height", "stroke_amplitude", "wing_mass")
+    t = time.perf_counter()
+    s = multiplier_sensitivities(sol, pars)
+    out["fly_gradient_time_s"] = time.perf_counter() - t
+    worst = 0.0
+    for j, par in enumerate(pars):
+        k = sol.ode.param_names.index(par)
+        v = sol.param_vector[k]
+        f = {}
+        for m in (-2, -1, 1, 2):
+            pv = sol.param_vector.copy()
+            pv[k] = v + m * 2e-4 * abs(v)
+            f[m] = solve_periodic(sol.ode, pv, guess=sol, transcription=sol.transcription, solver=Newton(),
+                                  backend=sol.backend).multipliers
+        dd = 2e-4 * abs(v)
+        d1, d2 = (f[1] - f[-1]) / (2 * dd), (f[2] - f[-2]) / (4 * dd)
+        fd = (4 * d1 - d2) / 3
+        worst = max(worst, float(np.max(np.abs(s.dmu[:, j] - fd)) / np.max(np.abs(s.dmu[:, j]))))
+    out["fly_fd_relative_error"] = worst
+    # 3. equivalence on random matrices
+    for n in (4, 9):
+        rng = np.random.default_rng(n)
+        ok = tot = 0
+        closest = 1.0
+        for A, rho in _random_matrices(n, 200, rng):
+            sr = np.max(np.abs(np.linalg.eigvals(A)))
+            if abs(sr - rho) <= 1e-9 * rho:
+                continue
+            tot += 1
+            ok += inside_circle(A, rho) == (sr < rho)
+            closest = min(closest, abs(sr / rho - 1))
+        out[f"equivalence_{n}"] = {"agree": ok, "of": tot, "closest_relative_gap": closest}
+    # 4. the forced oscillator's analytic boundary
+    from flycas.periodic.design_nlp import optimize_periodic
+
+    rho = 0.5
+    c_star = -math.log(rho) / (2 * math.pi)
+    r = optimize_periodic(forced_oscillator(), {"zeta": 0.3, "omega0": 0.8}, ["zeta", "omega0"],
+                          {"zeta": (0.01, 0.9), "omega0": (0.5, 2.0)}, "mean_x2", radius=rho,
+                          transcription=Collocation(20, 4))
+    out["oscillator"] = {"zeta_w0_minus_c_star": r.design["zeta"] * r.design["omega0"] - c_star,
+                         "w0_minus_1": r.design["omega0"] - 1.0, "spectral_radius_minus_rho": r.spectral_radius - rho,
+                         "iterations": r.iterations, "solve_time_s": r.solve_time_s}
+    ck.put("checks", out)
+    return out
+
+
+def tables(data) -> str:
+    """The results page's tables (markdown), from the checkpoint data."""
+    out = []
+    for name, title in (("front_wing", "over (h, wing-pitch amplitude, phase)"),
+                        ("front_surface", "with an attached surface (K, z_s) added")):
+        f = data.get(name)
+        if not f:
+            continue
+        keys = list(f["unconstrained"]["design"])
+        head = "| rho | max\\|mu\\| (periodic Schur) | active | mean v_z (m/s) | " + " | ".join(keys) + \
+            " | IPOPT it | solve (s) |"
+        out += [f"**Pareto front {title}** (80 deg)", "", head, "|" + "---|" * (7 + len(keys) - 1)]
+        rows = [dict(f["unconstrained"], rho=None)] + f["points"] + [dict(f["min_radius"], rho="min")]
+        for r in rows:
+            rho = "none" if r["rho"] is None else ("min" if r["rho"] == "min" else f"{r['rho']:.6f}")
+            act = "" if r["rho"] is None else ("yes" if r["active"] else "no")
+            sr = r["spectral_radius"] if r["rho"] is not None else r["open_loop_max_abs_multiplier"]
+            vals = " | ".join(f"{r['design'][k]:.4f}" for k in keys)
+            out.append(f"| {rho} | {sr:.10f} | {act} | {r['mean_vz']:+.6f} | {vals} | {r['iterations']} | "
+                       f"{r['solve_time_s']:.1f} |")
+        if f.get("failed"):
+            out.append(f"\nNext radius {f['failed']['rho']:.6f}: {f['failed']['message']}")
+        out.append("")
+    return "\n".join(out)
 
 
 def figure(data, path):
@@ -304,7 +462,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--only", default=None, help="front_wing, front_surface, closed_loop, hover or window")
+    ap.add_argument("--only", default=None, help="checks, front_wing, front_surface, closed_loop, hover or window")
     args = ap.parse_args()
     ck = Checkpoint(OUT, args.resume)
     step = 0.06 if args.quick else 0.02
@@ -318,19 +476,27 @@ def main():
     p_hstar = p80.with_values(hinge_height_mm=hstar["h_star_mm"])
     log(f"fastest ascent at 80 deg over h alone: h* {hstar['h_star_mm']:.6f} mm, v_z* {hstar['mean_vz']:.6f} m/s, "
         f"max|mu| {hstar['max_abs_multiplier']:.6f}")
-    if args.only in (None, "front_wing"):
-        ck.put("front_wing", front(ck, "wing", p80.with_values(hinge_height_mm=hstar["h_star_mm"]), WING,
-                                   WING_BOUNDS, step))
-    if args.only in (None, "front_surface"):
-        ck.put("front_surface", front(ck, "surface", p_hstar.with_values(surface_height_mm=5.0), WING + SURFACE,
-                                      {**WING_BOUNDS, **SURFACE_BOUNDS}, step, SURFACE_MODEL))
-    if args.only in (None, "closed_loop"):
-        ck.put("closed_loop", closed_loop(ck, p_hstar, hstar["mean_vz"]))
+    if args.only in (None, "checks"):
+        log(f"checks: {checks(ck)}")
     if args.only in (None, "hover"):
         ck.put("hover_single", hover_and_single(ck, p_hstar, hstar["mean_vz"]))
     if args.only in (None, "hover", "window"):
         ck.put("window", window(ck, p_hstar))
+    if args.only in (None, "front_wing"):
+        ck.put("front_wing", front(ck, "wing", p_hstar, WING, WING_BOUNDS, step,
+                                   alternatives=stable_starts(ck, "single/hinge_height_mm")))
+    if args.only in (None, "front_surface"):
+        wing_stable = [(f"wing front rho {p['rho']:.6f}", params_of(p).with_values(surface_height_mm=5.0))
+                       for p in (ck.get("front_wing") or {}).get("points", []) if p["rho"] == 1.0]
+        ck.put("front_surface", front(ck, "surface", p_hstar.with_values(surface_height_mm=5.0), WING + SURFACE,
+                                      {**WING_BOUNDS, **SURFACE_BOUNDS}, step, SURFACE_MODEL,
+                                      alternatives=wing_stable + [(lab, p.with_values(surface_height_mm=5.0)) for
+                                                                  lab, p in stable_starts(ck, "single/hinge_height_mm",
+                                                                                          "single/surface_stokes_length_mm")]))
+    if args.only in (None, "closed_loop"):
+        ck.put("closed_loop", closed_loop(ck, p_hstar, hstar["mean_vz"]))
     figure(ck.data, FIG)
+    log(tables(ck.data))
     ck.put("wall_time_s", time.perf_counter() - t0)
     log(f"done in {time.perf_counter() - t0:.0f} s; {OUT.relative_to(ROOT)}, {FIG.relative_to(ROOT)}")
 

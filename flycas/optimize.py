@@ -17,6 +17,16 @@ the transcription's samples -- held at its value for the initial design; :func:`
 
 Sensitivities of the optimum to fixed parameters are computed by parametric continuation: the NLP is re-solved,
 warm-started, at p -/+ delta and central differences are taken (d objective*/dp and d z*/dp).
+
+Design for stability (issue 30).  ``radius=rho`` adds "every multiplier inside |mu| <= rho" to the NLP as the smooth
+Schur-Cohn conditions of :mod:`flycas.periodic.stability_constraints` on the monodromy matrix -- or, with a
+``controller``, on the closed-loop matrix of :mod:`flycas.control` (:mod:`flycas.stability_design`), whose gains
+may then be design variables -- so that one IPOPT solve gives the fastest ascent with a stability margin; the
+objective ``"min_radius"`` minimises rho itself (the least unstable design within the bounds), and
+``conditions={"mean_vz": 0.0}`` keeps the orbit a hover.  The NLP is :class:`flycas.periodic.design_nlp.DesignNLP`
+(the same one, without a stability block, for the objectives above); the optimum's spectral radius is re-evaluated
+independently (periodic Schur; :func:`flycas.control.controlled_orbit`) and reported beside rho.
+:func:`pareto_front` traces the price in speed of a margin by continuation in rho.
 """
 
 from __future__ import annotations
@@ -193,7 +203,7 @@ def _design_nlp(ode, tr, design_fields, objective, backend, tol, max_iter, print
     from .periodic.design_nlp import DesignNLP
 
     if stability is None or stability == "open":
-        hook = None if stability is None else "monodromy"  # noqa: SIM108
+        hook = None if stability is None else "monodromy"
     else:
         from .stability_design import closed_loop_hook
 

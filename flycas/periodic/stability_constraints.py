@@ -15,7 +15,7 @@ to the left half plane (Jury 1964; Ogata, *Discrete-time control systems*, secti
    (a_i = q_(n-i)): every coefficient ``a_i > 0`` and the Hurwitz minors ``Delta_(n-1), Delta_(n-3), ...`` (down
    to Delta_2) of the Hurwitz matrix ``H_ij = a_(2j-i)`` positive.
 
-These n + 1 + floor((n - 2)/2) conditions (n + 1 coefficients, the minors) are all positive exactly
+These n + 1 + floor((n - 1)/2) conditions (n + 1 coefficients, the minors) are all positive exactly
 when every root of q is in the open left half plane (Lienard & Chipart 1914: with all coefficients positive,
 the minors of one parity suffice), i.e. exactly when every eigenvalue of A is inside |z| < rho.  They are
 polynomials in the entries of A / rho (after the positive normalisation), finite and smooth everywhere, and each
