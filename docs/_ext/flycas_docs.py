@@ -266,7 +266,7 @@ class ModulesDirective(SphinxDirective):
                 logger.warning(f"module {name} has no docstring", location=self.get_location(),
                                type="flycas", subtype="docstring")
             title = f"``{name}``"
-            # a module named like a public function (flycas.simulate, flycas.periodic.continuation) links there
+            # a module whose name is also a public function (kept for safety: the layering test forbids it) links there
             clash = name in everything and not inspect.ismodule(everything[name])
             lines += [title, "-" * len(title), "", f".. automodule:: {name}", "   :no-members:"]
             lines += (["   :no-index:"] if clash else []) + [""]
@@ -364,6 +364,25 @@ class SchemaDirective(SphinxDirective):
             rows.append([_literal(s.name), "" if s.unit == "1" else _rst_text(s.unit), f"{s.default:g}",
                          _rst_text(s.range_text()), "yes" if s.designable else "", _rst_text(s.doc)])
         lines += _table(["name", "unit", "default", "allowed", "design", "description"], rows, [22, 8, 8, 14, 7, 41])
+        return _parse(self, lines)
+
+
+class EquilibriumSchemaDirective(SphinxDirective):
+    """The schema of problem files of kind 'equilibrium' (:data:`flycas.equilibrium_problems.SCHEMA`)."""
+
+    def run(self):
+        from flycas.equilibrium_problems import SCHEMA
+
+        lines = []
+        for section, keys in SCHEMA.items():
+            title = "top level (kind = \"equilibrium\")" if section == "" else f"[{section}] (kind = \"equilibrium\")"
+            lines += [title, "^" * len(title), ""]  # under the page's section of kind 'equilibrium' ('~')
+            rows = [[_literal(name), _type_text(key.type), "yes" if key.required else "", _rst_text(expected(key)),
+                     _rst_text(key.doc)] for name, key in keys.items()]
+            lines += _table(["key", "type", "required", "accepts", "description"], rows, [18, 10, 8, 30, 34])
+        lines += ["[params] (kind = \"equilibrium\")", "^" * 32, "",
+                  "Every parameter of the ODE by its name, a number (with ``[ode] rhs`` the parameters are exactly "
+                  "those named here; with ``[ode] function`` those the function's ODE has, defaults allowed).", ""]
         return _parse(self, lines)
 
 
@@ -584,6 +603,7 @@ def setup(app):
     app.add_directive("flycas-api", ApiDirective)
     app.add_directive("flycas-modules", ModulesDirective)
     app.add_directive("flycas-schema", SchemaDirective)
+    app.add_directive("flycas-equilibrium-schema", EquilibriumSchemaDirective)
     app.add_directive("flycas-sweep-variables", SweepVariablesDirective)
     app.add_directive("flycas-orbit-keys", OrbitKeysDirective)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

@@ -179,6 +179,7 @@ class DesignNLP:
                  objective_scale: float = 1.0, conditions: Sequence[str] = (), equalities: Callable | None = None,
                  n_aux: int = 0, stability=None, minimize_radius: bool = False, tol: float = 1e-10,
                  max_iter: int = 500, print_level: int = 0):
+        from .solvers import optimisation_solver
         from .system import discretisation
 
         if sense not in ("max", "min"):
@@ -316,7 +317,7 @@ class DesignNLP:
             # no relaxation of the bounds: an optimum at a bound is then exactly on it, so that the orbit evaluated
             # afterwards has the NLP's multipliers (a relaxed bound moves max|mu| by ~1e-8 relative)
             opts["ipopt.bound_relax_factor"] = 0.0
-        self.solver = ca.nlpsol("design_nlp", "ipopt", {"x": x, "p": P, "f": f, "g": ca.vertcat(*g)}, opts)
+        self.solver = optimisation_solver("design_nlp", {"x": x, "p": P, "f": f, "g": ca.vertcat(*g)}, opts)
         self.tol, self.max_iter = tol, max_iter
 
     # --- numeric ---------------------------------------------------------------------------------------------

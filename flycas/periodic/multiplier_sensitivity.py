@@ -80,7 +80,7 @@ def interval_blocks(ode, transcription, inputs: tuple = ()) -> ca.Function:
             xs, qs, ts = disc.step(xs, qs, ts, dtau / M, ps, Ts)
         blocks = [ca.jacobian(xs, x0)] + ([ca.jacobian(xs, ps[idx])] if idx else [])
         one = ca.Function("interval_block", [x0, tau0, dtau, ps, Ts], [ca.horzcat(*blocks)])
-        X0, t0, dt = disc.interval_starts(w)
+        X0, t0, dt = disc.interval_starts(w, ca.DM(disc.mesh_input))
         Y = one.map(N)(X0, t0, dt, ca.repmat(p, 1, N), ca.repmat(T, 1, N))
     else:
         if idx:
@@ -156,13 +156,13 @@ def orbit_tangents(sol, directions: np.ndarray) -> dict:
     'residual': the system's residual at the solution}
 
     This is the only function of the module that uses the engine's internal system assembly
-    (``periodic_system``, its ``unknowns``/``reference``/``split`` and the Jacobian at the solution
+    (``periodic_system``, its ``inputs``/``phase_reference``/``unknowns``/``split`` and the Jacobian at the solution
     ``jacobian_at_solution``); an engine that stores its solver state elsewhere re-points it here.
     """
     from scipy.sparse.linalg import splu
 
     from .conditions import IntegralPhase
-    from .system import periodic_system
+    from .system import discretisation, periodic_system
 
     ode = sol.ode
     E = np.asarray(directions, dtype=float).reshape(ode.n_p, -1)
@@ -173,13 +173,15 @@ def orbit_tangents(sol, directions: np.ndarray) -> dict:
     system = periodic_system(ode, sol.transcription, sol.backend, free_idx, cond_names, phase)
     p = sol.param_vector
     Tscale = float(sol.period) if ode.autonomous_kind else 1.0
-    ref = system.reference(sol.w, p, sol.period)
-    u = system.unknowns(sol.w, 1.0, p[list(free_idx)], p, ref, Tscale)
+    mesh = discretisation(ode, sol.transcription, sol.backend).mesh if sol.mesh is None else sol.mesh
+    ref = system.phase_reference(sol.w, p, sol.period, mesh)
+    inputs = system.inputs(p, targets, ref, (), Tscale, (), (), mesh)
+    u = system.unknowns(sol.w, 1.0 if ode.autonomous_kind else None, p[list(free_idx)], inputs)
     fj = system.jacobian_at_solution()
     nu = system.nu
     lu, cols, resid = None, [], float("nan")
     for j in range(E.shape[1]):
-        Fv, Jm, _ = fj(u, p, targets, ref, Tscale, E[:, j])
+        Fv, Jm, _ = fj(u, *inputs.args(), E[:, j])
         S = Jm.sparse().tocsc()
         if lu is None:
             lu = splu(S[:, :nu].tocsc(), permc_spec="COLAMD")
