@@ -382,8 +382,8 @@ def checks(ck):
             if abs(sr - rho) <= 1e-9 * rho:
                 continue
             tot += 1
-            ok += inside_circle(A, rho) == (sr < rho)
-            closest = min(closest, abs(sr / rho - 1))
+            ok += int(bool(inside_circle(A, rho)) == bool(sr < rho))
+            closest = min(closest, float(abs(sr / rho - 1)))
         out[f"equivalence_{n}"] = {"agree": ok, "of": tot, "closest_relative_gap": closest}
     # 4. the forced oscillator's analytic boundary
     from flycas.periodic.design_nlp import optimize_periodic
@@ -441,8 +441,13 @@ def figure(data, path):
         rho = [p["spectral_radius"] for p in pts]
         vz = [p["mean_vz"] for p in pts]
         top, low = f["unconstrained"], f["min_radius"]
-        axes[0].plot([top["open_loop_max_abs_multiplier"]] + rho + [low["spectral_radius"]],
-                     [top["mean_vz"]] + vz + [low["mean_vz"]], "o-", color=color, label=label, ms=4)
+        axes[0].plot([top["open_loop_max_abs_multiplier"]] + rho, [top["mean_vz"]] + vz, "o-", color=color,
+                     label=label, ms=4)
+        # the smallest radius: a converged NLP is a point of the front; an unconverged one (IPOPT's iteration limit)
+        # is drawn hollow and unjoined: an iterate, not an optimum
+        axes[0].plot([low["spectral_radius"]], [low["mean_vz"]], "o", color=color, ms=6,
+                     mfc=color if low["success"] else "none",
+                     label=f"min radius ({'converged' if low['success'] else 'not converged'})")
         axes[1].plot(rho, [p["design"]["hinge_height_mm"] for p in pts], "o-", color=color, ms=4,
                      label=f"h ({label})")
     for ax in axes:

@@ -97,10 +97,11 @@ class DesignResult:
     orbit : the optimal PeriodicOrbit (with its multipliers)
     sensitivities : {"d<quantity>/d<param>": value} (user units), filled by :func:`optimize_design`
     radius : the stability constraint's rho (the minimised one for objective 'min_radius'), or None
-    spectral_radius : max|mu| at the optimum by an independent route -- the orbit's periodic-Schur multipliers
-        (open loop) or :func:`flycas.control.controlled_orbit`'s closed-loop multipliers; nan without a constraint
-    active : |spectral_radius - radius| <= 1e-8 (the constraint binds);  stability_margins : the smooth
-        conditions at the optimum (all > 0 inside; :mod:`flycas.periodic.stability_constraints`)
+    spectral_radius : max|mu| at the optimum by an independent route (open loop: the orbit's periodic-Schur
+    multipliers; closed loop: :func:`flycas.control.controlled_orbit`'s); nan without a constraint
+    active : ``abs(spectral_radius - radius) <= 1e-8`` (the constraint binds)
+    stability_margins : the smooth conditions at the optimum (all > 0 inside;
+    :mod:`flycas.periodic.stability_constraints`)
     controller : the controller with the optimal gains (closed loop), or None;  closed_loop_multipliers
     conditions : the equalities imposed ({'mean_vz': 0.0} for hover)
     """
@@ -168,7 +169,8 @@ class DesignResult:
 
 
 def _objective_hook(objective: str, model_options):
-    """The fly's objective as an expression of the NLP's symbols (a :class:`~flycas.periodic.design_nlp.DesignContext`)."""
+    """The fly's objective as an expression of the NLP's symbols (a
+    :class:`~flycas.periodic.design_nlp.DesignContext`)."""
     def mean_vz(ctx):
         return ctx.disc.averages(ctx.w, ctx.p, ctx.T)[ctx.ode.average_names.index("mean_vz")]
 

@@ -7,7 +7,7 @@ need beyond the engine's :mod:`flycas.periodic.multiplier_sensitivity` and :mod:
   per user unit (per mm of hinge height, per degree of stroke amplitude, per mg of wing mass ...);
 * the closed loop of :mod:`flycas.control` as an expression of the NLP's unknowns: the actuated model's period map
   along the orbit's own shooting intervals gives A = ds_(k+1)/ds_k and B0, B1 = ds_(k+1)/du_(k-1), ds_(k+1)/du_k
-  (:func:`flycas.periodic.design_nlp.period_map_jacobians`: the same RK4 steps as the beat map of
+  (:func:`flycas.periodic.multiplier_sensitivity.period_map_jacobians`: the same RK4 steps as the beat map of
   :mod:`flycas.control.beat_map` when that takes the orbit's N x M steps -- the tests compare them), and the
   closed-loop matrix is :func:`flycas.control.closed_loop_matrix` itself.  That function is numeric; it is *bilinear*
   in the linearisation (A, B0, B1) and the gains K (read off its formula: A, B0 enter linearly, B1 through
