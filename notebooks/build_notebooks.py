@@ -165,8 +165,9 @@ if not QUICK:
     print(f"h = {stable.h_star_mm:.6f} mm, v_z = {stable.mean_vz:+.6f} m/s (v_z* = {fast.mean_vz:+.6f}), "
           f"max|mu| = {stable.spectral_radius:.10f}, active: {stable.active}, {stable.iterations} iterations, "
           f"{stable.solve_time_s:.1f} s")
-import json, pathlib
-data = json.loads((pathlib.Path("..") / "docs" / "data" / "stability_design_study.json").read_text())
+import json
+from flycas.problems import shipped_data
+data = json.loads(shipped_data("stability_design_study.json").read_text())
 fig, ax = plt.subplots(figsize=(5, 3.2))
 for name, label in (("front_wing", "h, wing pitch"), ("front_surface", "+ attached surface")):
     pts = data[name]["points"]
