@@ -216,6 +216,20 @@ MUTANTS = [
     Mutant("per-beat mean speed from the wrong position", "flycas/simulate.py",
            "        return self._per_beat_mean(2)\n", "        return self._per_beat_mean(1)\n",
            ("tests/test_simulate.py::test_per_beat_mean_speeds_and_pitch_of_a_simulation",)),
+    # --- positive parts of the power to the orbit's accuracy (issue 25, item 6) ---------------------------
+    Mutant("positive part: interpolant's constant doubled", "flycas/energetics.py", "    a[0] = c[0]\n",
+           "    a[0] = 2.0 * c[0]\n",
+           ("tests/test_energetics.py::test_mean_positive_part_of_trigonometric_polynomials_is_exact",)),
+    Mutant("positive part integrated over the negative arcs", "flycas/energetics.py", "        if not rising:\n",
+           "        if rising:\n",
+           ("tests/test_energetics.py::test_mean_positive_part_of_trigonometric_polynomials_is_exact",)),
+    Mutant("positive parts by the sum over the samples", "flycas/energetics.py",
+           "    return mean_positive_part(joint), mean_positive_part(inertial)",
+           "    return float(w @ np.maximum(joint, 0.0)), float(w @ np.maximum(inertial, 0.0))",
+           ("tests/test_energetics.py::test_mean_positive_joint_power_converges_with_the_orbit",)),
+    Mutant("collocation's positive parts from its Gauss points", "flycas/orbit.py",
+           "uniform=lambda: sol.sample(2 * len(tau)))", "uniform=None)",
+           ("tests/test_energetics.py::test_positive_part_of_a_collocation_orbit_is_resampled_uniformly",)),
 ]
 
 EQUIVALENT: dict[str, str] = {}

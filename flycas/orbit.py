@@ -475,8 +475,9 @@ def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: 
 
         mvx, mvz = float(sol.averages["mean_vx"]), float(sol.averages["mean_vz"])
 
-        def energetics():
-            return orbit_energetics(params, problem.model, tau, S, weights, mvx, mvz)
+        def energetics():  # positive parts from uniform samples (flycas.energetics): resampled only if need be
+            return orbit_energetics(params, problem.model, tau, S, weights, mvx, mvz,
+                                    uniform=lambda: sol.sample(2 * len(tau)))
 
         pitch = mean_pitch_deg(S, weights)
     else:

@@ -12,6 +12,7 @@ from flycas.kinematics_families import FourierKinematics, paper_waveforms
 from flycas.model import FlyModel, ModelOptions
 from flycas.orbit import MultipleShooting, Newton, PeriodicOrbit, PeriodicProblem, solve_orbit
 from flycas.params import FlyParams
+from flycas.states import long_to_full, poincare_to_long
 
 from .conftest import random_params, random_state
 
@@ -92,3 +93,78 @@ def test_cli_prints_power_and_pitch(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "mean power: joints" in text and "cost of transport undefined (hover)" in text
     assert "mean body pitch" in text
+
+
+# --- issue 25 item 6: the positive parts to the orbit's accuracy -----------------------------------------------
+def test_mean_positive_part_of_trigonometric_polynomials_is_exact():
+    """mean max(cos 2 pi tau + c, 0) = (sin t0 + c t0) / pi with t0 = acos(-c), from 8 samples (an interpolant
+    that is the function itself); without a root the mean, or 0; the weighted sum of max(samples, 0) is far off."""
+    from flycas.energetics import mean_positive_part
+
+    tau = np.arange(8) / 8
+    for c in (-0.7, 0.0, 0.3, 0.95):
+        t0 = math.acos(-c)
+        exact = (math.sin(t0) + c * t0) / math.pi
+        v = np.cos(2 * np.pi * tau) + c
+        assert mean_positive_part(v) == pytest.approx(exact, abs=1e-14), c
+        assert abs(np.mean(np.maximum(v, 0.0)) - exact) > 1e-3
+    # a degree-5 polynomial with six roots, shifted by a quarter sample (roots anywhere between samples), from 12
+    f = lambda t: np.cos(2 * np.pi * t) + 0.3 + 0.2 * np.sin(6 * np.pi * t) - 0.05 * np.cos(10 * np.pi * t + 1)  # noqa: E731
+    fine = (np.arange(2_000_000) + 0.5) / 2_000_000  # the midpoint rule on a kinked integrand: O(1e-12) here
+    assert mean_positive_part(f(np.arange(12) / 12)) == pytest.approx(np.mean(np.maximum(f(fine), 0.0)), abs=1e-11)
+    assert mean_positive_part(np.full(6, 0.25)) == 0.25 and mean_positive_part(np.full(6, -1.0)) == 0.0
+
+
+@pytest.fixture(scope="module")
+def hover_meshes():
+    """The paper's hover (trimmed amplitude, 24 span points) on meshes 20 x 8, 20 x 16, 20 x 32 and the reference
+    40 x 32; for each the new positive part and the old weighted sum of max(P_joint, 0) over the samples."""
+    from flycas.problems import load_problem
+
+    pp = load_problem("hover").periodic_problem()
+    model = FlyModel.build(pp.model)
+    o0 = solve_orbit(pp, MultipleShooting(20, 8), Newton(), backend="vm")
+    rows = {}
+    for N, M in ((20, 8), (20, 16), (20, 32), (40, 32)):
+        o = o0 if (N, M) == (20, 8) else solve_orbit(pp, MultipleShooting(N, M), Newton(), guess=o0.s0,
+                                                       backend="vm", check=False, error_estimate=False)
+        assert o.success, o.message
+        tau, S, w = o.solution.quadrature_samples()
+        n = len(tau)
+        X = np.column_stack([np.asarray(long_to_full(poincare_to_long(s))).ravel() for s in S])
+        P_joint = np.asarray(model.power_split.map(n)(X, o.params.period * tau.reshape(1, -1),
+                                                      np.tile(o.params.to_vector().reshape(-1, 1), (1, n)))[0])
+        rows[(N, M)] = (o.energetics["mean_positive_joint_power_mW"], float(w @ np.maximum(P_joint.ravel(), 0.0)))
+    return rows
+
+
+def test_mean_positive_joint_power_converges_with_the_orbit(hover_meshes):
+    """The new mean converges like the RK4 orbit (order 4: halving the step divides the error by 8 or more) to
+    1e-10 mW at 20 x 8; the old sum over samples was off by 8e-6 mW there and by more than 1e-7 mW on every mesh
+    (kinks at the zero crossings of P: second order at best, erratic)."""
+    ref_new, ref_old = hover_meshes[(40, 32)]
+    err_new = [abs(hover_meshes[m][0] - ref_new) for m in ((20, 8), (20, 16), (20, 32))]
+    err_old = [abs(hover_meshes[m][1] - ref_new) for m in ((20, 8), (20, 16), (20, 32))]
+    assert err_new[0] <= 1e-10 and err_new[0] >= 8 * err_new[1] >= 64 * err_new[2], err_new
+    assert err_old[0] > 1e-6 and min(err_old) > 1e-7, err_old
+    assert abs(ref_old - ref_new) > 1e-9  # even the reference mesh's sum over samples is off
+
+
+def test_positive_part_of_a_collocation_orbit_is_resampled_uniformly(nominal):
+    """Collocation's samples are Gauss points: the positive part comes from the collocation polynomials resampled at
+    uniform phases, and is then as accurate as the smooth mean joint power (against a fine shooting reference);
+    the weighted sum of max(P, 0) over the Gauss points was off by 2e-5 mW."""
+    from flycas.energetics import orbit_energetics
+    from flycas.orbit import Collocation
+
+    pp = PeriodicProblem(model=ModelOptions(n_span=12))
+    ref = solve_orbit(pp, MultipleShooting(40, 32), Newton(), guess=nominal, backend="vm", check=False,
+                      error_estimate=False)
+    o = solve_orbit(pp, Collocation(32, 4), Newton(), guess=nominal, backend="vm", check=False, error_estimate=False)
+    assert ref.success and o.success
+    key = "mean_positive_joint_power_mW"
+    err_mean = abs(o.energetics["mean_joint_power_mW"] - ref.energetics["mean_joint_power_mW"])
+    err_new = abs(o.energetics[key] - ref.energetics[key])
+    tau, S, w = o.solution.quadrature_samples()
+    err_old = abs(orbit_energetics(o.params, pp.model, tau, S, w, o.mean_vx, o.mean_vz)[key] - ref.energetics[key])
+    assert err_new <= 10 * err_mean + 1e-10 and err_old > 100 * max(err_new, err_mean), (err_new, err_mean, err_old)
