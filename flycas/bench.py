@@ -13,7 +13,8 @@ with no overhead at all.  Keys of ``flycas bench --json``:
     ``solve_orbit`` at h = 1.05 mm from the orbit at h = 1 mm (Newton from the neighbour's tangent predictor and
     factorisation): the solve, the multipliers, the mean speeds, A_b and Delta Phi, without the independent
     periodicity check (``warm_orbit_checked_s`` with it) and without the error estimate (computed when read:
-    ``error_estimate_s``); ``warm_orbit_phases_s`` its breakdown.
+    ``error_estimate_s``: the engine's Richardson estimate of the time mesh; ``orbit_error_estimate_s``: the fly's,
+    all discretisations, :mod:`flycas.accuracy`); ``warm_orbit_phases_s`` its breakdown.
 ``orbit_phases_cold_s``
     One orbit solve in a fresh process with an empty compile cache, by phase: import, graph build, compile,
     solve, multipliers, error estimate, periodicity check.
@@ -124,7 +125,7 @@ periodic_system(ode, MultipleShooting(tr.intervals, 2 * tr.steps), "c", (), (), 
 t4 = time.perf_counter()
 o = O.solve_orbit(O.PeriodicProblem(), tr, O.Newton(), check=False, backend="c")
 t5 = time.perf_counter()
-o.error_estimate
+o.solution.error_estimate
 O.periodicity_check(o.s0, o.params, ModelOptions(), "c")
 t6 = time.perf_counter()
 ph = o.solution.phases
@@ -249,6 +250,9 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
     est = sol.error_estimate
     out["error_estimate_s"] = time.perf_counter() - t0
     out["warm_orbit_error_estimate"] = est
+    t0 = time.perf_counter()  # the fly's estimate, all discretisations (flycas.accuracy): lazy, not in the solve
+    ow.error_estimate  # noqa: B018
+    out["orbit_error_estimate_s"] = time.perf_counter() - t0
     # The least RHS work any warm Newton solve with multipliers does: the residual at the predictor (to see that it
     # is converged), the system Jacobian at the solution (its blocks are the Floquet factors; forward
     # sensitivities cost one RHS and one RHS Jacobian per RK4 stage) and the dense samples for A_b.
@@ -261,7 +265,8 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
     log(f"warm orbit (Newton from the neighbour, with multipliers): {out['warm_orbit_s'] * 1e3:.1f}"
         f" ms ({out['warm_orbit_checked_s'] * 1e3:.1f} ms with the periodicity check); floor {n_F} RHS + {n_J} "
         f"Jacobians = {floor_warm * 1e3:.1f} ms; evaluations {ev}; its error estimate "
-        f"{out['error_estimate_s'] * 1e3:.1f} ms more ({est['multipliers']:.1e} on the multipliers)")
+        f"{out['error_estimate_s'] * 1e3:.1f} ms more ({est['multipliers']:.1e} on the multipliers); with the span "
+        f"quadrature (flycas.accuracy) {out['orbit_error_estimate_s']:.2f} s, when asked for")
     hover_trim = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(_hover(),))
     solve_orbit(hover_trim)
     cold = []

@@ -312,6 +312,7 @@ def _orbit_summary(source, description, orbit, overrides) -> str:
                  f"(longitudinal); paper's alpha = exp(mu - 1): max |alpha| = {max(abs(orbit.paper_alpha)):.4f}")
     lines.append(f"  periodicity residual (independent CVODES check): {orbit.periodicity_residual:.2e}")
     lines.extend(_energetics_lines(orbit))
+    lines.extend(_error_estimate_lines(orbit))
     return "\n".join(lines)
 
 
@@ -358,6 +359,36 @@ def _energetics_lines(orbit) -> list[str]:
            f"  cost of transport {'undefined (hover)' if cot is None else f'{cot:.4g}'}"]
     out += [f"  warning (plausibility): {m}" for m in orbit.plausibility]
     return out
+
+
+def _error_estimate_lines(orbit) -> list[str]:
+    """The orbit's error estimate (flycas.accuracy) in a few numbers (text output; all of it is in --json)."""
+    est = orbit.error_estimate
+    if est is None:
+        return ["  error estimate: not computed"]
+
+    def part(d, label):
+        q, mu = d.get("quantities"), d.get("multiplier_errors")
+        if q is None or mu is None or any(v is None for v in mu):
+            return f"  {label}: not available"
+        items = [f"{name} +-{q[name]:.1e} {spec(name).unit}" for name in orbit.free if q.get(name) is not None]
+        items.append(f"multipliers +-{max(mu, default=0.0):.1e}")
+        items.append(f"A_b +-{q['A_b_deg']:.1e} deg, Delta Phi +-{q['delta_phi_deg']:.1e} deg")
+        items.append(f"mean v_z +-{q['mean_vz']:.1e} m/s")
+        if "mean_positive_joint_power_mW" in q:
+            items.append(f"joint power +-{q['mean_joint_power_mW'] * 1e3:.1e} uW "
+                         f"(+-{q['mean_positive_joint_power_mW'] * 1e3:.1e} uW without elastic storage)")
+        return f"  {label}: " + "; ".join(items)
+
+    lines = [part(est, "error estimate (" + " + ".join(c.replace("_", " ") for c in est["covers"]) + ")")]
+    for name in ("time_mesh", "span_quadrature"):
+        if est[name].get("failed"):
+            lines.append(f"    {name.replace('_', ' ')}: not estimated ({est[name]['failed']})")
+    smooth = est.get("sign_smoothing")
+    if smooth is not None:
+        lines.append(part(smooth, f"sign smoothing (delta halved to {smooth['refined']['delta']:g}; beside the "
+                                  "estimate, not in it)"))
+    return lines
 
 
 def _cmd_optimize(args) -> int:

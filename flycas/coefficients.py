@@ -42,7 +42,8 @@ likewise with cos alpha near 90 deg), so the published curves are used as publis
 lift changes sign smoothly over a few delta rad about 0 and 90 deg.  (With delta = 0.05 the model fly's hover
 amplitude under Dickinson's fits is within 0.002 deg of its value at delta = 0.02, and the periodic orbits pass
 the independent periodicity check with the default shooting mesh; a sqrt(x^2 + delta^2 |u|^2) regularisation
-would shift alpha by delta^2 / sin 2 alpha everywhere.)
+would shift alpha by delta^2 / sin 2 alpha everywhere.)  Every orbit's error estimate reports, beside its
+discretisation error, what halving delta changes (``sign_smoothing``, :mod:`flycas.accuracy`).
 
 Validity ranges
 ---------------

@@ -159,6 +159,8 @@ class PeriodicOrbit:
     iterations, solve_time_s : solver iterations and wall time
     params : FlyParams (including solved free parameters); free : names of the free parameters
     energetics : mean powers [mW], mass-specific power, cost of transport (:func:`flycas.energetics.orbit_energetics`)
+    error_estimate : the estimated error of each of these numbers, all discretisations included
+        (:func:`flycas.accuracy.orbit_error_estimate`; computed when first read)
     plausibility : warnings of :func:`flycas.plausibility.check_plausibility` for the solved parameters (issued as
         :class:`~flycas.plausibility.PlausibilityWarning` too; they never make an orbit fail)
     transcription, solver : descriptions of what was used
@@ -195,6 +197,7 @@ class PeriodicOrbit:
     loaded_error_estimate: dict | None = field(default=None, repr=False)
     energetics_data: dict | None = field(default=None, repr=False)
     energetics_from: Any = field(default=None, repr=False)
+    error_estimate_from: Any = field(default=None, repr=False)
 
     @property
     def energetics(self) -> dict:
@@ -207,9 +210,14 @@ class PeriodicOrbit:
 
     @property
     def error_estimate(self) -> dict | None:
-        """The Richardson estimate of the discretisation error (multipliers, mean speeds), or None
-        (:func:`flycas.periodic.solve.richardson_estimate`; computed when first read)."""
-        return self.loaded_error_estimate if self.solution is None else self.solution.error_estimate
+        """The error estimate of every reported number, all discretisations included (time mesh, span quadrature;
+        the smoothing of sign changes beside them): :func:`flycas.accuracy.orbit_error_estimate`, computed when
+        first read (seconds: sweeps that do not ask do not pay); None if not asked for (``error_estimate=False``)
+        or the solve failed."""
+        if self.error_estimate_from is not None:
+            self.loaded_error_estimate = self.error_estimate_from()
+            self.error_estimate_from = None
+        return self.loaded_error_estimate
 
     @property
     def interval_jacobians(self) -> list | None:
@@ -408,8 +416,8 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
     direction : user-facing name of a parameter along which a continuation will move (e.g.
         ``"hinge_height_mm"``): the solution then carries the branch tangent along it, and the next solve along
         it starts from the tangent predictor (default: the step from a guess orbit's parameters)
-    error_estimate : the Richardson estimate of the discretisation error (``orbit.error_estimate``): 'lazy'
-        (computed when first read), True, False
+    error_estimate : the error estimate of every reported number (``orbit.error_estimate``,
+        :func:`flycas.accuracy.orbit_error_estimate`): 'lazy' (computed when first read), True, False
 
     Returns
     -------
@@ -435,12 +443,14 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
                          conditions={c.quantity: c.value for c in problem.conditions},
                          bounds=_internal_bounds(problem.free), backend=backend, floquet_method=floquet_method,
                          direction=dirv, error_estimate=error_estimate)
-    return orbit_from_solution(problem, sol, check)
+    return orbit_from_solution(problem, sol, check, error_estimate)
 
 
-def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: bool = True) -> PeriodicOrbit:
+def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: bool = True,
+                        error_estimate="lazy") -> PeriodicOrbit:
     """Wrap the engine's solution of the fly ODE into a :class:`PeriodicOrbit` (A_b, Delta Phi, positions, the
-    independent periodicity check)."""
+    independent periodicity check; ``error_estimate`` as for :func:`solve_orbit`, available when the solution
+    carries its factorised Jacobian)."""
     ok, message = sol.success, sol.message
     try:
         params = problem.params.with_vector(sol.param_vector)
@@ -485,7 +495,7 @@ def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: 
     from .plausibility import check_plausibility
 
     plausible = check_plausibility(params, problem.model) if ok else []
-    return PeriodicOrbit(
+    orbit = PeriodicOrbit(
         success=success, status=sol.status, message=message, s0=sol.x0, t=tt, states=states,
         mean_vx=float(sol.averages["mean_vx"]), mean_vz=float(sol.averages["mean_vz"]), A_b_deg=math.degrees(A_b),
         delta_phi_deg=float(dphi), multipliers=mu, eigenvectors=sol.eigenvectors, max_abs_multiplier=max_abs,
@@ -494,3 +504,11 @@ def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: 
         solver=sol.solver.describe(), floquet_method=sol.floquet_method, model=asdict(problem.model),
         backend=sol.backend, energetics_from=energetics, mean_pitch_deg=pitch, plausibility=plausible, solution=sol,
     )
+    if error_estimate and success and sol.tangent is not None:
+        from .accuracy import orbit_error_estimate
+
+        orbit_of = functools.partial(orbit_from_solution, check=False, error_estimate=False)
+        orbit.error_estimate_from = functools.partial(orbit_error_estimate, problem, orbit, orbit_of)
+        if error_estimate != "lazy":
+            orbit.error_estimate  # noqa: B018 -- evaluate now
+    return orbit

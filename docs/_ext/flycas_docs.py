@@ -417,9 +417,15 @@ ORBIT_KEYS = {
     "A_b_deg": "body-pitch oscillation amplitude 2|Theta_1| [deg]",
     "delta_phi_deg": "phase by which the body pitch leads the stroke angle, arg Theta_1 - arg Phi_1 [deg]",
     "mean_pitch_deg": "period mean of the body pitch theta_b [deg] (positive: top tilted forward)",
-    "error_estimate": "Richardson estimate of the discretisation error (multiple shooting): 'multipliers' (largest "
-                      "|mu error|), 'averages' (per mean, e.g. mean_vz [m/s]), the refined mesh, the step ratio and "
-                      "the order used; null for collocation or when not computed",
+    "error_estimate": "estimated error of every reported number, all discretisations included (flycas.accuracy): "
+                      "'quantities' (per number, units as in its name: the free parameters, mean speeds, A_b, "
+                      "Delta Phi, mean pitch, powers), 'multiplier_errors' (per multiplier, in the order of "
+                      "'multiplier_values'), 'multipliers' (the largest), 'averages' (mean_vx, mean_vz [m/s]): the "
+                      "sums of the contributions listed in 'covers' ('time_mesh': the transcription refined, "
+                      "Richardson; 'span_quadrature': twice the span points); each contribution with its numbers, "
+                      "its refined settings and how it was reached ('failed' with a reason if it could not be); "
+                      "'sign_smoothing' beside them, not in the sums (delta halved; null for Wang's coefficients); "
+                      "null when not computed",
     "energetics": "mean powers [mW], mass-specific power [W/kg], cost of transport (null in hover), energy-balance "
                   "residual (flycas.energetics)",
     "plausibility": "warnings about the model's validity for these parameters (never failures)",
