@@ -244,15 +244,15 @@ def orbit_error_estimate(problem, orbit, orbit_of) -> dict | None:
         out["sign_smoothing"] = None
     else:
         sharp_model = dataclasses.replace(span_model, coefficients=dataclasses.replace(coef, delta=0.5 * delta))
-        sharp, info = refined_orbit(problem, orbit, orbit_of, model=sharp_model, backend="vm")
-        ref = None
+        refined = {"delta": 0.5 * delta, "n_span": sharp_model.n_span}
         if span_fine is None:
-            sharp, info = None, {**info, "failed": "no span-refined orbit to compare with"}
-        else:  # the span-refined multipliers, each matched to the orbit's own
+            out["sign_smoothing"] = {"refined": refined, "factor": 1.0,
+                                     "failed": "no span-refined orbit to compare with"}
+        else:  # against the span-refined orbit, its multipliers each matched to the orbit's own
+            sharp, info = refined_orbit(problem, orbit, orbit_of, model=sharp_model, backend="vm")
             mu_s = np.asarray(span_fine.multipliers)
             ref = (orbit_quantities(span_fine), [mu_s[np.argmin(np.abs(mu_s - m))] for m in orbit.multipliers])
-        out["sign_smoothing"] = _contribution(orbit, base_q, sharp, info, 1.0,
-                                              {"delta": 0.5 * delta, "n_span": sharp_model.n_span}, reference=ref)
+            out["sign_smoothing"] = _contribution(orbit, base_q, sharp, info, 1.0, refined, reference=ref)
     covered = [c for c in TOTAL_OF if "quantities" in out[c]]
     if covered:
         quantities = {k: float(sum(out[c]["quantities"].get(k, 0.0) for c in covered)) for k in base_q}

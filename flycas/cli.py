@@ -227,7 +227,8 @@ def _cmd_orbit(args) -> int:
         guess = guess.s0
     solver = args.solver or prob.solver
     orbit = solve_orbit(prob.periodic_problem(), tr, solver, guess=guess, floquet_method=prob.floquet_method,
-                        backend=args.backend or prob.backend)
+                        backend=args.backend or prob.backend,
+                        error_estimate=False if args.no_error_estimate else "lazy")
     if prob.controller is not None:
         from .control.closed_loop import controlled_orbit
 
@@ -259,6 +260,10 @@ def _classify_3d(mu3, mu_long) -> list[str]:
 
 
 def _report_orbit(args, source, description, orbit, overrides) -> int:
+    if getattr(orbit, "error_estimate_from", None) is not None:  # seconds: say what is being done
+        print("flycas: estimating the errors (finer time mesh, twice the span points"
+              + (", sharper sign smoothing" if getattr(orbit.model_options.coefficients, "delta", None) else "")
+              + "; --no-error-estimate skips this) ...", file=sys.stderr, flush=True)
     d = orbit.to_dict()
     full = None
     if args.full_3d and orbit.success:
@@ -366,6 +371,9 @@ def _error_estimate_lines(orbit) -> list[str]:
     est = orbit.error_estimate
     if est is None:
         return ["  error estimate: not computed"]
+    if "covers" not in est:  # an orbit file written before the estimate covered the span quadrature
+        return [f"  error estimate (time mesh only, as written by an older flycas): multipliers "
+                f"+-{est.get('multipliers', float('nan')):.1e}"]
 
     def part(d, label):
         q, mu = d.get("quantities"), d.get("multiplier_errors")
@@ -755,6 +763,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="ORBIT.json", help="write the orbit (with time series) as JSON")
     p.add_argument("--full-3d", action="store_true",
                    help="also the multipliers of the full 3-D model at the orbit (lateral modes)")
+    p.add_argument("--no-error-estimate", action="store_true",
+                   help="skip the error estimate of the reported numbers (time mesh, span quadrature, sign "
+                        "smoothing; a few seconds)")
     p.set_defaults(func=_cmd_orbit)
 
     p = _sub(sub, "optimize", "direct NLP: the design (by default the hinge height) of fastest ascent",

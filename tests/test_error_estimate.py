@@ -43,13 +43,18 @@ def _ratio(estimate, actual):
     return estimate / actual if actual > 0 else float("inf")
 
 
-@pytest.fixture(scope="module")
-def dickinson():
-    problem = load_problem("hover_dickinson")
+def _shipped(name):
+    """A shipped problem at its settings (VM), its error estimate and its 4 x span, 2 x mesh reference."""
+    problem = load_problem(name)
     pp = problem.periodic_problem()
     o = solve_orbit(pp, problem.transcription, problem.solver, backend="vm")
     assert o.success, o.message
     return pp, o, o.error_estimate, _reference(pp, o)
+
+
+@pytest.fixture(scope="module")
+def dickinson():
+    return _shipped("hover_dickinson")
 
 
 def test_dickinson_hover_amplitude_and_multipliers_estimated_with_the_span_rule(dickinson):
@@ -95,11 +100,7 @@ def test_refinements_land_on_full_solves_of_the_refined_problems(dickinson):
 
 @pytest.fixture(scope="module")
 def paper_hover():
-    problem = load_problem("hover")
-    pp = problem.periodic_problem()
-    o = solve_orbit(pp, problem.transcription, problem.solver, backend="vm")
-    assert o.success, o.message
-    return pp, o, o.error_estimate, _reference(pp, o)
+    return _shipped("hover")
 
 
 def test_paper_hover_mean_positive_joint_power_estimate(paper_hover):
@@ -142,6 +143,14 @@ def test_estimate_in_json_round_trip_and_off_when_not_asked(small, tmp_path):
     assert PeriodicOrbit.load(tmp_path / "o.json").error_estimate == est
     off = solve_orbit(pp, MultipleShooting(16, 8), Newton(), guess=o, backend="vm", error_estimate=False)
     assert off.success and off.error_estimate is None
+    # a file written before issue 25 holds the engine's time-mesh estimate only: read, and said so
+    from flycas.cli import _error_estimate_lines
+
+    d["error_estimate"] = {"multipliers": 3.3e-8, "averages": {"mean_vx": 1e-9, "mean_vz": 1e-9}, "ratio": 2.0,
+                           "order": 4, "refined": {"type": "MultipleShooting", "intervals": 16, "steps": 16}}
+    old = PeriodicOrbit.from_dict(d)
+    assert _error_estimate_lines(old) == ["  error estimate (time mesh only, as written by an older flycas): "
+                                          "multipliers +-3.3e-08"]
 
 
 def test_a_failed_refinement_is_reported_and_left_out(small, monkeypatch):
@@ -185,9 +194,13 @@ def test_cli_prints_the_estimate(tmp_path, capsys, dickinson):
     path.write_text('kind = "orbit"\n[trim]\nfree = ["stroke_amplitude_deg"]\nmean_vz = 0.0\n'
                     '[transcription]\nintervals = 16\nsteps = 8\n[solver]\nname = "newton"\n[model]\nn_span = 12\n')
     assert main(["orbit", str(path), "--backend", "vm"]) == 0
-    text = capsys.readouterr().out
-    assert "error estimate (time mesh + span quadrature): stroke_amplitude_deg +-" in text
-    assert "sign smoothing" not in text
+    out = capsys.readouterr()
+    assert "error estimate (time mesh + span quadrature): stroke_amplitude_deg +-" in out.out
+    assert "sign smoothing" not in out.out
+    assert "flycas: estimating the errors (finer time mesh, twice the span points;" in out.err  # seconds: said
+    assert main(["orbit", str(path), "--backend", "vm", "--json", "--no-error-estimate"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["error_estimate"] is None and "estimating" not in out.err
     lines = _error_estimate_lines(dickinson[1])
     assert lines[0].startswith("  error estimate (time mesh + span quadrature): stroke_amplitude_deg +-")
     assert lines[1].startswith("  sign smoothing (delta halved to 0.025; beside the estimate, not in it): ")
