@@ -2,8 +2,8 @@
 
 * Dickinson's coefficients at the shipped ``hover_dickinson`` settings: the estimate of the hover amplitude and of
   each Floquet multiplier is within x1/3 ... x30 of the difference to a solve with 4 x the span points and 2 x the
-  mesh (the span rule's error, 9e-5 deg, is twenty times the time mesh's: an estimate of the mesh alone is 25 times
-  too small).
+  mesh (the span rule's error of the amplitude, 9.3e-5 deg, is 26 times the time mesh's: an estimate of the mesh
+  alone is 25 times too small).
 * The paper's hover: the same for the mean positive joint power ("without elastic storage").
 * The chord-Newton refinements land on the orbits a full Newton solve of the refined problem finds, the time-mesh
   contribution's largest multiplier error is the engine's Richardson estimate, and a refinement that fails is
