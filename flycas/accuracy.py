@@ -24,13 +24,15 @@ multiplier): the estimate of the error of q is ``factor * |q - q_refined|``, wit
 * ``sign_smoothing``: ``delta / 2`` at the refined span rule, compared with ``delta`` there; factor 1.
 
 The refined orbit is reached from the solution by chord-Newton steps with the solution's own factorised Jacobian
-(``PeriodicSolution.tangent``), as the engine's Richardson estimate does for the time mesh
-(:func:`flycas.periodic.solve.richardson_estimate`): the refined system has the same unknowns and differs from the
-solved one by the discretisation error e, so one step lands within O(e^2) and a few more reach round-off (the
-scaled residual reached is reported as ``residual``).  A refinement that changes the unknowns (collocation's finer
-mesh) is a warm Newton solve instead.  The refined span and smoothing models and a refined collocation mesh are
-evaluated in CasADi's virtual machine (no compile: they are built for the estimate only); the finer shooting mesh
-uses the orbit's backend (its compiled right-hand side, and the engine's compiled refined system).
+(kept in the solver session, :mod:`flycas.periodic.session`), as the engine's Richardson estimate does for the
+time mesh (:func:`flycas.periodic.accuracy.estimate`, which reports the period, the multipliers, the averages, the
+free parameters and the states; this module adds every number of the fly and the other discretisations): the
+refined system has the same unknowns and differs from the solved one by the discretisation error e, so one step
+lands within O(e^2) and a few more reach round-off (the scaled residual reached is reported as ``residual``).  A
+refinement that changes the unknowns (collocation's finer mesh) is a warm Newton solve instead.  The refined span
+and smoothing models and a refined collocation mesh are evaluated in CasADi's virtual machine (no compile: they are
+built for the estimate only); the finer shooting mesh uses the orbit's backend (its compiled right-hand side, and
+the engine's compiled refined system).
 
 What the estimate means: the totals (``quantities``, ``multiplier_errors``, ``multipliers``, ``averages``) are the
 sum of the ``time_mesh`` and ``span_quadrature`` contributions -- the discretisation error, what refining the solve's
@@ -56,7 +58,7 @@ import math
 import numpy as np
 
 from .phase import fly_ode
-from .periodic import MultipleShooting, Newton, periodic_system, solution_from_unknowns, solve_periodic
+from .periodic import MultipleShooting, Newton, periodic_system, session, solution_from_unknowns, solve_periodic
 
 __all__ = ["orbit_error_estimate", "refined_orbit", "orbit_quantities", "CONTRIBUTIONS", "TOTAL_OF",
            "REFINED_RESIDUAL_TOL"]
@@ -105,7 +107,7 @@ def refined_orbit(problem, orbit, orbit_of, model=None, transcription=None, back
     Parameters
     ----------
     problem : the :class:`~flycas.orbit.PeriodicProblem` that ``orbit`` solves
-    orbit : a successful :class:`~flycas.orbit.PeriodicOrbit` with its solution (and factorised Jacobian)
+    orbit : a successful :class:`~flycas.orbit.PeriodicOrbit` with its solution
     orbit_of : (problem, PeriodicSolution) -> PeriodicOrbit, the fly's wrapper of an engine solution (what
         :mod:`flycas.orbit` passes: its ``orbit_from_solution`` without the periodicity check and estimate; given
         as an argument because this module sits below :mod:`flycas.orbit`)
@@ -124,13 +126,16 @@ def refined_orbit(problem, orbit, orbit_of, model=None, transcription=None, back
     tr = sol.transcription if transcription is None else transcription
     backend = sol.backend if backend is None else backend
     fine_problem = dataclasses.replace(problem, model=model)
-    tan = sol.tangent
     ode = fly_ode(model)
-    system = None if tan is None else tan.system
-    fsys = None
-    if system is not None and not system.n_ref:  # the fly is a forced ODE: no phase condition
-        fsys = periodic_system(ode, tr, backend, system.free_idx, system.cond_names, system.phase)
-        if fsys.nu != system.nu:
+    fsys, at = None, None
+    if sol.unknowns is not None and sol.inputs is not None:
+        coarse = sol.system
+        fsys = periodic_system(ode, tr, backend, coarse.free_idx, coarse.cond_names, sol.phase)
+        if fsys.nu == coarse.nu:  # the same unknowns: chord-Newton steps with the solution's factorisation
+            at = session.recall(sol.tangent.factor_key if sol.tangent is not None else None)
+            if at is None or at.lu is None:  # evicted from the session: factorised again, once
+                at = session.at_solution(coarse, sol.unknowns, sol.inputs, np.zeros(sol.ode.n_p))
+        if at is None or at.lu is None:
             fsys = None
     if fsys is None:  # other unknowns: a warm Newton solve from the orbit's samples
         try:
@@ -144,15 +149,14 @@ def refined_orbit(problem, orbit, orbit_of, model=None, transcription=None, back
             info["failed"] = fine_sol.message
             return None, info
         return orbit_of(fine_problem, fine_sol), info
-    targets = np.array([sol.conditions[c] for c in system.cond_names], dtype=float)
-    args = (tan.p, targets, np.zeros(0), tan.T_scale)
+    args = sol.inputs.args()
     F = fsys.residual_fn()
-    u = np.array(tan.u, dtype=float)
+    u = np.array(sol.unknowns, dtype=float)
     steps, res = 0, float("inf")
     try:
         r = np.asarray(F(u, *args)).ravel()
         for steps in range(1, _MAX_CHORD_STEPS + 1):
-            u = u - tan.lu.solve(r)
+            u = u - at.lu.solve(r)
             r = np.asarray(F(u, *args)).ravel()
             res = float(np.max(np.abs(r)))
             if not math.isfinite(res) or res <= REFINED_RESIDUAL_TOL:
@@ -167,15 +171,14 @@ def refined_orbit(problem, orbit, orbit_of, model=None, transcription=None, back
     pv = sol.param_vector.copy()
     if fsys.free_idx:
         pv[list(fsys.free_idx)] = z
-    factors = averages = None
-    if hasattr(fsys.disc, "interval_jacobians_averages"):  # shooting: both in one compiled evaluation
-        Jm, qm = fsys.sensitivities_fn()(w, pv, float(ode.period_of(pv)))
-        J, ns = np.asarray(Jm), ode.ns
-        factors = [J[:, ns * k:ns * (k + 1)] for k in range(fsys.N)]
-        averages = dict(zip(ode.average_names, np.asarray(qm).ravel()))
+    mesh = np.asarray(sol.inputs.mesh, dtype=float)
+    Jm, qm = fsys.sensitivities_fn()(w, pv, float(ode.period_of(pv)), mesh.reshape(-1, 1))
+    J, ns = np.asarray(Jm), ode.ns
     fine_sol = solution_from_unknowns(
         ode, tr, w, pv, backend=backend, solver=sol.solver, status="refined", residual=res, free=sol.free,
-        conditions=sol.conditions, floquet_method=sol.floquet_method, factors=factors, averages=averages)
+        conditions=sol.conditions, floquet_method=sol.floquet_method,
+        factors=[J[:, ns * k:ns * (k + 1)] for k in range(fsys.N)],
+        averages=dict(zip(ode.average_names, np.asarray(qm).ravel())), mesh=mesh, tol=_ACCEPT_RESIDUAL)
     if not fine_sol.success:
         info["failed"] = fine_sol.message
         return None, info

@@ -27,6 +27,9 @@ __all__ = ["main", "parse_set", "build_parser"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
+SCHEDULER_TIMEOUT_S = 10.0
+"""How long `flycas sweep --scheduler ADDRESS` waits for the scheduler to answer (announced on stderr first)."""
+
 QUANTITY_UNITS = {"mean_vz": "m/s", "mean_vx": "m/s", "A_b_deg": "deg", "delta_phi_deg": "deg",
                   "mean_pitch_deg": "deg"}
 
@@ -101,7 +104,13 @@ def _print_json(obj) -> None:
 
 def _value_text(name: str, value: float) -> str:
     sp = spec(name)
-    return f"{name} = {value:.6g}{sp.unit_text}"
+    return f"{name} = {_clean(value):.6g}{sp.unit_text}"
+
+
+def _clean(value: float) -> float:
+    """A value with round-off below 1e-12 of its unit cleared (4.6e-16 deg is 0 deg: radians converted back)."""
+    value = float(value)
+    return 0.0 if abs(value) < 1e-12 else value
 
 
 def _parameter_lines(params: FlyParams, overrides: dict, solved: Sequence[str] = ()) -> list[str]:
@@ -114,7 +123,7 @@ def _parameter_lines(params: FlyParams, overrides: dict, solved: Sequence[str] =
             parts.append(f"{_value_text(name, values[name])} (solved)")
         elif name in overrides:
             parts.append(f"{_value_text(name, values[name])} (--set)")
-        elif values[name] != default[name]:
+        elif abs(values[name] - default[name]) > 1e-12 * max(1.0, abs(default[name])):
             parts.append(_value_text(name, values[name]))
     return ["  parameters (others as the paper's fly): " + ("; ".join(parts) if parts else "the paper's fly")]
 
@@ -163,8 +172,13 @@ def _cmd_simulate(args) -> int:
             print(f"  weight m_t g = {d['weight_mN']:.6g} mN; mean force Z = {d['mean_force_mN'][2]:.6g} mN")
             print("\n".join(_parameter_lines(params, overrides)))
         return EXIT_OK
+    _check_out(args.out, (".json",))
+    if args.out and args.tethered:
+        raise FlycasError("--out writes a free-flight trajectory; a tethered fly has none")
     res = simulate(params, beats=args.beats, kind=args.kind, options=options, backend=args.backend)
     d = res.to_dict()
+    if args.out:
+        _save_trajectory(res, args.out)
     if args.json:
         _print_json(d)
     else:
@@ -177,6 +191,23 @@ def _cmd_simulate(args) -> int:
             print(f"  body pitch at the end: {res.pitch_deg[-1]:+.3f} deg")
         print(f"  integration time: {res.wall_time_s:.3f} s")
     return EXIT_OK if res.success else EXIT_FAILED
+
+
+def _save_trajectory(res, path) -> None:
+    """A simulation's samples as JSON (atomic): t [ms], states with their names and units, the parameters."""
+    import dataclasses
+
+    from .io import write_json_atomic
+    from .states import LONG_STATE_NAMES, LONG_STATE_UNITS, STATE_NAMES
+
+    full = res.kind == "3d"
+    units = ["mm"] * 3 + ["m/s"] * 3 + ["1"] * 4 + ["rad/ms"] * 3 if full else list(LONG_STATE_UNITS)
+    d = dict(res.to_dict(), t=res.t, states=res.states, state_names=list(STATE_NAMES if full else LONG_STATE_NAMES),
+             state_units=units, model=dataclasses.asdict(res.options))
+    if not full:  # flycas animate reads 3-D states: the symmetric embedding of the longitudinal ones
+        d.update(states=res.full_states, state_names=list(STATE_NAMES),
+                 state_units=["mm"] * 3 + ["m/s"] * 3 + ["1"] * 4 + ["rad/ms"] * 3)
+    write_json_atomic(path, d)
 
 
 def _transcription_for(prob, args):
@@ -260,11 +291,16 @@ def _classify_3d(mu3, mu_long) -> list[str]:
 
 
 def _report_orbit(args, source, description, orbit, overrides) -> int:
+    from .symmetry import orbit_symmetry
+
     if getattr(orbit, "error_estimate_from", None) is not None:  # seconds: say what is being done
         print("flycas: estimating the errors (finer time mesh, twice the span points"
               + (", sharper sign smoothing" if getattr(orbit.model_options.coefficients, "delta", None) else "")
               + "; --no-error-estimate skips this) ...", file=sys.stderr, flush=True)
     d = orbit.to_dict()
+    sym = orbit_symmetry(orbit) if orbit.success else None
+    d["symmetry"] = sym
+    d["model_summary"] = _model_text(orbit.model_options, orbit.transcription).strip()[len("model: "):]
     full = None
     if args.full_3d and orbit.success:
         from .stability3d import full_model_multipliers
@@ -283,7 +319,7 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
         d.pop("states")
         _print_json(d)
     else:
-        print(_orbit_summary(source, description, orbit, overrides))
+        print(_orbit_summary(source, description, orbit, overrides, sym))
         if full is not None:
             print("  3-D multipliers (9 minimal coordinates): " + ", ".join(
                 f"{_format_multipliers([m])} ({lab})" for m, lab in zip(full, d["multipliers_3d_modes"])))
@@ -294,8 +330,59 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
     return EXIT_OK if orbit.success else EXIT_FAILED
 
 
-def _orbit_summary(source, description, orbit, overrides) -> str:
-    lines = [f"{source}: {description}" if description else str(source)]
+def _model_text(options, transcription: dict | None = None) -> str:
+    """What ran, in words: the kinematics family, the force-coefficient model, body aerodynamics, the span
+    quadrature and the transcription."""
+    k, c, b = options.kinematics, options.coefficients, options.body
+    family = getattr(k, "family", type(k).__name__)
+    kin = {"paper": "the paper's (eqs 2.17-2.19)"}.get(family, family)
+    if family == "fourier":  # measured kinematics run as their Fourier fit
+        kin = f"Fourier series, orders (stroke, deviation, pitch) = {tuple(k.orders)}"
+    model = getattr(c, "model", type(c).__name__)
+    coef = {"wang": "Wang's, C_L = C_T sin 2a, C_D = A - B cos 2a",
+            "dickinson": "Dickinson, Lehmann & Sane (1999) robofly fits"}.get(model, model)
+    if model == "expression":
+        coef = f"C_L = {c.lift}, C_D = {c.drag}"
+    body = "none (as the paper)" if not b.active else ", ".join(
+        (["body drag"] if b.drag else []) + ([f"attached {b.surface.kind}"] if b.surface is not None else []))
+    text = (f"  model: wing kinematics {kin}; force coefficients {coef}; body aerodynamics {body}; "
+            f"{options.n_span} span points per wing")
+    if transcription:
+        kind = transcription.get("type", "")
+        if kind == "MultipleShooting":
+            text += (f"; multiple shooting, {transcription.get('intervals')} intervals x {transcription.get('steps')} "
+                     "RK4 steps")
+        elif kind == "Collocation":
+            text += (f"; {transcription.get('scheme', 'legendre')} collocation, {transcription.get('intervals')} "
+                     f"intervals of degree {transcription.get('degree')}")
+    return text
+
+
+def _symmetry_text(sym: dict) -> str:
+    if not sym["model_symmetric"]:
+        return (f"  symmetry: the wing motion is not fore-aft symmetric at these parameters (deviation "
+                f"{sym['model_deviation']:.1e}), so neither is the orbit")
+    if sym["orbit_symmetric"]:
+        return (f"  symmetry: the orbit has the model's fore-aft symmetry (its mirror image half a beat later; "
+                f"deviation {sym['deviation']:.0e})")
+    return (f"  symmetry: BROKEN -- the orbit is not its own mirror image half a beat later (scaled deviation "
+            f"{sym['deviation']:.2g}): an asymmetric orbit of a mirror pair, off the symmetric branch (near a "
+            "symmetry-breaking branch point; start from a symmetric orbit with --guess to follow that branch)")
+
+
+def _header(source, description, overrides, changes=()) -> str:
+    """The first line of a report: the problem and its description, which no longer describes the run after
+    --set (or --parameter / --stop): then what changed follows it."""
+    head = f"{source}: {description}" if description else str(source)
+    changed = [_value_text(n, v) if n in PARAM_NAMES else f"{n} = {v:g}" for n, v in overrides.items()]
+    changed += list(changes)
+    if changed and description:
+        head += f" -- as changed by {', '.join(changed)}"
+    return head
+
+
+def _orbit_summary(source, description, orbit, overrides, sym=None) -> str:
+    lines = [_header(source, description, overrides)]
     if not orbit.success:
         lines.append(f"  periodic orbit: FAILED -- {orbit.message}; {orbit.iterations} iterations, "
                      f"{orbit.solve_time_s * 1e3:.0f} ms")
@@ -306,8 +393,11 @@ def _orbit_summary(source, description, orbit, overrides) -> str:
     lines.append(f"  periodic orbit: converged ({orbit.message}); {orbit.iterations} iterations, "
                  f"{orbit.solve_time_s * 1e3:.0f} ms")
     lines.extend(_parameter_lines(orbit.params, overrides, solved=orbit.free))
+    lines.append(_model_text(orbit.model_options, orbit.transcription))
     lines.append(f"  mean v_x = {_signed(orbit.mean_vx, 6)} m/s   mean v_z = {_signed(orbit.mean_vz, 6)} m/s   "
                  f"mean body pitch = {_signed(orbit.mean_pitch_deg, 4)} deg")
+    if sym is not None:
+        lines.append(_symmetry_text(sym))
     lines.append(f"  body oscillation A_b = {orbit.A_b_deg:.4f} deg, phase Delta Phi = {orbit.delta_phi_deg:.2f} deg")
     if hasattr(orbit, "controller"):
         lines.extend(_controller_lines(orbit))
@@ -415,7 +505,7 @@ def _cmd_optimize(args) -> int:
     if args.json:
         _print_json(d)
         return EXIT_OK if res.success else EXIT_FAILED
-    print(f"{prob.source}: {prob.description}" if prob.description else prob.source)
+    print(_header(prob.source, prob.description, overrides))
     if not res.success:
         print(f"  FAILED: {res.message}; {res.iterations} IPOPT iterations, {res.solve_time_s * 1e3:.0f} ms")
         print("\n".join(_parameter_lines(prob.params, overrides)))
@@ -465,11 +555,18 @@ def _cmd_sweep(args) -> int:
         try:
             from dask.distributed import Client
         except ImportError:
-            raise FlycasError("--scheduler needs Dask: pip install 'flycas[dask]'") from None
+            from .errors import MissingDependencyError
+
+            raise MissingDependencyError("--scheduler (a Dask cluster)", "dask[distributed]", "dask") from None
+        _stderr(f"flycas: connecting to the Dask scheduler at {args.scheduler} (giving up after "
+                f"{SCHEDULER_TIMEOUT_S:g} s) ...")
         try:
-            client = Client(args.scheduler, timeout=30)
-        except OSError as err:
-            raise FlycasError(f"--scheduler {args.scheduler}: cannot connect ({err})") from None
+            client = Client(args.scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError) as err:
+            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            raise FlycasError(f"--scheduler {args.scheduler}: no Dask scheduler answered within "
+                              f"{SCHEDULER_TIMEOUT_S:g} s ({first[:160]}); start one with `dask scheduler` "
+                              "and its workers with `dask worker ADDRESS --nthreads 1`") from None
         executor = client
     try:
         res = run_sweep(prob.sweep_spec(), out=args.out, executor=executor, workers=args.workers,
@@ -499,20 +596,14 @@ def _cmd_continue(args) -> int:
 
     from .branches import run_continuation
 
-    prob = _load_kind(args.problem, "continue", "continue")
+    prob = _continue_problem(args)
     overrides = parse_set(args.set)
     prob = prob.with_overrides(overrides)
     if args.backend:
         prob = dataclasses.replace(prob, backend=args.backend)
     prob = dataclasses.replace(prob, model=_model_options(prob.model, args))
-    cspec = prob.continuation_spec()
+    cspec = _continuation_spec(prob, args)
     if args.out:
-        import importlib.util
-
-        missing = [m for m in ("xarray", "netCDF4") if importlib.util.find_spec(m) is None]
-        if missing:
-            raise FlycasError(f"--out {args.out}: writing netCDF needs {' and '.join(missing)}: "
-                              "pip install 'flycas[io]'")
         _check_out(args.out, (".nc",), force=args.force)
     bar = None
     if not args.quiet and sys.stderr.isatty():
@@ -538,12 +629,53 @@ def _cmd_continue(args) -> int:
     if args.json:
         _print_json(res.to_dict())
     else:
-        print(_continue_summary(prob, res, args.out))
+        changes = ([f"--parameter {args.parameter}"] if args.parameter is not None else []) + \
+            ([f"--stop {args.stop:g}"] if args.stop is not None else [])
+        print(_continue_summary(prob, res, args.out, overrides, changes))
     return EXIT_OK if res.success else EXIT_FAILED
 
 
-def _continue_summary(prob, res, out) -> str:
-    lines = [f"{prob.source}: {prob.description}" if prob.description else prob.source]
+def _continue_problem(args):
+    """The problem of `flycas continue`: a file of kind 'continue', or of kind 'orbit' with --parameter and
+    --stop (its orbit continued)."""
+    from .problems import load_problem
+
+    prob = load_problem(args.problem)
+    if prob.kind == "orbit" and args.parameter is not None and args.stop is not None:
+        return prob
+    if prob.kind == "orbit":
+        raise FlycasError(f"{prob.source}: kind = 'orbit'; `flycas continue` needs kind = 'continue', or "
+                          "--parameter NAME and --stop VALUE to continue this problem's orbit")
+    return _load_kind(args.problem, "continue", "continue")
+
+
+def _continuation_spec(prob, args):
+    """The problem's ContinuationSpec with --parameter / --stop applied (a new parameter drops the file's curve
+    unless the curve's second parameter stays different from it)."""
+    import dataclasses
+
+    from .branches import ContinuationSpec
+
+    if prob.kind == "orbit":
+        return ContinuationSpec(parameter=args.parameter, stop=args.stop, params=prob.params, free=prob.free,
+                                conditions=prob.conditions, transcription=prob.transcription, backend=prob.backend,
+                                model=prob.model, floquet_method=prob.floquet_method)
+    c = dict(prob.continuation)
+    if args.parameter is not None and args.parameter != c["parameter"]:
+        c["parameter"] = args.parameter
+        if c.get("curve_parameter") == args.parameter:
+            raise FlycasError(f"--parameter {args.parameter}: that is the curve's second parameter in "
+                              f"{prob.source}; choose another or edit the file")
+        if args.stop is None:
+            raise FlycasError(f"--parameter {args.parameter}: give --stop VALUE too (the file's stop is for "
+                              f"{prob.continuation['parameter']})")
+    if args.stop is not None:
+        c["stop"] = args.stop
+    return dataclasses.replace(prob, continuation=c).continuation_spec()
+
+
+def _continue_summary(prob, res, out, overrides=None, changes=()) -> str:
+    lines = [_header(prob.source, prob.description, overrides or {}, changes)]
     if not res.success:
         lines.append(f"  FAILED ({res.status}): {res.message}")
         lines.append("  no result is reported for a failed continuation; rerun with --json for the points computed "
@@ -552,51 +684,105 @@ def _continue_summary(prob, res, out) -> str:
     d = res.to_dict()
     pts = d["points"]
     name = d["parameter"]
+    unit = spec(name).unit_text
     lines.append(f"  {res.message}")
     lines.append(f"  branch: {len(pts)} points, {name} from {pts[0]['params'][name]:.6g} to "
-                 f"{pts[-1]['params'][name]:.6g}; {res.wall_time_s:.1f} s")
+                 f"{pts[-1]['params'][name]:.6g}{unit}; {res.wall_time_s:.1f} s")
     for b in d["bifurcations"]:
         crit = _format_multipliers([complex(a, c) for a, c in b["critical"]])
-        lines.append(f"  {b['kind']:<16s} {name} = {b['value']:.10f}  critical mu = {crit}  "
+        where = (f"{name} = {b['value']:.10f}{unit}" if b["located"] or not b["bracket"] else
+                 f"between {name} = {b['bracket'][0]:.6g} and {b['bracket'][1]:.6g}{unit} (not located)")
+        lines.append(f"  {b['kind']:<16s} {where}  critical mu = {crit}  "
                      f"(|mu| = {abs(complex(*b['critical'][0])):.12f}){'  stability changes' if b['changes_stability'] else ''}")
     if res.spec.curve:
         n1, n2 = d["curve_parameters"]
+        u1, u2 = spec(n1).unit_text, spec(n2).unit_text
         lines.append(f"  {d['curve_kind']} curve in ({n2}, {n1}): {len(d['curve'])} points in {res.curve_time_s:.1f} s; "
                      f"max | |mu_critical| - 1 | = {max(abs(c['critical_modulus'] - 1) for c in d['curve_points']):.1e}")
         for c in d["curve_at"]:
-            lines.append(f"    {n2} = {c[n2]:9.4f}   {n1} = {c[n1]:.10f}")
+            lines.append(f"    {n2} = {c[n2]:9.4f}{u2}   {n1} = {c[n1]:.10f}{u1}")
     if out:
         lines.append(f"  written to {out}")
     return "\n".join(lines)
 
 
 def _cmd_plot(args) -> int:
-    from . import plots
-    from .sweep import load
+    from . import diagrams, plots
 
-    if args.figure not in plots.SWEEP_FIGURES:
-        raise FlycasError(f"--figure {args.figure!r}: expected one of {', '.join(plots.SWEEP_FIGURES)}")
-    out = args.out or f"{pathlib.Path(args.results).stem}_{args.figure}.png"
-    _check_out(out, (".png", ".pdf"))
-    ds = load(args.results)
-    if args.curve:
-        if args.figure != "2d":
-            raise FlycasError(f"--curve draws the continued stability boundary on figure 2d, not {args.figure}")
-        from .branches import load as load_continuation
-
-        fig = plots.fig2d(ds, curve=load_continuation(args.curve))
+    ds = _load_results(args.results)
+    stem = pathlib.Path(args.results).stem
+    if diagrams.is_branch_file(ds):
+        for opt, val in (("--figure", args.figure), ("--var", args.var), ("--curve", args.curve)):
+            if val is not None:
+                raise FlycasError(f"{opt}: {args.results} is a branch (flycas continue); draw its bifurcation "
+                                  "diagram with --y VARIABLE")
+        y = args.y or "max_abs_multiplier"
+        out = args.out or f"{stem}_{y}.png"
+        _check_out(out, (".png", ".pdf"))
+        fig = diagrams.bifurcation_diagram(ds, y=y)
     else:
-        fig = plots.SWEEP_FIGURES[args.figure](ds)
+        if args.y is not None:
+            raise FlycasError(f"--y: {args.results} is a sweep map; choose its variable with --var NAME")
+        if args.figure is not None:
+            if args.var is not None:
+                raise FlycasError("--figure and --var exclude each other: a paper panel has its own variable")
+            if args.figure not in plots.SWEEP_FIGURES:
+                raise FlycasError(f"--figure {args.figure!r}: expected one of {', '.join(plots.SWEEP_FIGURES)}")
+            if args.curve and args.figure != "2d":
+                raise FlycasError(f"--curve draws the continued stability boundary on figure 2d, not {args.figure}")
+            out = args.out or f"{stem}_{args.figure}.png"
+            _check_out(out, (".png", ".pdf"))
+            fig = (plots.fig2d(ds, curve=_load_results(args.curve, branch=True)) if args.curve else
+                   plots.SWEEP_FIGURES[args.figure](ds))
+        else:
+            var = args.var or diagrams.default_variable(ds)
+            out = args.out or f"{stem}_{var}.png"
+            _check_out(out, (".png", ".pdf"))
+            if args.curve:
+                fig = diagrams.two_parameter_diagram(ds, [_load_results(args.curve, branch=True)], var=var)
+            else:
+                fig = diagrams.sweep_map(ds, var=var)
     plots.save(fig, out)
     _close(fig)
     print(out)
     return EXIT_OK
 
 
+def _load_results(path, branch: bool = False):
+    """A results file of flycas sweep or flycas continue (``branch``: only the latter) as a Dataset."""
+    from .diagrams import is_branch_file
+    from .io import load_netcdf
+
+    ds = load_netcdf(path)
+    if is_branch_file(ds):
+        return ds
+    if branch:
+        raise FlycasError(f"{path}: not a results file of flycas continue (--curve expects `flycas continue --out`)")
+    if "success" not in ds or "max_abs_multiplier" not in ds:
+        raise FlycasError(f"{path}: not a results file of flycas sweep or flycas continue")
+    ds["success"] = ds["success"].astype(bool)
+    return ds
+
+
 def _close(fig) -> None:
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def _cmd_animate(args) -> int:
+    from .animation import animate
+
+    out = args.out or f"{pathlib.Path(args.source).stem}.gif"
+    _check_out(out, (".gif", ".mp4"))
+    if args.beats < 1:
+        raise FlycasError(f"--beats {args.beats}: expected an integer >= 1")
+    anim = animate(args.source, out=out, beats=args.beats, frames_per_beat=args.frames_per_beat, fps=args.fps,
+                   elev=args.elev, azim=args.azim, dpi=args.dpi)
+    n = len(anim.trajectory.t)
+    _close(anim.figure)
+    print(f"{out}: {n} frames ({args.frames_per_beat} per wing beat) at {args.fps} frames/s")
+    return EXIT_OK
 
 
 def _cmd_bench(args) -> int:
@@ -749,6 +935,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--beats", type=int, default=20, help="number of wing beats")
     p.add_argument("--kind", choices=("longitudinal", "3d"), default="longitudinal", help="model")
     p.add_argument("--tethered", action="store_true", help="hold the body fixed; report the mean aerodynamic force")
+    p.add_argument("--out", default=None, metavar="TRAJECTORY.json",
+                   help="write the trajectory (times and states) as JSON, e.g. for `flycas animate`")
     p.set_defaults(func=_cmd_simulate)
 
     p = _sub(sub, "orbit", "periodic flight of a problem file: orbit, trim, Floquet multipliers",
@@ -789,19 +977,36 @@ def build_parser() -> argparse.ArgumentParser:
     p = _sub(sub, "continue", "pseudo-arclength continuation of periodic orbits and their bifurcations",
              "PROBLEM has kind 'continue' (shipped: continue_h, the branch over the hinge height at 70 deg; "
              "stability_boundary, the Neimark-Sacker curve over the stroke amplitude).", [common, _model_args(), js])
-    p.add_argument("problem", help="problem file or name, e.g. continue_h")
+    p.add_argument("problem", help="problem file or name, e.g. continue_h; or a problem of kind 'orbit' with "
+                                   "--parameter and --stop")
+    p.add_argument("--parameter", default=None, metavar="NAME",
+                   help="continue in this parameter instead of the file's (user-facing name, e.g. "
+                        "stroke_amplitude_deg; it starts at the problem's value, which --set changes)")
+    p.add_argument("--stop", type=float, default=None, metavar="VALUE",
+                   help="where the branch ends, in the parameter's unit (default: the file's stop)")
     p.add_argument("--out", default=None, metavar="FILE.nc", help="CF netCDF results file")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_continue)
 
-    p = _sub(sub, "plot", "draw a figure (2d, 2e, 3a, 3b) from a sweep results file",
-             "RESULTS is a netCDF file written by `flycas sweep` over any one or two parameters.", [common])
-    p.add_argument("results", help="netCDF file written by flycas sweep")
-    p.add_argument("--figure", default="2d", help="2d, 2e, 3a or 3b")
-    p.add_argument("--out", default=None, help="PNG or PDF file (default <RESULTS>_<FIGURE>.png)")
+    p = _sub(sub, "plot", "draw a results file: a map of any sweep variable, a bifurcation diagram of a branch",
+             "RESULTS is a netCDF file written by `flycas sweep` (one or two axes) or `flycas continue`.\n\n"
+             "A sweep: the map of --var (default max|mu| for a controller map, else the mean climb speed) with the "
+             "stable region max|mu| < 1 hatched and outlined, or a paper panel (--figure).  A branch: its "
+             "bifurcation diagram, --y over the continued parameter, stable solid and unstable dashed, every "
+             "bifurcation marked and labelled (LP fold, PD period doubling, NS Neimark-Sacker, BP branch point).",
+             [common])
+    p.add_argument("results", help="netCDF file written by flycas sweep or flycas continue")
+    p.add_argument("--var", default=None, metavar="NAME",
+                   help="sweep: the variable to map (any of the file's, e.g. max_abs_multiplier, mean_vz, A_b_deg)")
+    p.add_argument("--y", default=None, metavar="VARIABLE",
+                   help="branch: the quantity over the parameter (default max_abs_multiplier; e.g. period, "
+                        "mean_vz)")
+    p.add_argument("--figure", default=None, help="sweep: a panel of the paper instead, 2d, 2e, 3a or 3b")
+    p.add_argument("--out", default=None,
+                   help="PNG or PDF file (default <RESULTS>_<VAR, Y or FIGURE>.png)")
     p.add_argument("--curve", default=None, metavar="FILE.nc",
-                   help="figure 2d: also draw the continued boundary from a `flycas continue --out` file")
+                   help="sweep: also draw the continued two-parameter curve of a `flycas continue --out` file")
     p.set_defaults(func=_cmd_plot)
 
     p = _sub(sub, "figure", "compute and draw a panel of the paper (2a ... 4d)",
@@ -821,6 +1026,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--h-max", type=float, default=8.0, help="scan range end [mm]")
     p.add_argument("--n-h", type=int, default=101, help="scan points")
     p.set_defaults(func=_cmd_reduced)
+
+    p = _sub(sub, "animate", "animate the flight: body and wings in 3-D over wing beats, written as GIF or MP4",
+             "SOURCE is an orbit saved by `flycas orbit --out` (longitudinal; drawn over --beats wing beats, advanced "
+             "by its mean speeds) or a trajectory saved by `flycas simulate --out` (longitudinal or 3-D).  GIF needs "
+             "nothing beyond matplotlib and Pillow; MP4 needs ffmpeg (pip install 'flycas[video]').  The right wing "
+             "tip is marked red, the left blue.", [common])
+    p.add_argument("source", help="an orbit or trajectory JSON file")
+    p.add_argument("--out", default=None, metavar="FILE.gif|FILE.mp4", help="the animation (default <SOURCE>.gif)")
+    p.add_argument("--beats", type=int, default=2, help="wing beats of an orbit")
+    p.add_argument("--frames-per-beat", type=int, default=24, help="frames per wing beat")
+    p.add_argument("--fps", type=int, default=12, help="frames per second of the file")
+    p.add_argument("--elev", type=float, default=15.0, help="camera elevation [deg]")
+    p.add_argument("--azim", type=float, default=-60.0,
+                   help="camera azimuth [deg] (-90: the fly's left side; 0: its front)")
+    p.add_argument("--dpi", type=int, default=80, help="resolution (dots per inch of a 5 x 4.2 inch frame)")
+    p.set_defaults(func=_cmd_animate)
 
     p = _sub(sub, "export-c", "write the generated C dynamics, a header and an example program to DIRECTORY",
              "The parameter vector is in internal units (mm, mg, ms, rad; see flycas_params.h).", [common])
@@ -885,11 +1106,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"flycas: {note}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except ImportError as err:
+        from .errors import missing_dependency
+
         if debug:
             traceback.print_exc()
-        print(f"flycas: error: {err} (an optional dependency is missing: pip install 'flycas[io,dask]')",
-              file=sys.stderr)
-        return EXIT_FAILED
+        known = missing_dependency(err, f"flycas {getattr(locals().get('args'), 'command', None) or ''}".strip())
+        if known is None:  # a core module that does not import: a broken installation, not an option to add
+            print(f"flycas: error: {err} -- flycas is not installed completely; reinstall it (pip install flycas)",
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f"flycas: error: {known}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as err:  # the computation failed inside the numerical engine (CasADi, a solver, a file)
         if debug:
             traceback.print_exc()

@@ -425,6 +425,7 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
 
     Examples
     --------
+    >>> from flycas import Condition, PeriodicProblem, solve_orbit
     >>> hover = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
     >>> orbit = solve_orbit(hover)                                     # doctest: +SKIP
     >>> orbit.params.get("stroke_amplitude_deg"), orbit.max_abs_multiplier   # doctest: +SKIP
@@ -449,8 +450,7 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
 def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: bool = True,
                         error_estimate="lazy") -> PeriodicOrbit:
     """Wrap the engine's solution of the fly ODE into a :class:`PeriodicOrbit` (A_b, Delta Phi, positions, the
-    independent periodicity check; ``error_estimate`` as for :func:`solve_orbit`, available when the solution
-    carries its factorised Jacobian)."""
+    independent periodicity check; ``error_estimate`` as for :func:`solve_orbit`)."""
     ok, message = sol.success, sol.message
     try:
         params = problem.params.with_vector(sol.param_vector)
@@ -504,7 +504,7 @@ def orbit_from_solution(problem: PeriodicProblem, sol: PeriodicSolution, check: 
         solver=sol.solver.describe(), floquet_method=sol.floquet_method, model=asdict(problem.model),
         backend=sol.backend, energetics_from=energetics, mean_pitch_deg=pitch, plausibility=plausible, solution=sol,
     )
-    if error_estimate and success and sol.tangent is not None:
+    if error_estimate and success:
         from .accuracy import orbit_error_estimate
 
         orbit_of = functools.partial(orbit_from_solution, check=False, error_estimate=False)
