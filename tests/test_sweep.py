@@ -12,7 +12,7 @@ import pytest
 
 from flycas.orbit import Newton, PeriodicProblem, solve_orbit
 from flycas.params import FlyParams
-from flycas.sweep import CheckpointError, SweepSpec, load, read_checkpoint, run_sweep
+from flycas.sweep import CheckpointError, SweepSpec, chains_of, load, read_checkpoint, run_sweep
 
 SMALL = SweepSpec(axes=(("stroke_amplitude_deg", (65.0, 75.0)), ("hinge_height_mm", (0.0, 0.5, 1.0, 1.5, 2.5))))
 
@@ -303,3 +303,22 @@ def test_plausibility_is_reported_once_per_message_not_per_orbit(tmp_path):
     lines = []
     run_sweep(spec, workers=1, progress=False, log=lines.append)
     assert [m for m in lines if "plausibility" in m] == [f"flycas: plausibility: {plaus[0].message}"]
+
+
+def test_every_orbit_on_the_warm_sweep_path_is_within_newtons_tolerance():
+    """Issue 25's acceptance rule on the fly's warm path: along a chain (a cold solve, then Newton from each
+    neighbour's tangent predictor with the neighbour's Jacobian first) every accepted orbit's measured scaled
+    residual is at most Newton's default tolerance 1e-12, which each solution records."""
+    from flycas.sweep import _Solver
+
+    chain = chains_of(SMALL)[0]
+    solver = _Solver(SMALL, chain)
+    values = SMALL.axes[-1][1]
+    orbit = solver.solve(values[0], None, cold=True)
+    seen = [orbit]
+    for v_prev, v in zip(values, values[1:]):
+        orbit = solver.continue_to(v_prev, v, orbit, 0)
+        seen.append(orbit)
+    assert solver.stats["jacobian_previous"] >= 1  # the chord path was taken
+    for o in seen:
+        assert o.success and o.solution.tol == 1e-12 and o.solution.residual <= 1e-12, o.message
