@@ -259,7 +259,8 @@ def _cmd_orbit(args) -> int:
         guess = guess.s0
     solver = args.solver or prob.solver
     orbit = solve_orbit(prob.periodic_problem(), tr, solver, guess=guess, floquet_method=prob.floquet_method,
-                        backend=args.backend or prob.backend)
+                        backend=args.backend or prob.backend,
+                        error_estimate=False if args.no_error_estimate else "lazy")
     if prob.controller is not None:
         from .control.closed_loop import controlled_orbit
 
@@ -321,6 +322,10 @@ def _multiplier_sensitivity_lines(s) -> list[str]:
 def _report_orbit(args, source, description, orbit, overrides) -> int:
     from .symmetry import orbit_symmetry
 
+    if getattr(orbit, "error_estimate_from", None) is not None:  # seconds: say what is being done
+        print("flycas: estimating the errors (finer time mesh, twice the span points"
+              + (", sharper sign smoothing" if getattr(orbit.model_options.coefficients, "delta", None) else "")
+              + "; --no-error-estimate skips this) ...", file=sys.stderr, flush=True)
     d = orbit.to_dict()
     sym = orbit_symmetry(orbit) if orbit.success else None
     d["symmetry"] = sym
@@ -440,6 +445,7 @@ def _orbit_summary(source, description, orbit, overrides, sym=None) -> str:
                  f"(longitudinal); paper's alpha = exp(mu - 1): max |alpha| = {max(abs(orbit.paper_alpha)):.4f}")
     lines.append(f"  periodicity residual (independent CVODES check): {orbit.periodicity_residual:.2e}")
     lines.extend(_energetics_lines(orbit))
+    lines.extend(_error_estimate_lines(orbit))
     return "\n".join(lines)
 
 
@@ -486,6 +492,39 @@ def _energetics_lines(orbit) -> list[str]:
            f"  cost of transport {'undefined (hover)' if cot is None else f'{cot:.4g}'}"]
     out += [f"  warning (plausibility): {m}" for m in orbit.plausibility]
     return out
+
+
+def _error_estimate_lines(orbit) -> list[str]:
+    """The orbit's error estimate (flycas.accuracy) in a few numbers (text output; all of it is in --json)."""
+    est = orbit.error_estimate
+    if est is None:
+        return ["  error estimate: not computed"]
+    if "covers" not in est:  # an orbit file written before the estimate covered the span quadrature
+        return [f"  error estimate (time mesh only, as written by an older flycas): multipliers "
+                f"+-{est.get('multipliers', float('nan')):.1e}"]
+
+    def part(d, label):
+        q, mu = d.get("quantities"), d.get("multiplier_errors")
+        if q is None or mu is None or any(v is None for v in mu):
+            return f"  {label}: not available"
+        items = [f"{name} +-{q[name]:.1e} {spec(name).unit}" for name in orbit.free if q.get(name) is not None]
+        items.append(f"multipliers +-{max(mu, default=0.0):.1e}")
+        items.append(f"A_b +-{q['A_b_deg']:.1e} deg, Delta Phi +-{q['delta_phi_deg']:.1e} deg")
+        items.append(f"mean v_z +-{q['mean_vz']:.1e} m/s")
+        if "mean_positive_joint_power_mW" in q:
+            items.append(f"joint power +-{q['mean_joint_power_mW'] * 1e3:.1e} uW "
+                         f"(+-{q['mean_positive_joint_power_mW'] * 1e3:.1e} uW without elastic storage)")
+        return f"  {label}: " + "; ".join(items)
+
+    lines = [part(est, "error estimate (" + " + ".join(c.replace("_", " ") for c in est["covers"]) + ")")]
+    for name in ("time_mesh", "span_quadrature"):
+        if est[name].get("failed"):
+            lines.append(f"    {name.replace('_', ' ')}: not estimated ({est[name]['failed']})")
+    smooth = est.get("sign_smoothing")
+    if smooth is not None:
+        lines.append(part(smooth, f"sign smoothing (delta halved to {smooth['refined']['delta']:g}; beside the "
+                                  "estimate, not in it)"))
+    return lines
 
 
 def _cmd_optimize(args) -> int:
@@ -1028,6 +1067,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="ORBIT.json", help="write the orbit (with time series) as JSON")
     p.add_argument("--full-3d", action="store_true",
                    help="also the multipliers of the full 3-D model at the orbit (lateral modes)")
+    p.add_argument("--no-error-estimate", action="store_true",
+                   help="skip the error estimate of the reported numbers (time mesh, span quadrature, sign "
+                        "smoothing; a few seconds)")
     p.add_argument("--sensitivities", default=None, metavar="NAME[,NAME...]",
                    help="exact gradients of the (open-loop) Floquet multipliers with respect to these parameters, "
                         "per user unit (e.g. hinge_height_mm,wing_mass_mg)")
