@@ -244,6 +244,7 @@ def _load_kind(path, kind: str, command: str):
 def _cmd_orbit(args) -> int:
     from .orbit import PeriodicOrbit, solve_orbit
 
+    _sensitivity_names(getattr(args, "sensitivities", None))  # bad names are bad input: before any work
     if str(args.problem).endswith(".json"):
         return _reanalyse_orbit(args, PeriodicOrbit.load(args.problem))
     prob = _load_kind(args.problem, "orbit", "orbit")
