@@ -89,6 +89,7 @@ def ode_from_expressions(states: Sequence[str], params: Sequence[str], rhs: Sequ
 
     Examples
     --------
+    >>> from flycas.ode_expressions import ode_from_expressions
     >>> ode = ode_from_expressions(["u", "v"], ["a", "b"], ["a - (b + 1) * u + u^2 * v", "b * u - u^2 * v"])
     >>> ode.ns, ode.param_names
     (2, ('a', 'b'))

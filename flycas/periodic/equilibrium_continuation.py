@@ -593,8 +593,12 @@ def continue_equilibria(ode: PeriodicODE, start: Equilibrium, parameter: str, st
 
     Examples
     --------
-    >>> branch = continue_equilibria(ode, eq, "b", stop=3.0)                        # doctest: +SKIP
-    >>> [(e.kind, e.value) for e in branch.bifurcations]                            # doctest: +SKIP
+    >>> from flycas.periodic import continue_equilibria, solve_equilibrium
+    >>> from flycas.periodic.examples import brusselator
+    >>> ode = brusselator()
+    >>> eq = solve_equilibrium(ode, {"a": 1.0, "b": 1.5}, guess=[1.0, 1.5])
+    >>> branch = continue_equilibria(ode, eq, "b", stop=3.0)
+    >>> [(e.kind, round(e.value, 10)) for e in branch.bifurcations]
     [('hopf', 2.0)]
     """
     t_start = time.perf_counter()

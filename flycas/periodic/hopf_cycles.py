@@ -180,9 +180,14 @@ def cycles_from_hopf(ode: PeriodicODE, hopf: HopfPoint, stop: float | None = Non
 
     Examples
     --------
-    >>> branch = continue_equilibria(ode, eq, "b", stop=3.0)                          # doctest: +SKIP
-    >>> cycles = cycles_from_hopf(ode, branch.hopf_points[0], stop=2.5)               # doctest: +SKIP
-    >>> cycles.points[-1].period                                                      # doctest: +SKIP
+    >>> from flycas.periodic import continue_equilibria, cycles_from_hopf, solve_equilibrium
+    >>> from flycas.periodic.examples import brusselator
+    >>> ode = brusselator()
+    >>> eq = solve_equilibrium(ode, {"a": 1.0, "b": 1.5}, guess=[1.0, 1.5])
+    >>> branch = continue_equilibria(ode, eq, "b", stop=3.0)
+    >>> cycles = cycles_from_hopf(ode, branch.hopf_points[0], stop=2.5)
+    >>> cycles.success, round(float(cycles.points[-1].params["b"]), 10)
+    (True, 2.5)
     """
     _check_hopf(ode, hopf)
     sgn = side(hopf)
