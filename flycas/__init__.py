@@ -20,6 +20,7 @@ ExpressionCoefficients                                 force-coefficient models
 BodyAero, Surface                                      body drag and attached surfaces
 scale_params, check_plausibility                       geometric scaling, validity warnings
 WingPitch, tethered_pitch_response, pitch_response     wing pitch as a degree of freedom: passive or driven hinges
+orbit_multiplier_sensitivities, pareto_front           multiplier gradients; design for stability (issue 30)
 """
 
 from .version import __version__  # noqa: E402
@@ -30,7 +31,7 @@ from .free_flight import perturbation_experiment, simulate, tethered_force  # no
 from .orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, PeriodicOrbit,  # noqa: E402
                     PeriodicProblem, solve_orbit)
 from .stability3d import full_model_multipliers  # noqa: E402
-from .optimize import continue_optimum, optimize_design, optimize_hinge  # noqa: E402
+from .optimize import continue_optimum, optimize_design, optimize_hinge, pareto_front  # noqa: E402
 from .sweep import SweepSpec, run_sweep  # noqa: E402
 from .continuing import continue_orbit  # noqa: E402
 from .reduced import ReducedModel, h_star_formula, scan_hinge  # noqa: E402
@@ -44,6 +45,7 @@ from .scaling import scale_params  # noqa: E402
 from .plausibility import check_plausibility  # noqa: E402
 from .wing_pitch import WingPitch  # noqa: E402
 from .pitch_analysis import pitch_response, tethered_pitch_response  # noqa: E402
+from .stability_design import orbit_multiplier_sensitivities  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -91,4 +93,6 @@ __all__ = [
     "WingPitch",
     "tethered_pitch_response",
     "pitch_response",
+    "orbit_multiplier_sensitivities",
+    "pareto_front",
 ]

@@ -31,7 +31,7 @@ SCHEDULER_TIMEOUT_S = 10.0
 """How long `flycas sweep --scheduler ADDRESS` waits for the scheduler to answer (announced on stderr first)."""
 
 QUANTITY_UNITS = {"mean_vz": "m/s", "mean_vx": "m/s", "A_b_deg": "deg", "delta_phi_deg": "deg",
-                  "mean_pitch_deg": "deg"}
+                  "mean_pitch_deg": "deg", "max_abs_multiplier": "1"}
 
 
 class _ArgumentError(Exception):
@@ -244,6 +244,7 @@ def _load_kind(path, kind: str, command: str):
 def _cmd_orbit(args) -> int:
     from .orbit import PeriodicOrbit, solve_orbit
 
+    _sensitivity_names(getattr(args, "sensitivities", None))  # bad names are bad input: before any work
     if str(args.problem).endswith(".json"):
         return _reanalyse_orbit(args, PeriodicOrbit.load(args.problem))
     prob = _load_kind(args.problem, "orbit", "orbit")
@@ -259,7 +260,8 @@ def _cmd_orbit(args) -> int:
         guess = guess.s0
     solver = args.solver or prob.solver
     orbit = solve_orbit(prob.periodic_problem(), tr, solver, guess=guess, floquet_method=prob.floquet_method,
-                        backend=args.backend or prob.backend)
+                        backend=args.backend or prob.backend,
+                        error_estimate=False if args.no_error_estimate else "lazy")
     if prob.controller is not None:
         from .control.closed_loop import controlled_orbit
 
@@ -290,13 +292,52 @@ def _classify_3d(mu3, mu_long) -> list[str]:
     return labels
 
 
+def _sensitivity_names(text: str | None) -> tuple[str, ...]:
+    """The parameters of --sensitivities (checked: user-facing names of parameters that may vary)."""
+    if text is None:
+        return ()
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise FlycasError("--sensitivities: give at least one parameter name, e.g. hinge_height_mm")
+    for n in names:
+        spec(n)
+    return names
+
+
+def _multiplier_sensitivity_lines(s) -> list[str]:
+    """--sensitivities as text: d|mu| and d arg(mu) per multiplier and parameter, d max|mu|, clusters."""
+    lines = ["  multiplier gradients (exact: left/right eigenvectors and the orbit's implicit derivative):"]
+    for j, name in enumerate(s.parameters):
+        unit = spec(name).unit
+        lines.append(f"    per {unit} of {name}:  d max|mu| = {s.dmax_abs[j]:+.6g}")
+        for i, m in enumerate(s.multipliers):
+            if np.isnan(s.dabs[i, j]):
+                lines.append(f"      mu = {_format_multipliers([m])}: in a near-multiple cluster (not differentiated)")
+                continue
+            lines.append(f"      mu = {_format_multipliers([m])}: d mu = {s.dmu[i, j]:.6g}, d|mu| = "
+                         f"{s.dabs[i, j]:+.6g}, d arg mu = {np.degrees(s.darg[i, j]):+.6g} deg")
+    lines += [f"    note: {m}" for m in s.messages]
+    return lines
+
+
 def _report_orbit(args, source, description, orbit, overrides) -> int:
     from .symmetry import orbit_symmetry
 
+    if getattr(orbit, "error_estimate_from", None) is not None:  # seconds: say what is being done
+        print("flycas: estimating the errors (finer time mesh, twice the span points"
+              + (", sharper sign smoothing" if getattr(orbit.model_options.coefficients, "delta", None) else "")
+              + "; --no-error-estimate skips this) ...", file=sys.stderr, flush=True)
     d = orbit.to_dict()
     sym = orbit_symmetry(orbit) if orbit.success else None
     d["symmetry"] = sym
     d["model_summary"] = _model_text(orbit.model_options, orbit.transcription).strip()[len("model: "):]
+    sens_names = _sensitivity_names(getattr(args, "sensitivities", None))
+    sens = None
+    if sens_names and orbit.success:
+        from .stability_design import orbit_multiplier_sensitivities
+
+        sens = orbit_multiplier_sensitivities(orbit, sens_names)
+        d["multiplier_sensitivities"] = sens.to_dict()
     full = None
     if args.full_3d and orbit.success:
         from .stability3d import full_model_multipliers
@@ -330,6 +371,8 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
                 f"{_format_multipliers([m])} ({lab})" for m, lab in zip(full, d["multipliers_3d_modes"])))
             verdict = "stable" if d["stable_3d"] else "unstable"
             print(f"  in 3-D: max |mu| = {d['max_abs_multiplier_3d']:.5f} (heading mode excluded) -> {verdict}")
+        if sens is not None:
+            print("\n".join(_multiplier_sensitivity_lines(sens)))
         if args.out:
             print(f"  orbit written to {args.out}")
     return EXIT_OK if orbit.success else EXIT_FAILED
@@ -414,6 +457,7 @@ def _orbit_summary(source, description, orbit, overrides, sym=None) -> str:
                  f"(longitudinal); paper's alpha = exp(mu - 1): max |alpha| = {max(abs(orbit.paper_alpha)):.4f}")
     lines.append(f"  periodicity residual (independent CVODES check): {orbit.periodicity_residual:.2e}")
     lines.extend(_energetics_lines(orbit))
+    lines.extend(_error_estimate_lines(orbit))
     return "\n".join(lines)
 
 
@@ -487,6 +531,39 @@ def _energetics_lines(orbit) -> list[str]:
     return out
 
 
+def _error_estimate_lines(orbit) -> list[str]:
+    """The orbit's error estimate (flycas.accuracy) in a few numbers (text output; all of it is in --json)."""
+    est = orbit.error_estimate
+    if est is None:
+        return ["  error estimate: not computed"]
+    if "covers" not in est:  # an orbit file written before the estimate covered the span quadrature
+        return [f"  error estimate (time mesh only, as written by an older flycas): multipliers "
+                f"+-{est.get('multipliers', float('nan')):.1e}"]
+
+    def part(d, label):
+        q, mu = d.get("quantities"), d.get("multiplier_errors")
+        if q is None or mu is None or any(v is None for v in mu):
+            return f"  {label}: not available"
+        items = [f"{name} +-{q[name]:.1e} {spec(name).unit}" for name in orbit.free if q.get(name) is not None]
+        items.append(f"multipliers +-{max(mu, default=0.0):.1e}")
+        items.append(f"A_b +-{q['A_b_deg']:.1e} deg, Delta Phi +-{q['delta_phi_deg']:.1e} deg")
+        items.append(f"mean v_z +-{q['mean_vz']:.1e} m/s")
+        if "mean_positive_joint_power_mW" in q:
+            items.append(f"joint power +-{q['mean_joint_power_mW'] * 1e3:.1e} uW "
+                         f"(+-{q['mean_positive_joint_power_mW'] * 1e3:.1e} uW without elastic storage)")
+        return f"  {label}: " + "; ".join(items)
+
+    lines = [part(est, "error estimate (" + " + ".join(c.replace("_", " ") for c in est["covers"]) + ")")]
+    for name in ("time_mesh", "span_quadrature"):
+        if est[name].get("failed"):
+            lines.append(f"    {name.replace('_', ' ')}: not estimated ({est[name]['failed']})")
+    smooth = est.get("sign_smoothing")
+    if smooth is not None:
+        lines.append(part(smooth, f"sign smoothing (delta halved to {smooth['refined']['delta']:g}; beside the "
+                                  "estimate, not in it)"))
+    return lines
+
+
 def _cmd_optimize(args) -> int:
     import dataclasses
 
@@ -498,7 +575,8 @@ def _cmd_optimize(args) -> int:
     prob = dataclasses.replace(prob, model=_model_options(prob.model, args))
     res = optimize_design(prob.params, prob.design, prob.bounds, prob.objective, prob.transcription,
                           backend=args.backend or prob.backend, sensitivities=prob.sensitivities,
-                          model=prob.model)
+                          model=prob.model, radius=prob.radius, controller=prob.controller,
+                          conditions=prob.design_conditions)
     d = res.to_dict()
     if args.json:
         _print_json(d)
@@ -515,6 +593,7 @@ def _cmd_optimize(args) -> int:
         print(f"  {_value_text(n, v)}")
     print(f"  h* = {res.h_star_mm:.6f} mm   mean v_z* = {res.mean_vz:+.6f} m/s   "
           f"(objective {res.objective} = {res.objective_value:.6g})")
+    print("\n".join(_stability_design_lines(res)))
     if res.objective.startswith("max_vz") and res.mean_vz < 0:
         print("  note: the fastest climb at these kinematics is a descent (v_z* < 0): within the bounds no hinge "
               "position lets the fly hover at this stroke amplitude")
@@ -526,6 +605,24 @@ def _cmd_optimize(args) -> int:
     for k, v in res.sensitivities.items():
         print(f"  {k} = {v:.6g} {_sensitivity_unit(k)}")
     return EXIT_OK
+
+
+def _stability_design_lines(res) -> list[str]:
+    """The stability constraint of a design NLP (text output of `flycas optimize`)."""
+    if res.radius is None:
+        return []
+    loop = "closed-loop" if res.controller is not None else "open-loop"
+    state = "active" if res.active else "inactive"
+    what = "smallest reachable" if res.objective == "min_radius" else "constraint"
+    lines = [f"  stability ({loop}): {what} rho = {res.radius:.10g}; max |mu| at the optimum = "
+             f"{res.spectral_radius:.10g} ({state}; "
+             + ("periodic Schur" if res.controller is None else "flycas.control's closed-loop matrix") + ")"]
+    if res.controller is not None:
+        c = res.controller
+        lines.append(f"  controller ({c.actuator}, latency {c.latency_beats:g} beats): K_theta = {c.gain_pitch:.6g} "
+                     f"{'deg/deg'}, K_omega = {c.gain_pitch_rate:.6g} deg ms/deg, K_v = {c.gain_velocity_x:.6g} "
+                     "deg/(m/s)")
+    return lines
 
 
 def _cmd_sweep(args) -> int:
@@ -1007,6 +1104,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="ORBIT.json", help="write the orbit (with time series) as JSON")
     p.add_argument("--full-3d", action="store_true",
                    help="also the multipliers of the full 3-D model at the orbit (lateral modes)")
+    p.add_argument("--no-error-estimate", action="store_true",
+                   help="skip the error estimate of the reported numbers (time mesh, span quadrature, sign "
+                        "smoothing; a few seconds)")
+    p.add_argument("--sensitivities", default=None, metavar="NAME[,NAME...]",
+                   help="exact gradients of the (open-loop) Floquet multipliers with respect to these parameters, "
+                        "per user unit (e.g. hinge_height_mm,wing_mass_mg)")
     p.set_defaults(func=_cmd_orbit)
 
     p = _sub(sub, "optimize", "direct NLP: the design (by default the hinge height) of fastest ascent",

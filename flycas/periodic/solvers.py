@@ -49,7 +49,7 @@ import numpy as np
 from ..errors import FlycasError
 
 __all__ = ["Newton", "NEWTON_PLUGINS", "Ipopt", "solver_from", "RESIDUAL_TOL", "SolverRun", "run_solver",
-           "accept", "captured", "built_solver"]
+           "accept", "captured", "built_solver", "optimisation_solver"]
 
 log = logging.getLogger("flycas.periodic")
 
@@ -192,6 +192,13 @@ class Ipopt:
     def build(self, system) -> ca.Function:
         nlp = {"x": system.u_sym, "p": ca.vertcat(*system.param_syms), "f": 0, "g": system.G_sym}
         return ca.nlpsol("periodic_ipopt", "ipopt", nlp, self.nlp_options())
+
+
+def optimisation_solver(name: str, nlp: dict, options: dict) -> ca.Function:
+    """IPOPT (CasADi's nlpsol) on an optimisation NLP ``{x, p, f, g}`` built on the engine's discretisation -- a
+    design NLP (:mod:`flycas.periodic.design_nlp`: an objective and a stability constraint, not a square system) --
+    with IPOPT's ``options`` as given, so that the engine builds every nlpsol in this module."""
+    return ca.nlpsol(name, "ipopt", nlp, options)
 
 
 def solver_from(obj):
