@@ -1,9 +1,9 @@
 """Multiple shooting with fixed-step classical Runge-Kutta (RK4) intervals.
 
 The period is cut into N intervals (uniform, or a given mesh); the unknowns are the states x_k at the interval
-starts; interval k is integrated by M RK4 steps built in CasADi (one step Function, called M times, the N
-intervals evaluated by ``Function.map``), and the residual is the mismatch of each interval's end with the next
-start (the last with x_0: periodicity)::
+starts; interval k is integrated by M RK4 steps built in CasADi (one step Function of :mod:`flycas.periodic.rk4`,
+called M times, the N intervals evaluated by ``Function.map``), and the residual is the mismatch of each interval's
+end with the next start (the last with x_0: periodicity)::
 
     r_k = (Phi_k(x_k) - x_{k+1 mod N}) / scale,     Phi_k = M RK4 steps of size h_k = (tau_{k+1} - tau_k) / M
 
@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from . import rk4
 from .transcription import Discretisation, check_count, check_mesh, periodic_interpolant
 
 __all__ = ["MultipleShooting", "ShootingDiscretisation"]
@@ -80,25 +81,11 @@ class ShootingDiscretisation(Discretisation):
     def __init__(self, ode, tr: MultipleShooting, backend: str = "vm"):
         self._setup(ode, tr, backend, tr.mesh)
         N, M, ns, nq, n_p = self.N, tr.steps, self.ns, self.nq, self.n_p
-        Sym, f = self.Sym, self.f
-        x, q, tau, h, ps, Ts = (Sym.sym("x", ns), Sym.sym("q", nq), Sym.sym("tau"), Sym.sym("h"),
-                                Sym.sym("p", n_p), Sym.sym("T"))
-        k1, l1 = f(x, tau, ps, Ts)
-        k2, l2 = f(x + h / 2 * k1, tau + h / 2, ps, Ts)
-        k3, l3 = f(x + h / 2 * k2, tau + h / 2, ps, Ts)
-        k4, l4 = f(x + h * k3, tau + h, ps, Ts)
-        outs = [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), q + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4), tau + h]
-        self.step = ca.Function("rk4_step", [x, q, tau, h, ps, Ts], ca.cse(outs) if Sym is ca.SX else outs,
-                                ["x", "q", "tau", "h", "p", "T"], ["x_next", "q_next", "tau_next"])
+        self.step = rk4.step_function(self.f, "rk4_step", ["p", "T"])
         # one interval: M steps from (x, tau0) with step dtau / M
         X, T0, DT, P, T = (ca.MX.sym("x", ns), ca.MX.sym("tau0"), ca.MX.sym("dtau"), ca.MX.sym("p", n_p),
                            ca.MX.sym("T"))
-        hM = DT / M
-        xs, qs, ts = X, ca.MX.zeros(nq), T0
-        samples = []
-        for _ in range(M):
-            samples.append(xs)
-            xs, qs, ts = self.step(xs, qs, ts, hM, P, T)
+        xs, (qs,), samples = rk4.interval(self.step, X, T0, DT, M, (P, T), nq=1)
         ins = [X, T0, DT, P, T]
         self.interval = ca.Function("interval", ins, [xs, qs], ["x0", "tau0", "dtau", "p", "T"], ["x1", "dq"])
         interval_samples = ca.Function("interval_samples", ins, [ca.horzcat(*samples)])
@@ -183,14 +170,13 @@ class ShootingDiscretisation(Discretisation):
                 qD = ca.mtimes(ca.horzcat(qp, qT), D)
                 return k, l, ca.mtimes(fx, Sxi), ca.mtimes(fx, Sdi) + fD, ca.mtimes(qx, Sxi), ca.mtimes(qx, Sdi) + qD
 
-            s1 = stage(x, tau, Sx, Sd)
-            s2 = stage(x + h / 2 * s1[0], tau + h / 2, Sx + h / 2 * s1[2], Sd + h / 2 * s1[3])
-            s3 = stage(x + h / 2 * s2[0], tau + h / 2, Sx + h / 2 * s2[2], Sd + h / 2 * s2[3])
-            s4 = stage(x + h * s3[0], tau + h, Sx + h * s3[2], Sd + h * s3[3])
-            comb = [h / 6 * (a + 2 * b + 2 * c + d) for a, b, c, d in zip(s1, s2, s3, s4)]
+            def rates(y, t):
+                k, l, Kx, Kd, Lx, Ld = stage(y[0], t, y[1], y[2])
+                return (k, Kx, Kd), (l, Lx, Ld)
+
+            (dx, dSx, dSd), (dq, dQx, dQd) = rk4.increments(rates, (x, Sx, Sd), tau, h)
             step = ca.Function("rk4_step_sens", [x, q, tau, h, p, T, D, Sx, Sd, Qx, Qd],
-                               [x + comb[0], q + comb[1], tau + h, Sx + comb[2], Sd + comb[3], Qx + comb[4],
-                                Qd + comb[5]])
+                               [x + dx, q + dq, tau + h, Sx + dSx, Sd + dSd, Qx + dQx, Qd + dQd])
             X0, T0, DT = ca.MX.sym("x0", ns), ca.MX.sym("tau0"), ca.MX.sym("dtau")
             st = [X0, ca.MX.zeros(nq), T0, ca.MX.eye(ns), ca.MX.zeros(ns, nd), ca.MX.zeros(nq, ns),
                   ca.MX.zeros(nq, nd)]
