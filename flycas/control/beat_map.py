@@ -10,15 +10,17 @@ orbit (u = 0, the controller at its set point; the design notes' METHODS.md, "Cl
 and, for a controller that senses at the offset theta_m into the beat, the sensed state
 z_k = Q(s_k, u_{k-1}, u_k) at phase tau_a + theta_m with its own Jacobians H = dQ/ds, G0, G1.
 
-Method: the beat is integrated by fixed-step classical RK4 on the actuated model's phase right-hand side
-(``PeriodicODE.phase_rhs`` of :func:`flycas.phase.fly_ode`: the same compiled function the orbit engine uses),
-n steps per beat -- by default as many as the orbit's multiple-shooting transcription takes (20 x 10), with the
-steps split at theta_m -- and every Jacobian is CasADi's AD of those steps: exact derivatives of the discrete map,
-the same discrete map whose fixed point and Floquet factors the engine computes.  At tau_a = 0 the section state
-is the orbit's s0 and A's eigenvalues are the orbit's multipliers to round-off; at tau_a > 0 the state at tau_a
-is carried there by the same RK4 steps and refined by Newton's method on P(s, 0, 0) = s (A is then similar to the
-monodromy at phase 0, up to the transcription's error).  The accuracy of A, B0, B1 is that of RK4 at n steps:
-(n)^-4 (~1e-10 relative at 200 steps for the model fly).
+Method: the beat is integrated by classical RK4 (:mod:`flycas.periodic.rk4`, the engine's own steps) on the
+actuated model's phase right-hand side (``PeriodicODE.phase_rhs`` of :func:`flycas.phase.fly_ode`: the same
+compiled function the orbit engine uses), on the step grid of the orbit's own transcription
+(:func:`flycas.periodic.rk4.transcription_grid`: for multiple shooting its intervals' steps, uniform mesh or not),
+the steps that contain tau_a and tau_a + theta_m split there -- and every Jacobian is CasADi's AD of those steps:
+exact derivatives of the discrete map, the same discrete map whose fixed point and Floquet factors the engine
+computes.  At tau_a = 0 the section state is the orbit's s0 and A is the orbit's monodromy (its eigenvalues the
+orbit's multipliers to round-off); at tau_a > 0 the state at tau_a is carried there by the grid's steps and refined
+by Newton's method on P(s, 0, 0) = s (A is then similar to the monodromy at phase 0, exactly when tau_a is a point of
+the grid).  The accuracy of A, B0, B1 is that of RK4 on that grid, (steps per beat)^-4 (~1e-10 relative at 200
+steps for the model fly); ``steps`` asks for a uniform grid instead.
 """
 
 from __future__ import annotations
@@ -34,14 +36,15 @@ import numpy as np
 from ..errors import FlycasError
 from ..model import ModelOptions
 from ..params import FlyParams
+from ..periodic import rk4
 from ..phase import fly_ode
 from .actuators import INPUT_NAMES, ActuatedKinematics, check_pause_inside
 
-__all__ = ["BeatLinearisation", "linearise_beat", "actuated_options", "beat_function", "DEFAULT_STEPS",
-           "FIXED_POINT_TOL", "SENSED_INDEX"]
+__all__ = ["BeatLinearisation", "linearise_beat", "actuated_options", "beat_function", "beat_steps", "carry_to",
+           "uniform_grid", "DEFAULT_STEPS", "FIXED_POINT_TOL", "SENSED_INDEX"]
 
 DEFAULT_STEPS = 200
-"""RK4 steps per beat when the orbit's transcription does not say (the default shooting transcription's 20 x 10)."""
+"""RK4 steps per beat on a uniform grid (when neither the orbit's transcription nor the caller gives a grid)."""
 
 FIXED_POINT_TOL = 1e-11
 """Newton on P(s, 0, 0) = s stops when max |P(s) - s| is below this (state units)."""
@@ -57,44 +60,51 @@ def actuated_options(model: ModelOptions, kinematics: ActuatedKinematics) -> Mod
     return dataclasses.replace(model, kinematics=kinematics)
 
 
-def _rk4_step(f, n_p: int) -> ca.Function:
-    """(xt = [x; tau], h, p, T) -> xt after one classical RK4 step of dx/dtau = f (phase time)."""
-    xt, h, p, T = ca.MX.sym("xt", 5), ca.MX.sym("h"), ca.MX.sym("p", n_p), ca.MX.sym("T")
-    x, tau = xt[:4], xt[4]
-    k1 = f(x, tau, p, T)[0]
-    k2 = f(x + h / 2 * k1, tau + h / 2, p, T)[0]
-    k3 = f(x + h / 2 * k2, tau + h / 2, p, T)[0]
-    k4 = f(x + h * k3, tau + h, p, T)[0]
-    return ca.Function("rk4_phase_step", [xt, h, p, T], [ca.vertcat(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), tau + h)])
-
-
 @functools.lru_cache(maxsize=32)
-def beat_function(options: ModelOptions, n1: int, n2: int, backend: str) -> ca.Function:
-    """The actuated beat map and its Jacobians as one CasADi Function.
+def beat_function(options: ModelOptions, n: int, n1: int, backend: str) -> ca.Function:
+    """The actuated beat map and its Jacobians as one CasADi Function, on any sequence of ``n`` RK4 steps.
 
-    (s0[4], p[n_p - 5], u[2] = (u_prev, u_cur), tau_a, pause[2] = (x_p, w), theta_m, T) ->
-    (s_end[4], s_mid[4], J_end = d s_end/d(s0, u) [4 x 6], J_mid = d s_mid/d(s0, u) [4 x 6]);
-    ``n1`` RK4 steps from tau_a to tau_a + theta_m (0: s_mid = s0) and ``n2`` from there to tau_a + 1.
+    (s0[4], p[n_p - 5], u[2] = (u_prev, u_cur), tau_a, pause[2] = (x_p, w), taus[1 x n], hs[1 x n], T) ->
+    (s_end[4], s_mid[4], J_end = d s_end/d(s0, u) [4 x 6], J_mid = d s_mid/d(s0, u) [4 x 6]): step j starts at phase
+    taus[j] with size hs[j] (:func:`beat_steps`); s_mid is the state after the first ``n1`` steps (0: s_mid = s0).
     """
     ode = fly_ode(options)
     f = ode.phase_rhs(backend)
     n_p = ode.n_p
     if ode.param_names[-len(INPUT_NAMES):] != INPUT_NAMES:
         raise FlycasError("beat_function needs an actuated model (flycas.control.actuators)")
-    step = _rk4_step(f, n_p)
+    run = rk4.chain(rk4.state_step(f, "rk4_phase_step"), n)
     s0, pb, u = ca.MX.sym("s0", 4), ca.MX.sym("p", n_p - len(INPUT_NAMES)), ca.MX.sym("u", 2)
-    tau_a, pause, theta, T = ca.MX.sym("tau_a"), ca.MX.sym("pause", 2), ca.MX.sym("theta_m"), ca.MX.sym("T")
+    tau_a, pause, T = ca.MX.sym("tau_a"), ca.MX.sym("pause", 2), ca.MX.sym("T")
+    taus, hs = ca.MX.sym("taus", 1, n), ca.MX.sym("hs", 1, n)
     p = ca.vertcat(pb, u, tau_a, pause)
-    xt = ca.vertcat(s0, tau_a)
-    if n1 > 0:
-        xt = step.fold(n1)(xt, theta / n1, p, T)
-    mid = xt[:4]
-    xt = step.fold(n2)(xt, (1 - theta) / n2, p, T)
-    end = xt[:4]
+    X = run(s0, taus, hs, p, T)
+    end = X[:, n - 1]
+    mid = X[:, n1 - 1] if n1 > 0 else s0
     v = ca.vertcat(s0, u)
-    return ca.Function("actuated_beat", [s0, pb, u, tau_a, pause, theta, T],
+    return ca.Function("actuated_beat", [s0, pb, u, tau_a, pause, taus, hs, T],
                        [end, mid, ca.jacobian(end, v), ca.jacobian(mid, v)],
-                       ["s0", "p", "u", "tau_a", "pause", "theta_m", "T"], ["s_end", "s_mid", "J_end", "J_mid"])
+                       ["s0", "p", "u", "tau_a", "pause", "taus", "hs", "T"], ["s_end", "s_mid", "J_end", "J_mid"])
+
+
+def beat_steps(grid, actuation_phase: float, sensing_offset: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """The RK4 steps of one beat [tau_a, tau_a + 1] on the step grid ``grid`` (phases of step starts in [0, 1)), split
+    at the sensing instant tau_a + theta_m: (taus, hs, n1), n1 the steps before the sensing (0 when theta_m = 0).
+    On a grid that contains tau_a and tau_a + theta_m every step is the grid's own: the beat map is the orbit's
+    discrete map started at tau_a."""
+    breaks = [actuation_phase + sensing_offset] if sensing_offset > 0.0 else []
+    taus, hs, at = rk4.span_steps(grid, actuation_phase, 1.0, breaks)
+    return taus, hs, (at[0] if breaks else 0)
+
+
+def carry_to(s0, grid, actuation_phase: float, step_map) -> np.ndarray:
+    """The orbit's state at tau_a from its state at phase 0, by the grid's RK4 steps from 0 to tau_a (actuator at
+    rest: the base model); ``step_map(s, taus, hs)`` integrates a sequence of steps."""
+    s = np.asarray(s0, dtype=float).ravel()
+    if actuation_phase <= 0.0:
+        return s
+    taus, hs, _ = rk4.span_steps(grid, 0.0, actuation_phase)
+    return step_map(s, taus, hs)
 
 
 @dataclass(frozen=True)
@@ -134,17 +144,17 @@ class BeatLinearisation:
         return mu[np.lexsort((-mu.imag, -np.abs(mu)))]
 
 
-def _split(steps: int, offset: float) -> tuple[int, int]:
-    if offset <= 0.0:
-        return 0, steps
-    n1 = min(max(1, int(round(offset * steps))), steps - 1)
-    return n1, steps - n1
+def uniform_grid(steps: int) -> np.ndarray:
+    """A uniform step grid of ``steps`` RK4 steps per beat (phases of the step starts)."""
+    if not (isinstance(steps, (int, np.integer)) and steps >= 2):
+        raise FlycasError(f"steps = {steps!r}: expected an integer >= 2")
+    return np.arange(int(steps)) / int(steps)
 
 
 def linearise_beat(s0, params: FlyParams, model: ModelOptions, kinematics: ActuatedKinematics,
                    actuation_phase: float = 0.0, sensing_offset: float = 0.0, steps: int = DEFAULT_STEPS,
                    backend: str | None = None, pause_phase: float = math.pi / 2,
-                   pause_half_width: float = math.pi / 6) -> BeatLinearisation:
+                   pause_half_width: float = math.pi / 6, grid=None) -> BeatLinearisation:
     """Linearise the actuated beat map about the periodic orbit through ``s0`` (its Poincare state at phase 0).
 
     Parameters
@@ -154,15 +164,16 @@ def linearise_beat(s0, params: FlyParams, model: ModelOptions, kinematics: Actua
     kinematics : the actuated family (wrapping ``model.kinematics``)
     actuation_phase : tau_a in [0, 1): where the beats start
     sensing_offset : theta_m in [0, 1): where, into the beat, the controller senses
-    steps : RK4 steps per beat (module docstring)
+    steps : RK4 steps per beat on a uniform grid (module docstring); ignored when ``grid`` is given
     backend : 'c' or 'vm' (default: 'c' when a compiler exists)
     pause_phase, pause_half_width : the pause's centre (wing phase) and half-width [rad]; actuator 'pause' only
+    grid : the RK4 step grid (phases of the step starts in [0, 1), e.g. :func:`flycas.periodic.rk4.transcription_grid`
+        of the orbit's transcription); the beat's steps are the grid's, split at tau_a and tau_a + theta_m
     """
     from ..backend import resolve_backend
 
     backend = resolve_backend(backend)
-    if not (isinstance(steps, (int, np.integer)) and steps >= 2):
-        raise FlycasError(f"steps = {steps!r}: expected an integer >= 2")
+    grid = uniform_grid(steps) if grid is None else np.asarray(grid, dtype=float)
     for name, v in (("actuation_phase", actuation_phase), ("sensing_offset", sensing_offset)):
         if not 0.0 <= v < 1.0:
             raise FlycasError(f"{name} = {v!r}: expected a fraction of a beat in [0, 1)")
@@ -173,26 +184,25 @@ def linearise_beat(s0, params: FlyParams, model: ModelOptions, kinematics: Actua
     pb = params.to_vector()
     T = params.period
     zero = np.zeros(2)
-    s = np.asarray(s0, dtype=float).ravel()
-    if actuation_phase > 0.0:  # carry the orbit to tau_a by the same steps (actuator at rest: the base model)
-        n_a = max(1, int(round(actuation_phase * steps)))
-        carry = beat_function(opts, 0, n_a, backend)
-        # a "beat" of length tau_a from phase 0: scale by integrating (1 - theta) = tau_a with theta = 1 - tau_a
-        s = np.asarray(carry(s, pb, zero, 0.0, pause, 1.0 - actuation_phase, T)[0]).ravel()
-    n1, n2 = _split(int(steps), sensing_offset)
-    F = beat_function(opts, n1, n2, backend)
+
+    def step_map(s, taus, hs):  # the actuator at rest: the base model
+        return np.asarray(beat_function(opts, len(taus), 0, backend)(s, pb, zero, 0.0, pause, taus, hs, T)[0]).ravel()
+
+    s = carry_to(s0, grid, actuation_phase, step_map)
+    taus, hs, n1 = beat_steps(grid, actuation_phase, sensing_offset)
+    F = beat_function(opts, len(taus), n1, backend)
     for _ in range(6):
-        end, mid, J_end, J_mid = (np.asarray(v) for v in F(s, pb, zero, actuation_phase, pause, sensing_offset, T))
+        end, mid, J_end, J_mid = (np.asarray(v) for v in F(s, pb, zero, actuation_phase, pause, taus, hs, T))
         r = end.ravel() - s
         residual = float(np.max(np.abs(r)))
         if residual <= FIXED_POINT_TOL or not np.all(np.isfinite(r)):
             break
         s = s - np.linalg.solve(J_end[:, :4] - np.eye(4), r)
     else:
-        end, mid, J_end, J_mid = (np.asarray(v) for v in F(s, pb, zero, actuation_phase, pause, sensing_offset, T))
+        end, mid, J_end, J_mid = (np.asarray(v) for v in F(s, pb, zero, actuation_phase, pause, taus, hs, T))
         residual = float(np.max(np.abs(end.ravel() - s)))
     return BeatLinearisation(
         A=J_end[:, :4].copy(), B0=J_end[:, 4].copy(), B1=J_end[:, 5].copy(), H=J_mid[:, :4].copy(),
         G0=J_mid[:, 4].copy(), G1=J_mid[:, 5].copy(), s_section=s.copy(), s_sensed=mid.ravel().copy(),
         actuation_phase=float(actuation_phase), sensing_offset=float(sensing_offset), period=float(T),
-        steps=int(steps), fixed_point_residual=residual, actuator=kinematics.actuator)
+        steps=len(taus), fixed_point_residual=residual, actuator=kinematics.actuator)

@@ -37,11 +37,12 @@ import numpy as np
 from ..errors import FlycasError
 from ..orbit import PeriodicOrbit, PeriodicProblem, solve_orbit
 from ..periodic import MultipleShooting
-from .beat_map import DEFAULT_STEPS, SENSED_INDEX, BeatLinearisation, linearise_beat
+from ..periodic import rk4
+from .beat_map import DEFAULT_STEPS, SENSED_INDEX, BeatLinearisation, linearise_beat, uniform_grid
 from .controller import SENSED_NAMES, Controller, ControlLaw
 
 __all__ = ["closed_loop_matrix", "closed_loop_state_names", "closed_loop_multipliers", "ControlledOrbit",
-           "controlled_orbit", "solve_controlled_orbit", "orbit_linearisation"]
+           "controlled_orbit", "solve_controlled_orbit", "orbit_linearisation", "orbit_grid"]
 
 _C = np.zeros((3, 4))
 _C[range(3), SENSED_INDEX] = 1.0
@@ -112,33 +113,37 @@ def closed_loop_multipliers(lin: BeatLinearisation, law: ControlLaw):
 
 @functools.lru_cache(maxsize=64)
 def _cached_linearisation(s0: tuple, pvec: tuple, orders: tuple, model, kinematics, tau_a: float, offset: float,
-                          steps: int, backend: str, pause: tuple) -> BeatLinearisation:
+                          grid: tuple, backend: str, pause: tuple) -> BeatLinearisation:
     from ..params import FlyParams
 
     params = FlyParams.from_vector(np.array(pvec), orders)
-    return linearise_beat(np.array(s0), params, model, kinematics, tau_a, offset, steps, backend, *pause)
+    return linearise_beat(np.array(s0), params, model, kinematics, tau_a, offset, backend=backend,
+                          pause_phase=pause[0], pause_half_width=pause[1], grid=np.array(grid))
 
 
-def _steps_of(orbit: PeriodicOrbit) -> int:
-    tr = orbit.transcription or {}
-    if tr.get("type") == "MultipleShooting" and "mesh" not in tr:
-        return int(tr["intervals"]) * int(tr["steps"])
-    return DEFAULT_STEPS
+def orbit_grid(orbit: PeriodicOrbit, steps: int | None = None) -> np.ndarray:
+    """The RK4 step grid of the beat maps of ``orbit``: its own transcription's
+    (:func:`flycas.periodic.rk4.transcription_grid`; collocation: its mesh with about 200 steps per beat), or a
+    uniform grid of ``steps`` steps when given."""
+    if steps is not None:
+        return uniform_grid(int(steps))
+    return rk4.transcription_grid(orbit.transcription, DEFAULT_STEPS)[0]
 
 
 def orbit_linearisation(orbit: PeriodicOrbit, controller: Controller, steps: int | None = None,
                         backend: str | None = None) -> BeatLinearisation:
     """The actuated beat map of ``controller``'s actuator linearised about ``orbit`` at the controller's actuation
-    phase and sensing offset (cached by content: the orbit's state and parameters, the model, the actuator, the
-    timing, the steps and the backend -- a sweep over gains reuses one linearisation)."""
+    phase and sensing offset, on the orbit's own step grid (:func:`orbit_grid`; ``steps``: a uniform grid instead),
+    cached by content: the orbit's state and parameters, the model, the actuator, the timing, the grid and the
+    backend -- a sweep over gains reuses one linearisation."""
     law = controller.law()
     model = orbit.model_options
     kin = controller.kinematics(model.kinematics)
-    steps = _steps_of(orbit) if steps is None else int(steps)
+    grid = tuple(float(v) for v in orbit_grid(orbit, steps))
     backend = backend or orbit.backend
     return _cached_linearisation(tuple(float(v) for v in orbit.s0), tuple(float(v) for v in orbit.params.to_vector()),
                                  tuple(orbit.params.waveform.orders), model, kin, law.actuation_phase,
-                                 law.sensing_offset, steps, backend, (law.pause_phase, law.pause_half_width))
+                                 law.sensing_offset, grid, backend, (law.pause_phase, law.pause_half_width))
 
 
 @dataclass
@@ -184,8 +189,8 @@ def controlled_orbit(orbit: PeriodicOrbit, controller: Controller, steps: int | 
                      backend: str | None = None) -> ControlledOrbit:
     """Attach ``controller`` to a solved orbit: the closed-loop multipliers (module docstring).
 
-    A failed orbit gives a failed ControlledOrbit (no multipliers).  ``steps`` RK4 steps per beat for the
-    linearisation (default: the orbit's shooting transcription's intervals x steps, else 200).
+    A failed orbit gives a failed ControlledOrbit (no multipliers).  ``steps``: a uniform grid of that many RK4
+    steps per beat for the linearisation (default: the orbit's own step grid, :func:`orbit_grid`).
     """
     if isinstance(orbit, ControlledOrbit):
         raise FlycasError("controlled_orbit needs the open-loop orbit, got a ControlledOrbit")

@@ -16,7 +16,8 @@ CasADi Functions of a right-hand side; :func:`interval` chains M equal steps (a 
 :func:`chain` any sequence of steps with their own phases and sizes (``Function.mapaccum``, one graph node for
 the whole sequence).  :func:`step_points` gives the step grid of a shooting mesh and :func:`span_steps` the steps
 of that periodic grid over a span [start, start + length], the span's ends and any other break points inserted
-(the step that contains a break is split in two; every other step is the grid's own).
+(the step that contains a break is split in two; every other step is the grid's own), and
+:func:`transcription_grid` the step grid of a transcription (that of multiple shooting is its own).
 
 Nothing here knows what is integrated: the engine imports nothing of the fly.
 """
@@ -31,7 +32,7 @@ import numpy as np
 from ..errors import FlycasError
 
 __all__ = ["increments", "step_function", "state_step", "interval", "chain", "step_points", "span_steps",
-           "BREAK_TOL"]
+           "transcription_grid", "BREAK_TOL"]
 
 BREAK_TOL = 1e-12
 """Phases closer than this [fraction of a period] to a grid point coincide with it (no step of that length)."""
@@ -188,3 +189,29 @@ def span_steps(points: Sequence[float], start: float, length: float = 1.0,
     for b in marks[2:]:
         at.append(int(np.argmin(np.abs(nodes - b))))
     return taus, hs, at
+
+
+def transcription_grid(transcription, steps_per_period: int = 200) -> tuple[np.ndarray, str]:
+    """The RK4 step grid of a transcription (an instance or its ``describe()`` dict), and a one-line description.
+
+    Multiple shooting: its own step starts (:func:`step_points` of its mesh, uniform or not, with its steps per
+    interval), so that RK4 on this grid over a period *is* the transcription's discrete map.  Collocation has no RK4
+    map of its own: its mesh with ceil(``steps_per_period`` / N) equal steps per interval.  None (unknown): a
+    uniform grid of ``steps_per_period`` steps.
+    """
+    d = transcription.describe() if hasattr(transcription, "describe") else dict(transcription or {})
+    kind = d.get("type")
+    if kind in ("MultipleShooting", "Collocation"):
+        N = int(d["intervals"])
+        mesh = np.asarray(d["mesh"], dtype=float) if d.get("mesh") is not None else np.linspace(0.0, 1.0, N + 1)
+        mesh[-1] = 1.0
+        uniform = d.get("mesh") is None
+        if kind == "MultipleShooting":
+            M = int(d["steps"])
+            return step_points(mesh, M), (f"the orbit's multiple shooting, {N} x {M} RK4 steps"
+                                          f"{'' if uniform else ' on its non-uniform mesh'}")
+        M = -(-int(steps_per_period) // N)
+        return step_points(mesh, M), (f"RK4 on the orbit's collocation mesh, {N} intervals x {M} steps "
+                                      f"(collocation has no RK4 map of its own)")
+    n = int(steps_per_period)
+    return np.arange(n) / n, f"{n} uniform RK4 steps"
