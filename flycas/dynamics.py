@@ -151,15 +151,25 @@ def gravity_body(R, P: ParamView):
     return R.T @ ca.vertcat(0, 0, -P.gravity)
 
 
+def _family_angles(kinematics, side: str):
+    """The angles(t, P) of wing ``side`` under a kinematics family (None: the paper's)."""
+    if kinematics is None:
+        return None
+    side_angles = getattr(kinematics, "side_angles", None)
+    if side_angles is None:
+        return kinematics.angles
+    return lambda t, P: side_angles(t, P, side)
+
+
 def wing_states(bs: BodyState, t, P: ParamView, sides: Sequence[str] = SIDES, kinematics=None) -> list[WingState]:
     """Kinematic states of the wings given the body state and the prescribed motion at time t.
 
-    ``kinematics``: a family of :mod:`flycas.kinematics_families` (anything with ``angles(t, P)``); None is the
-    paper's eqs 2.17-2.19."""
-    angles = None if kinematics is None else kinematics.angles
+    ``kinematics``: a family of :mod:`flycas.kinematics_families` (anything with ``angles(t, P)``; a family whose two
+    wings move differently, e.g. the asymmetric actuators of :mod:`flycas.control.actuators3d`, has
+    ``side_angles(t, P, side)`` instead); None is the paper's eqs 2.17-2.19."""
     out = []
     for side in sides:
-        m = wing_motion(t, P, side, angles)
+        m = wing_motion(t, P, side, _family_angles(kinematics, side))
         p = m.hinge + m.d
         v = bs.v + cross(bs.w, p) + m.d_dot
         w = bs.w + m.omega_r

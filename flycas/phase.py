@@ -49,6 +49,9 @@ def _param_scale(n_coefficients: int = 0) -> np.ndarray:
 @functools.lru_cache(maxsize=16)
 def fly_ode(model_options: ModelOptions = ModelOptions()) -> PeriodicODE:
     """The fly's longitudinal model as a forced periodic ODE (module docstring)."""
+    if getattr(model_options.kinematics, "asymmetric", False):
+        raise FlycasError("the longitudinal model needs wings that move alike; an asymmetric kinematics family "
+                          f"({model_options.kinematics.family!r}) drives the 3-D model only")
     model = FlyModel.build(model_options)
     s, t, p = ca.SX.sym("s", 4), ca.SX.sym("t"), ca.SX.sym("p", model.n_p)
     dy = model.rhs_long(poincare_to_long(s), t, p)

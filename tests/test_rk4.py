@@ -92,37 +92,36 @@ def descent_on_a_mesh():
 
 
 def _engine_3d_multipliers(orbit):
-    """The 3-D Poincare map on the orbit's mesh assembled independently: the 10-state 3-D model as a forced
-    PeriodicODE of the engine, its MultipleShooting discretisation on that mesh (its own interval and interval
-    Jacobian Functions, evaluated by Function.map), the chart reduction, and the explicit monodromy product."""
-    from flycas.model import FlyModel
+    """The 3-D Poincare map on the orbit's mesh assembled independently: the minimal-coordinate 3-D model as a
+    forced PeriodicODE of the engine (dz/dt = (dz/dtau) / T), its MultipleShooting discretisation on that mesh (its
+    own interval and interval-Jacobian Functions, evaluated by Function.map) and the explicit monodromy product."""
     from flycas.params import param_index
-    from flycas.stability3d import rotation_chart
-    from flycas.states import poincare_to_full
+    from flycas.stability3d import minimal_rhs
+    from flycas.states import poincare_to_minimal
 
-    m = FlyModel.build(orbit.model_options)
-    x, t, p = ca.SX.sym("x", 10), ca.SX.sym("t"), ca.SX.sym("p", m.n_p)
-    f = ca.Function("f10", [x, t, p], [m.rhs(ca.vertcat(0, 0, 0, x), t, p)[3:13]])
-    period = ca.Function("T", [p], [1.0 / p[param_index("frequency_hz")]])
-    ode = PeriodicODE.forced(f, period, [f"x{i}" for i in range(10)], [f"p{i}" for i in range(m.n_p)])
+    g = minimal_rhs(orbit.model_options, "vm")
+    z, t, p = ca.SX.sym("z", 9), ca.SX.sym("t"), ca.SX.sym("p", g.size1_in(2))
+    T = 1.0 / p[param_index("frequency_hz")]
+    f = ca.Function("f9", [z, t, p], [g(z, t / T, p) / T])
+    period = ca.Function("T", [p], [T])
+    ode = PeriodicODE.forced(f, period, [f"z{i}" for i in range(9)], [f"p{i}" for i in range(g.size1_in(2))])
     tr = MultipleShooting(orbit.transcription["intervals"], orbit.transcription["steps"],
                           tuple(orbit.transcription["mesh"]))
     d = tr.discretise(ode, "vm")
-    pv, T = orbit.params.to_vector(), orbit.params.period
-    xs = [poincare_to_full(orbit.s0)[3:13]]
+    pv, Tv = orbit.params.to_vector(), orbit.params.period
+    zs = [poincare_to_minimal(orbit.s0)]
     for k in range(d.N):
-        xs.append(np.asarray(d.interval(xs[-1], d.mesh[k], d.dtau[k], pv, T)[0]).ravel())
-    w = np.concatenate(xs[:-1]) / np.tile(ode.state_scale, d.N)  # the shooting unknowns (scaled starts)
-    J = np.asarray(d.interval_jacobians(w, pv, T))
-    factors = [J[:, 10 * k:10 * (k + 1)] for k in range(d.N)]
-    mins = [rotation_chart(xs[k + 1])[1] @ factors[k] @ rotation_chart(xs[k])[0] for k in range(d.N)]
-    return multipliers(mins, "product").multipliers
+        zs.append(np.asarray(d.interval(zs[-1], d.mesh[k], d.dtau[k], pv, Tv)[0]).ravel())
+    w = np.concatenate(zs[:-1]) / np.tile(ode.state_scale, d.N)  # the shooting unknowns (scaled starts)
+    J = np.asarray(d.interval_jacobians(w, pv, Tv))
+    return multipliers([J[:, 9 * k:9 * (k + 1)] for k in range(d.N)], "product").multipliers
 
 
 def test_3d_multipliers_are_those_of_the_3d_map_on_the_orbits_mesh(descent_on_a_mesh):
     """full_model_multipliers of an orbit solved on a non-uniform mesh = the 3-D map on that mesh assembled by the
     engine's shooting (<= 1e-10); a fixed uniform 20 x 10 map (the former default) differs by far more; and the
-    orbit's own (longitudinal) multipliers are among the 3-D ones to the RK4 error of the coordinate change."""
+    orbit's own (longitudinal) multipliers are among the 3-D ones, to round-off (the symmetric restriction of the
+    3-D map is the orbit's discrete map)."""
     from flycas.stability3d import full_model_multipliers
 
     o = descent_on_a_mesh
@@ -136,5 +135,5 @@ def test_3d_multipliers_are_those_of_the_3d_map_on_the_orbits_mesh(descent_on_a_
           f"20 x 10 map: {gap_uniform:.1e}; orbit's multipliers among the 3-D ones: {gap_long:.1e}")
     assert gap <= 1e-10
     assert gap_uniform > 1e-9
-    assert gap_long <= 1e-9
+    assert gap_long <= 1e-12
     assert np.sum(np.abs(mu - 1.0) <= 1e-9) == 1

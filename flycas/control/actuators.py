@@ -58,7 +58,7 @@ from ..errors import FlycasError
 from ..kinematics_families import PaperKinematics, kinematics_from
 
 __all__ = ["ACTUATORS", "ACTUATOR_UNITS", "INPUT_NAMES", "ActuatedKinematics", "smooth_step", "actuator_signal",
-           "pause_profile", "pause_limits_ms", "input_values", "check_pause_inside"]
+           "pause_profile", "pause_limits_ms", "input_values", "check_pause_inside", "shifted_view", "ACTUATED_FIELD"]
 
 ACTUATORS = ("stroke_mean", "wing_pitch_mean", "stroke_amplitude", "pause")
 """The actuators, by name (module docstring)."""
@@ -66,8 +66,9 @@ ACTUATORS = ("stroke_mean", "wing_pitch_mean", "stroke_amplitude", "pause")
 ACTUATOR_UNITS = {"stroke_mean": "deg", "wing_pitch_mean": "deg", "stroke_amplitude": "deg", "pause": "ms"}
 """The user-facing unit of each actuator's value (internally rad for the angles, ms for the pause)."""
 
-_ACTUATED_FIELD = {"stroke_mean": "stroke_mean", "wing_pitch_mean": "wing_pitch_mean",
-                   "stroke_amplitude": "stroke_amplitude"}
+ACTUATED_FIELD = {"stroke_mean": "stroke_mean", "wing_pitch_mean": "wing_pitch_mean",
+                  "stroke_amplitude": "stroke_amplitude"}
+"""The internal parameter field each angle actuator shifts."""
 
 INPUT_NAMES = ("actuator_previous", "actuator_current", "actuation_phase", "pause_phase", "pause_half_width")
 """Names of the actuated model's extra parameters: u_prev, u_cur (internal units of the actuator), the actuation
@@ -136,16 +137,22 @@ def pause_limits_ms(frequency_hz: float, half_width: float) -> tuple[float, floa
 
 
 class _Shifted:
-    """A parameter view in which one internal field is shifted by an expression (all else forwarded)."""
+    """A parameter view in which internal fields are shifted by expressions (all else forwarded)."""
 
-    __slots__ = ("_view", "_field", "_delta")
+    __slots__ = ("_view", "_shifts")
 
-    def __init__(self, view, fld: str, delta):
-        self._view, self._field, self._delta = view, fld, delta
+    def __init__(self, view, shifts: dict):
+        self._view, self._shifts = view, dict(shifts)
 
     def __getattr__(self, name):
         value = getattr(self._view, name)
-        return value + self._delta if name == self._field else value
+        delta = self._shifts.get(name)
+        return value if delta is None else value + delta
+
+
+def shifted_view(view, shifts: dict):
+    """The parameter view ``view`` with the internal fields of ``shifts`` (name -> expression) shifted by them."""
+    return _Shifted(view, shifts)
 
 
 @dataclass(frozen=True)
@@ -197,4 +204,4 @@ class ActuatedKinematics:
             xi_p = ca.fmod(x_p - 2 * math.pi * tau_a + 4 * math.pi, 2 * math.pi)
             tw = t - u * pause_profile(2 * math.pi * s, xi_p, w)
             return self.base.angles(tw, P)
-        return self.base.angles(t, _Shifted(P, _ACTUATED_FIELD[self.actuator], u))
+        return self.base.angles(t, _Shifted(P, {ACTUATED_FIELD[self.actuator]: u}))

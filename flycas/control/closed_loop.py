@@ -41,7 +41,7 @@ from ..periodic import rk4
 from .beat_map import DEFAULT_STEPS, SENSED_INDEX, BeatLinearisation, linearise_beat, uniform_grid
 from .controller import SENSED_NAMES, Controller, ControlLaw
 
-__all__ = ["closed_loop_matrix", "closed_loop_state_names", "closed_loop_multipliers", "ControlledOrbit",
+__all__ = ["closed_loop_matrix", "augmented_matrix", "closed_loop_state_names", "closed_loop_multipliers", "ControlledOrbit",
            "controlled_orbit", "solve_controlled_orbit", "orbit_linearisation", "orbit_grid"]
 
 _C = np.zeros((3, 4))
@@ -58,6 +58,59 @@ def closed_loop_state_names(law: ControlLaw) -> list[str]:
     return names + ["u[k-1]"]
 
 
+def augmented_matrix(A, B0, B1, H, G0, G1, K, K_I, delay: int, period: float) -> np.ndarray:
+    """The augmented closed-loop matrix of any linearised actuated beat map and delayed PID law (module docstring).
+
+    Parameters
+    ----------
+    A : (n, n);  B0, B1 : (n, m)   ds_{k+1} = A ds_k + B0 du_{k-1} + B1 du_k
+    H : (ny, n);  G0, G1 : (ny, m) the sensed deviations y_k = H ds_k + G0 du_{k-1} + G1 du_k (``delay`` = 0: sensed
+        at the section, y_k = H ds_k; G unused)
+    K, K_I : (m, ny) gains: u_k = K y_{k-d} + K_I (E_k + T y_{k-d}), E_{k+1} = E_k + T y_{k-d}, one integrator per
+        sensed quantity with a nonzero column of K_I
+    delay : d [whole beats];  period : T [ms]
+
+    Returns the matrix on x_k = (ds_k, E_k, y_{k-1}, ..., y_{k-d}, du_{k-1}), n + n_E + ny d + m entries.
+    """
+    A, B0, B1, H, G0, G1, K, K_I = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (A, B0, B1, H, G0, G1, K, K_I))
+    n, m, ny, d = A.shape[0], B0.shape[1], H.shape[0], int(delay)
+    integ = [c for c in range(ny) if np.any(K_I[:, c] != 0.0)]
+    nE = len(integ)
+    N = n + nE + ny * d + m
+    S, U = slice(0, n), slice(N - m, N)
+
+    def Y(i):  # block of y_{k-i}, i = 1..d
+        start = n + nE + ny * (i - 1)
+        return slice(start, start + ny)
+
+    K_eff = K + period * K_I  # u_k = K_eff y_{k-d} + K_I E_k
+    R_u = np.zeros((m, N))    # u_k as rows over the augmented state
+    if d == 0:
+        R_u[:, S] = K_eff @ H
+    else:
+        R_u[:, Y(d)] = K_eff
+    for j, c in enumerate(integ):
+        R_u[:, n + j] += K_I[:, c]
+    M = np.zeros((N, N))
+    M[S, S] = A
+    M[S, U] = B0
+    M[S, :] += B1 @ R_u
+    for j, c in enumerate(integ):
+        M[n + j, n + j] = 1.0
+        if d == 0:
+            M[n + j, S] += period * H[c]
+        else:
+            M[n + j, Y(d).start + c] += period
+    if d >= 1:
+        M[Y(1), S] = H
+        M[Y(1), U] = G0
+        M[Y(1), :] += G1 @ R_u
+        for i in range(1, d):
+            M[Y(i + 1), Y(i)] = np.eye(ny)
+    M[U, :] = R_u
+    return M
+
+
 def closed_loop_matrix(lin: BeatLinearisation, law: ControlLaw) -> np.ndarray:
     """The augmented closed-loop matrix (module docstring), shape (n, n) with n = 4 + [K_I != 0] + 3 d + 1.
 
@@ -66,41 +119,10 @@ def closed_loop_matrix(lin: BeatLinearisation, law: ControlLaw) -> np.ndarray:
     if abs(lin.actuation_phase - law.actuation_phase) > 1e-12 or abs(lin.sensing_offset - law.sensing_offset) > 1e-12:
         raise FlycasError(f"the linearisation is at actuation phase {lin.actuation_phase:g} / sensing offset "
                           f"{lin.sensing_offset:g}, the law needs {law.actuation_phase:g} / {law.sensing_offset:g}")
-    d, nE = law.delay, int(law.has_integrator)
-    n = 4 + nE + 3 * d + 1
-    S, E, U = slice(0, 4), 4, n - 1
-
-    def Y(i):  # block of y_{k-i}, i = 1..d
-        start = 4 + nE + 3 * (i - 1)
-        return slice(start, start + 3)
-
-    K = np.asarray(law.K, dtype=float)
-    K_eff = K + np.array([law.K_I * lin.period, 0.0, 0.0])  # u_k = K_eff y_{k-d} + K_I E_k
-    r_u = np.zeros(n)                                         # u_k as a row over the augmented state
-    if d == 0:
-        r_u[S] = K_eff @ _C
-    else:
-        r_u[Y(d)] = K_eff
-    if nE:
-        r_u[E] += law.K_I
-    M = np.zeros((n, n))
-    M[S, S] = lin.A
-    M[S, U] = lin.B0
-    M[S, :] += np.outer(lin.B1, r_u)
-    if nE:
-        M[E, E] = 1.0
-        if d == 0:
-            M[E, S] += lin.period * _C[0]
-        else:
-            M[E, Y(d).start] += lin.period
-    if d >= 1:
-        M[Y(1), S] = _C @ lin.H
-        M[Y(1), U] = _C @ lin.G0
-        M[Y(1), :] += np.outer(_C @ lin.G1, r_u)
-        for i in range(1, d):
-            M[Y(i + 1), Y(i)] = np.eye(3)
-    M[U, :] = r_u
-    return M
+    KI = np.zeros((1, 3))
+    KI[0, 0] = law.K_I
+    return augmented_matrix(lin.A, lin.B0[:, None], lin.B1[:, None], _C @ lin.H, _C @ lin.G0[:, None],
+                            _C @ lin.G1[:, None], np.asarray(law.K, dtype=float)[None, :], KI, law.delay, lin.period)
 
 
 def closed_loop_multipliers(lin: BeatLinearisation, law: ControlLaw):
@@ -194,6 +216,9 @@ def controlled_orbit(orbit: PeriodicOrbit, controller: Controller, steps: int | 
     """
     if isinstance(orbit, ControlledOrbit):
         raise FlycasError("controlled_orbit needs the open-loop orbit, got a ControlledOrbit")
+    if controller.three_d:
+        raise FlycasError("a controller with roll or yaw actuators acts in 3-D: use "
+                          "flycas.control.controlled_orbit_3d (or attach_controller)")
     law = controller.law()
     base = {f: getattr(orbit, f) for f in PeriodicOrbit.__dataclass_fields__}
     mu_open = np.asarray(orbit.multipliers)
