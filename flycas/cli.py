@@ -229,9 +229,9 @@ def _cmd_orbit(args) -> int:
     orbit = solve_orbit(prob.periodic_problem(), tr, solver, guess=guess, floquet_method=prob.floquet_method,
                         backend=args.backend or prob.backend)
     if prob.controller is not None:
-        from .control.closed_loop import controlled_orbit
+        from .control.closed_loop3d import attach_controller
 
-        orbit = controlled_orbit(orbit, prob.controller)
+        orbit = attach_controller(orbit, prob.controller, full_3d=args.full_3d)  # 3-D: a 3-D controller or --full-3d
     return _report_orbit(args, prob.source, prob.description, orbit, overrides)
 
 
@@ -258,10 +258,23 @@ def _classify_3d(mu3, mu_long) -> list[str]:
     return labels
 
 
+def _closed_loop_3d_keys(orbit) -> dict:
+    """The --full-3d keys of a closed loop in 3-D (the heading's neutral multiplier, if any, put back and labelled)."""
+    mu, modes = list(orbit.multipliers), list(orbit.modes)
+    if orbit.heading_multiplier is not None:
+        mu.append(orbit.heading_multiplier)
+        modes.append("heading")
+    return {"multipliers_3d": [[float(m.real), float(m.imag)] for m in mu], "multipliers_3d_modes": modes,
+            "max_abs_multiplier_3d": float(orbit.max_abs_multiplier), "stable_3d": bool(orbit.stable)}
+
+
 def _report_orbit(args, source, description, orbit, overrides) -> int:
     d = orbit.to_dict()
     full = None
-    if args.full_3d and orbit.success:
+    if hasattr(orbit, "heading_multiplier"):  # a closed loop in 3-D: its own verdict
+        if args.full_3d and orbit.success:
+            d.update(_closed_loop_3d_keys(orbit))
+    elif args.full_3d and orbit.success:
         from .stability3d import full_model_multipliers
 
         full = full_model_multipliers(orbit, backend=orbit.backend).multipliers
@@ -304,6 +317,9 @@ def _orbit_summary(source, description, orbit, overrides) -> str:
     lines.append(f"  mean v_x = {_signed(orbit.mean_vx, 6)} m/s   mean v_z = {_signed(orbit.mean_vz, 6)} m/s   "
                  f"mean body pitch = {_signed(orbit.mean_pitch_deg, 4)} deg")
     lines.append(f"  body oscillation A_b = {orbit.A_b_deg:.4f} deg, phase Delta Phi = {orbit.delta_phi_deg:.2f} deg")
+    if hasattr(orbit, "heading_multiplier"):
+        lines.extend(_controller_3d_lines(orbit))
+        return "\n".join(lines)
     if hasattr(orbit, "controller"):
         lines.extend(_controller_lines(orbit))
         return "\n".join(lines)
@@ -334,6 +350,34 @@ def _controller_lines(orbit) -> list[str]:
                  f"zero): {_format_multipliers(nz)}")
     lines.append(f"    max |mu| = {orbit.max_abs_multiplier:.5f} -> {'stable' if orbit.stable else 'unstable'} "
                  "with the controller")
+    return lines
+
+
+def _controller_3d_lines(orbit) -> list[str]:
+    """The closed loop of a ControlledOrbit3D (text output): the 3-D verdict, the heading apart."""
+    c = orbit.controller
+    d = c.to_dict()
+    law = c.law()
+    acts = [f"pitch {c.actuator} [{d['actuator_unit']}]"]
+    acts += [f"{ch} {a} [deg]" for ch, a in (("roll", c.roll_actuator), ("yaw", c.yaw_actuator)) if a]
+    lines = [f"  controller (3-D): actuators {', '.join(acts)}; " + ", ".join(
+        f"{k} = {v:g}" for k, v in d.items() if k.startswith("controller_") and v != 0.0
+        and (c.actuator == "pause" or "pause" not in k) or k == "controller_latency_beats"),
+        f"    timing: sensed {360 * ((law.actuation_phase + law.sensing_offset) % 1):g} deg into the wing beat, "
+        f"acted on {law.delay} beat(s) later from wing phase {360 * law.actuation_phase:g} deg"]
+    lines.append(f"  open-loop multipliers (longitudinal): {_format_multipliers(orbit.open_loop_multipliers)}")
+    lines.append(f"  open-loop 3-D multipliers: {_format_multipliers(orbit.open_loop_multipliers_3d)}")
+    lines.append(f"    max |mu| = {orbit.open_loop_max_abs_multiplier_3d:.5f} (heading excluded) -> "
+                 f"{'stable' if orbit.open_loop_stable_3d else 'unstable'} in 3-D without control")
+    shown = [(m, lab) for m, lab in zip(orbit.multipliers, orbit.modes) if lab != "zero"]
+    n_zero = len(orbit.multipliers) - len(shown)
+    lines.append(f"  closed-loop 3-D multipliers ({len(orbit.closed_loop_state_names)} states, {n_zero} zero): " +
+                 ", ".join(f"{_format_multipliers([m])} ({lab})" for m, lab in shown))
+    h = orbit.heading_multiplier
+    lines.append("    heading: " + (f"{_format_multipliers([h])} (neutral, reported apart)" if h is not None else
+                                    "held by the yaw-angle feedback (its mode is labelled and counts)"))
+    lines.append(f"    max |mu| = {orbit.max_abs_multiplier:.5f} (heading excluded) -> "
+                 f"{'stable' if orbit.stable else 'unstable'} in 3-D with the controller")
     return lines
 
 
@@ -723,7 +767,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--guess", default=None, metavar="ORBIT.json", help="start from an orbit saved with --out")
     p.add_argument("--out", default=None, metavar="ORBIT.json", help="write the orbit (with time series) as JSON")
     p.add_argument("--full-3d", action="store_true",
-                   help="also the multipliers of the full 3-D model at the orbit (lateral modes)")
+                   help="also the multipliers of the full 3-D model at the orbit (lateral modes); with a controller "
+                        "the closed loop in 3-D")
     p.set_defaults(func=_cmd_orbit)
 
     p = _sub(sub, "optimize", "direct NLP: the design (by default the hinge height) of fastest ascent",

@@ -74,6 +74,9 @@ Layout (every section optional except where a ``kind`` needs it)::
     controller_gain_velocity_x = 0.0    # A/(m/s)
     controller_latency_beats = 1.0      # wing beats from sensing to acting
     controller_sensing_phase_deg = 0.0  # wing phase of the measurement
+    roll_actuator = "stroke_amplitude_difference"  # 3-D control: roll and yaw actuators (flycas.control.actuators3d)
+    yaw_actuator = "wing_pitch_difference"         #   or "stroke_mean_difference"
+    controller_gain_roll = 1.0          # deg/deg; also _roll_rate (deg ms/deg), _roll_integral, _yaw, _yaw_rate, ...
 
     [kinematics] / [aero] / [body] / [scale]   # model structure: see flycas.problem_sections
     family = "fourier"                  # wing kinematics: "paper" (default), "fourier" (orders = [...]), "measured"
@@ -96,6 +99,7 @@ from .orbit import QUANTITIES, Condition, PeriodicProblem
 from .periodic import Collocation, Ipopt, MultipleShooting, Newton
 from .params import DESIGN_PARAMETERS, PARAM_NAMES, FlyParams, is_coefficient_name, is_design_parameter, spec
 from .control.actuators import ACTUATORS
+from .control.actuators3d import ROLL_ACTUATORS, YAW_ACTUATORS
 from .control.controller import CONTROLLER_PARAMETERS, CONTROLLER_SPECS, Controller, controller_spec, \
     is_controller_parameter
 
@@ -349,6 +353,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "controller": {
         "actuator": Key(str, "what the controller moves", _one_of(*ACTUATORS)),
+        "roll_actuator": Key(str, "the 3-D controller's roll actuator", _one_of(*ROLL_ACTUATORS)),
+        "yaw_actuator": Key(str, "the 3-D controller's yaw actuator", _one_of(*YAW_ACTUATORS)),
         **{sp.name: Key(NUMBER, f"{sp.doc} [{sp.unit}]", _controller_value(sp)) for sp in CONTROLLER_SPECS},
     },
     "scale": {

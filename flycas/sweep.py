@@ -50,7 +50,7 @@ from .model import ModelOptions
 from .orbit import PeriodicProblem, solve_orbit
 from .periodic import Collocation, Ipopt, MultipleShooting, Newton, transcription_from
 from .params import DESIGN_PARAMETERS, FlyParams, is_design_parameter, spec
-from .control.closed_loop import controlled_orbit
+from .control.closed_loop3d import attach_controller
 from .control.controller import CONTROLLER_PARAMETERS, Controller, controller_spec, is_controller_parameter
 
 __all__ = ["SweepSpec", "SweepResult", "run_sweep", "load", "chains_of", "run_chain", "POINT_FIELDS",
@@ -117,6 +117,8 @@ class SweepSpec:
                 sp = controller_spec(name)
                 if self.controller is None:
                     raise FlycasError(f"sweep axis {name!r} is a controller parameter: the sweep needs a controller")
+                for v in vals:  # e.g. a roll gain needs the controller's roll actuator
+                    self.controller.with_values(_where=f"sweep axis {name}: ", **{name: v})
             else:
                 sp = spec(name)
                 if not is_design_parameter(name):
@@ -264,7 +266,7 @@ class _Solver:
             if not o.success:
                 o = self._count(solve_orbit(prob, solver=Ipopt(), guess=guess, **kw))
         controller = _point_controller(self.spec, self.chain, value)
-        return o if controller is None else controlled_orbit(o, controller)
+        return o if controller is None else attach_controller(o, controller)  # a 3-D controller: the 3-D loop
 
     def continue_to(self, v_prev: float, v: float, prev, depth: int):
         """Solve at v from the solution at v_prev, halving the step on failure."""

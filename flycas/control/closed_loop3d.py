@@ -45,8 +45,10 @@ __all__ = ["closed_loop_matrix_3d", "closed_loop_state_names_3d", "closed_loop_3
            "ControlledOrbit3D", "controlled_orbit_3d", "orbit_linearisation_3d", "mode_labels", "attach_controller",
            "ZERO_TOL", "HEADING_TOL"]
 
-ZERO_TOL = 1e-12
-"""A closed-loop multiplier of modulus below this is one of the delay line's zeros."""
+ZERO_TOL = 1e-6
+"""A closed-loop multiplier of modulus below this counts as one of the delay line's zeros: they are exact zeros with
+zero gains, and a defective zero of multiplicity k (the delay line behind a fractional latency) is computed as
+about eps^(1/k), 1e-8 for k = 2, 6e-6 for k = 3."""
 
 HEADING_TOL = 1e-8
 """The neutral heading multiplier is 1 within this (it is 1 to round-off when nothing senses the heading)."""

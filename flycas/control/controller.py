@@ -231,10 +231,10 @@ class Controller:
                                          (YAW_SPECS, self.yaw_actuator, "yaw_actuator", DEFAULT_YAW_ACTUATOR)):
             bad = [n for n in names if act is None and getattr(self, _BY_NAME[n].field) != 0.0]
             if bad:
+                allowed = ROLL_ACTUATORS if key == "roll_actuator" else YAW_ACTUATORS
                 raise FlycasError(f"{bad[0]} = {getattr(self, _BY_NAME[bad[0]].field):g} needs a {key.split('_')[0]} "
-                                  f"actuator: add {key} = {default!r} (or one of "
-                                  f"{', '.join(ROLL_ACTUATORS if key == 'roll_actuator' else YAW_ACTUATORS)}) to "
-                                  "the [controller] section")
+                                  f"actuator: add {key} = {default!r} to the [controller] section ({key.split('_')[0]}"
+                                  f" actuators: {', '.join(allowed)})")
 
     # --- user-facing names --------------------------------------------------------------------------------
     def get(self, name: str) -> float:

@@ -11,6 +11,10 @@ the best points of a grid are refined by Nelder-Mead (SciPy, tolerance ``xatol``
 rho), and the result is checked by evaluating rho at random points of a small box around it (:class:`GainOptimum`
 reports the smallest value found there, which must not be below the optimum by more than ``fatol``).
 
+For a 3-D controller (roll and yaw actuators; :mod:`flycas.control.closed_loop3d`) every function here that takes
+the objective 'max' works on the closed loop in 3-D, the neutral heading multiplier excluded: stability maps over the
+roll gains and the latency, optimal roll gains, the largest stabilising roll latency.
+
 The *heave mode*.  Pitch feedback hardly moves one open-loop multiplier: the real one whose eigenvector is almost
 pure vertical speed v_z (0.982 for the fastest ascent at 80 deg, 0.987 for hover at h = 1 mm), so over a whole region
 of gains max |mu| equals it and its minimiser is not unique.  :func:`controlled_radius` is the spectral radius
@@ -28,6 +32,7 @@ import numpy as np
 from ..errors import FlycasError
 from ..phase import STATE_SCALE
 from .closed_loop import closed_loop_matrix, orbit_linearisation
+from .closed_loop3d import closed_loop_3d, orbit_linearisation_3d
 from .controller import Controller
 
 __all__ = ["spectral_radius", "controlled_radius", "heave_mode", "stability_map", "region_bounds", "GainOptimum",
@@ -39,13 +44,20 @@ HEAVE_SHARE = 0.9
 
 
 def _eig(orbit, controller: Controller, backend=None):
+    if controller.three_d:
+        raise FlycasError("objective 'controlled' (the heave mode excluded) is for longitudinal controllers; a 3-D "
+                          "controller's objective is 'max' (every mode but the neutral heading)")
     lin = orbit_linearisation(orbit, controller, backend=backend)
     M = closed_loop_matrix(lin, controller.law())
     return np.linalg.eig(M)
 
 
 def spectral_radius(orbit, controller: Controller, backend=None) -> float:
-    """max |mu| of the closed loop."""
+    """max |mu| of the closed loop; for a 3-D controller (:attr:`Controller.three_d`) that of the closed loop in 3-D,
+    the neutral heading multiplier excluded (:mod:`flycas.control.closed_loop3d`)."""
+    if controller.three_d:
+        lin = orbit_linearisation_3d(orbit, controller, backend=backend)
+        return closed_loop_3d(lin, controller.law_3d()).max_abs_multiplier
     w, _ = _eig(orbit, controller, backend)
     return float(np.max(np.abs(w)))
 
@@ -345,6 +357,9 @@ def linear_settling_beats(orbit, controller: Controller, fraction: float = 0.1, 
     stays below ``fraction`` of it for good (sampled once per beat, at the actuation phase; inf if not within
     ``beats``).  A cheap screen for fast-recovering gains; :func:`flycas.control.simulation.recovery` times the
     nonlinear recovery."""
+    if controller.three_d:
+        raise FlycasError("linear_settling_beats is for longitudinal controllers (the pitch response); use the 3-D simulation "
+                          "(flycas.control.simulation3d) for a 3-D controller")
     lin = orbit_linearisation(orbit, controller, backend=backend)
     M = closed_loop_matrix(lin, controller.law())
     z = np.zeros(M.shape[0])
@@ -364,6 +379,9 @@ def linear_pitch_itae(orbit, controller: Controller, beats: int = 150, backend=N
     """ITAE of the linearised closed loop's pitch response: sum_k k |dtheta_k| / |dtheta_0| over ``beats`` beats
     after a pitch perturbation at the start of a beat (sampled at the actuation phase), a continuous measure of how
     fast and how cleanly the pitch recovers (inf where the loop is unstable)."""
+    if controller.three_d:
+        raise FlycasError("linear_pitch_itae is for longitudinal controllers (the pitch response); use the 3-D simulation "
+                          "(flycas.control.simulation3d) for a 3-D controller")
     lin = orbit_linearisation(orbit, controller, backend=backend)
     M = closed_loop_matrix(lin, controller.law())
     if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0:
