@@ -361,6 +361,49 @@ for case, o in (("hover", hover), ("ascent", ascent)):
     print(f"{case}: Delta Phi = {r.delta_phi_deg:.1f} deg; largest |dtheta/du| at chi = {r.peak(0)['relative_phase_deg']:.1f} deg "
           f"({r.peak(0)['dtheta_deg_per_ms']:+.3f} deg per ms of pause)")
 fig = cplots.pause_figure(responses); plt.show()"""),
+        ("md", """## In 3-D: roll and yaw feedback
+
+Pitch feedback stabilises the longitudinal modes, but the 3-D model has lateral ones: the 55° descent is stable in
+pitch yet rolls over (a real lateral multiplier 1.08), and hovering is weakly unstable laterally too. Flies correct
+roll with a left/right stroke-amplitude asymmetry (Beatus, Guckenheimer & Cohen 2015): a PD law on the roll angle
+and roll rate through the `stroke_amplitude_difference` actuator, with the same latency and timing as the pitch
+controller, closes the loop in 3-D. The neutral heading multiplier (turning the whole flight about the vertical) is
+reported apart; "stable in 3-D" means every other multiplier inside the unit circle."""),
+        ("code", """from flycas.control import controlled_orbit_3d, simulate_closed_loop_3d, roll_recovery
+from flycas.control.design import stability_map
+dprob = load_problem("controlled_descent_3d")
+descent = solve_orbit(dprob.periodic_problem(), dprob.transcription, dprob.solver)
+d3 = controlled_orbit_3d(descent, dprob.controller)
+print("open loop in 3-D:  ", d3.open_loop_multipliers_3d.round(5))
+print("closed loop in 3-D:", [f"{m:.5f} ({lab})" for m, lab in zip(d3.multipliers, d3.modes) if lab != "zero"])
+print("heading (apart):", d3.heading_multiplier, "; max|mu| =", round(d3.max_abs_multiplier, 5), "->",
+      "stable" if d3.stable else "unstable")
+h3 = controlled_orbit_3d(hover, load_problem("controlled_hover_3d").controller)
+print("hover with pitch + roll feedback: max|mu| =", round(h3.max_abs_multiplier, 5), "(lateral",
+      round(h3.max_abs("lateral"), 5), ")")"""),
+        ("md", """The lateral stability region in the (roll gain, roll-rate gain) plane for L = 0 … 3 beats; the roll gains act on
+the lateral modes only (they decouple exactly from the longitudinal ones)."""),
+        ("code", """ROLL = ("controller_gain_roll", "controller_gain_roll_rate")
+n3 = 15 if QUICK else 81
+xs, ys = np.linspace(-1, 6, n3), np.linspace(-20, 80, n3)
+maps3 = {"descent, 55 deg": {}}
+for L in (0, 1, 2, 3):
+    c = dprob.controller.with_values(controller_latency_beats=L)
+    maps3["descent, 55 deg"][L] = (xs, ys, stability_map(descent, c, ROLL[0], xs, ROLL[1], ys, objective="lateral"))
+fig = cplots.stability_regions_figure(maps3, x_label="$K_\\phi$ (deg/deg)", y_label="$K_p$ (deg ms/deg)"); plt.show()"""),
+        ("md", """The multipliers against the nonlinear closed loop in 3-D (CVODES on the quaternion model, beat by beat), and the
+recovery from a 30° roll at the fly's latency of about 5 ms (1.25 beats), against Beatus et al.'s 30 ± 7 ms."""),
+        ("code", """sim = simulate_closed_loop_3d(descent, dprob.controller, beats=30, roll_deg=0.01, samples_per_beat=1)
+lateral = [m for m, lab in zip(d3.multipliers, d3.modes) if lab == "lateral"]
+print(f"lateral ln max|mu| = {np.log(max(abs(m) for m in lateral)):+.6f}; fitted from the simulation "
+      f"{sim.fitted_rate(3, None, int(np.sum(np.abs(lateral) > 0.05))):+.6f}")
+c5 = dprob.controller.with_values(controller_latency_beats=5.0 / descent.params.period)
+r = roll_recovery(descent, c5, roll_deg=30.0, beats=30 if QUICK else 100)
+print(f"30 deg roll at L = {c5.latency_beats:g} beats: recovered (10 % band) in {r.recovery_time_ms:.1f} ms, peak "
+      f"amplitude difference {r.peak_commands_deg[1]:.1f} deg")
+fig = cplots.recovery_figure({"descent, 55 deg": {"30 deg": (r.simulation.t, r.simulation.roll_deviation_deg)}},
+                             band_deg=3.0, reference_ms=(30.0, 7.0), reference_label="Beatus et al. 2015",
+                             ylabel="$\\phi_b - \\phi_b^*$ (deg)", xlim=(0, 400), ylim=(-35, 35)); plt.show()"""),
         ("md", """## The full-resolution study
 
 `benchmarks/control_study.py` computes all of the above on fine grids, the optimal gains, and the pause at the
@@ -375,7 +418,18 @@ if path.is_file():
         for label, r in rows.items():
             print(f"{case}, {label}: recovery {r['recovery_time_ms']:.1f} ms, peak command {r['peak_command']:.1f} deg")
 else:
-    print("run benchmarks/control_study.py to produce", path)"""),
+    print("run benchmarks/control_study.py to produce", path)
+path3 = pathlib.Path("..") / "docs" / "data" / "control3d_study.json"
+if path3.is_file():
+    d3j = json.loads(path3.read_text())
+    for case, lim in d3j["largest_stabilising_roll_latency"].items():
+        print(f"{case}: largest stabilising roll latency {lim['latency_beats']:.3f} beats = {lim['latency_ms']:.2f} ms")
+    for case, rows in d3j["roll_recovery"].items():
+        for label, r in rows.items():
+            times = {k: round(v["recovery_time_ms"], 1) for k, v in r["perturbations"].items()}
+            print(f"{case}, {label} roll gains: recovery (ms) from 30/60/100 deg rolls: {times}")
+else:
+    print("run benchmarks/control3d_study.py to produce", path3)"""),
     ],
 }
 

@@ -153,12 +153,13 @@ def test_symmetric_actuation_reproduces_the_longitudinal_closed_loop(descent, la
     assert len(lateral) == 4 and _match(lateral, open_lateral) <= 1e-9
 
 
-@pytest.mark.parametrize("gains, stable", [((1.0, 10.0), True), ((0.3, 2.0), False)])
+@pytest.mark.parametrize("gains, stable", [((1.0, 10.0, 0.002), True), ((0.3, 2.0, 0.0), False)])
 def test_closed_loop_3d_rate_matches_the_nonlinear_simulation(descent, gains, stable):
     """A 0.01 deg roll in the nonlinear closed loop (CVODES on the quaternion model, beat by beat) grows or decays at
     ln max |mu| of the lateral modes per beat: fitted (Prony, the lateral channels v_y, phi_b, omega_x, omega_z) over
-    beats 3..30, within 1 %."""
-    c = Controller(latency_beats=1, roll_actuator=ROLL, gain_roll=gains[0], gain_roll_rate=gains[1])
+    beats 3..30, within 1 % (the stable set with a roll integral)."""
+    c = Controller(latency_beats=1, roll_actuator=ROLL, gain_roll=gains[0], gain_roll_rate=gains[1],
+                   gain_roll_integral=gains[2])
     co = controlled_orbit_3d(descent, c)
     assert co.stable == stable and co.open_loop_stable_3d is False
     lateral = np.array([m for m, lab in zip(co.multipliers, co.modes) if lab == "lateral"])
@@ -252,6 +253,15 @@ def test_longitudinal_controller_with_full_3d_gives_the_closed_loop_3d_verdict(c
 
 
 def test_roll_gains_need_a_roll_actuator_and_names_are_checked(tmp_path, capsys):
+    from flycas.control.beat_map3d import SENSED_NAMES_3D
+    from flycas.states import MINIMAL_3D_NAMES
+
+    assert tuple(MINIMAL_3D_NAMES[i] for i in SENSED_INDEX_3D) == SENSED_NAMES_3D
+    law = Controller(roll_actuator=ROLL, gain_roll=2.0, gain_roll_rate=30.0, gain_roll_integral=0.1,
+                     gain_pitch=0.5).law_3d()
+    roll, phi, p = law.channels.index(1), law.sensed.index(3), law.sensed.index(4)
+    assert (law.K[roll, phi], law.K[roll, p], law.K_I[roll, phi], law.K[0, 0]) == (2.0, 30.0, 0.1, 0.5)
+    assert np.count_nonzero(law.K) == 3 and np.count_nonzero(law.K_I) == 1
     with pytest.raises(FlycasError, match="roll_actuator"):
         Controller(gain_roll=1.0)
     code = cli.main(["orbit", "descend", "--set", "controller_gain_roll=1"])

@@ -31,13 +31,17 @@ import numpy as np
 
 from ..errors import FlycasError
 from ..phase import STATE_SCALE
+from ..states import MINIMAL_3D_NAMES
 from .closed_loop import closed_loop_matrix, orbit_linearisation
 from .closed_loop3d import closed_loop_3d, orbit_linearisation_3d
 from .controller import Controller
 
-__all__ = ["spectral_radius", "controlled_radius", "heave_mode", "stability_map", "region_bounds", "GainOptimum",
+__all__ = ["spectral_radius", "controlled_radius", "lateral_radius", "linear_roll_itae", "heave_mode", "stability_map", "region_bounds", "GainOptimum",
            "optimise_gains", "LatencyLimit", "largest_stabilising_latency", "HEAVE_SHARE", "linear_settling_beats",
            "linear_pitch_itae", "stability_region"]
+
+ROLL_INDEX = MINIMAL_3D_NAMES.index("phi_b")
+"""Index of the roll angle in the 3-D closed loop's state (the minimal coordinates come first)."""
 
 HEAVE_SHARE = 0.9
 """A closed-loop mode is the heave mode when v_z carries at least this share of its (scaled) state part's norm."""
@@ -60,6 +64,16 @@ def spectral_radius(orbit, controller: Controller, backend=None) -> float:
         return closed_loop_3d(lin, controller.law_3d()).max_abs_multiplier
     w, _ = _eig(orbit, controller, backend)
     return float(np.max(np.abs(w)))
+
+
+def lateral_radius(orbit, controller: Controller, backend=None) -> float:
+    """max |mu| over the lateral modes of the closed loop in 3-D (a 3-D controller; the heading excluded): what roll
+    and yaw feedback act on -- the symmetric and the lateral modes decouple exactly, so it does not depend on the
+    pitch gains."""
+    if not controller.three_d:
+        raise FlycasError("objective 'lateral' needs a 3-D controller (roll_actuator or yaw_actuator)")
+    lin = orbit_linearisation_3d(orbit, controller, backend=backend)
+    return closed_loop_3d(lin, controller.law_3d()).max_abs("lateral")
 
 
 def heave_mode(w: np.ndarray, V: np.ndarray) -> int | None:
@@ -91,7 +105,8 @@ def stability_map(orbit, controller: Controller, x_name: str, x_values: Sequence
                   y_values: Sequence[float], objective: str = "max", backend=None) -> np.ndarray:
     """rho over a grid of two controller parameters (user-facing names and units), shape (len(x), len(y)).
 
-    ``objective`` 'max' (max |mu|), 'controlled' (:func:`controlled_radius`) or 'itae' (:func:`linear_pitch_itae`).  The other parameters are those of
+    ``objective`` 'max' (max |mu|), 'controlled' (:func:`controlled_radius`), 'itae' (:func:`linear_pitch_itae`),
+    'lateral' (:func:`lateral_radius`) or 'roll_itae' (:func:`linear_roll_itae`).  The other parameters are those of
     ``controller``.  The latency may be one of the two axes (each value gets its linearisation).
     """
     f = _objective(objective)
@@ -109,12 +124,18 @@ def _objective(objective: str):
         return controlled_radius
     if objective == "itae":
         return linear_pitch_itae
-    raise FlycasError(f"objective = {objective!r}: expected 'max', 'controlled' or 'itae'")
+    if objective == "lateral":
+        return lateral_radius
+    if objective == "roll_itae":
+        return linear_roll_itae
+    raise FlycasError(f"objective = {objective!r}: expected 'max', 'controlled', 'itae', 'lateral' or 'roll_itae'")
 
 
 def stability_region(orbit, controller: Controller, x_name: str, x_range, y_name: str, y_range, n: int = 121,
-                     max_expansions: int = 4, seed=None, backend=None) -> dict:
-    """The region max |mu| < 1 in two controller parameters, on a grid that grows until the region is inside it.
+                     max_expansions: int = 4, seed=None, backend=None, objective: str = "max") -> dict:
+    """The region max |mu| < 1 in two controller parameters, on a grid that grows until the region is inside it
+    (``objective`` as for :func:`stability_map`: 'lateral' gives the region in which a 3-D controller's roll and yaw
+    feedback stabilise the lateral modes).
 
     Starts from ``x_range`` x ``y_range`` (n x n points); while the region touches an edge of the grid, that edge
     moves out by the grid's width (at most ``max_expansions`` times).  Then the bounding box of the region, padded by
@@ -129,7 +150,7 @@ def stability_region(orbit, controller: Controller, x_name: str, x_range, y_name
     seeded = False
     while True:
         xs, ys = np.linspace(x0, x1, n), np.linspace(y0, y1, n)
-        rho = stability_map(orbit, controller, x_name, xs, y_name, ys, backend=backend)
+        rho = stability_map(orbit, controller, x_name, xs, y_name, ys, objective=objective, backend=backend)
         inside = rho < 1.0
         if not inside.any() and seed is not None and not seeded:
             seeded = True
@@ -150,7 +171,7 @@ def stability_region(orbit, controller: Controller, x_name: str, x_range, y_name
         dx, dy = xs[1] - xs[0], ys[1] - ys[0]
         xs = np.linspace(b["x"][0] - 2 * dx, b["x"][1] + 2 * dx, n)
         ys = np.linspace(b["y"][0] - 2 * dy, b["y"][1] + 2 * dy, n)
-        rho = stability_map(orbit, controller, x_name, xs, y_name, ys, backend=backend)
+        rho = stability_map(orbit, controller, x_name, xs, y_name, ys, objective=objective, backend=backend)
     out = region_bounds(rho, xs, ys)
     out.update(x_grid=xs, y_grid=ys, rho=rho, expanded=grown, seeded=seeded)
     return out
@@ -315,16 +336,17 @@ class LatencyLimit:
 
 
 def largest_stabilising_latency(orbit, controller: Controller, names: Sequence[str], grids, latencies,
-                                tolerance: float = 1e-3, backend=None) -> LatencyLimit:
+                                tolerance: float = 1e-3, backend=None, objective: str = "max") -> LatencyLimit:
     """Scan ``latencies`` (beats, increasing) for min over the gains ``names`` of max |mu| (:func:`optimise_gains`
-    with objective 'max' at each), then bisect between the largest stabilisable latency of the scan and the next one
-    to ``tolerance`` beats.  (The scan, not the bisection, guards against stabilisable islands at larger
+    with ``objective`` 'max' at each; 'lateral': the lateral modes of a 3-D controller, e.g. the largest latency at
+    which roll feedback can stabilise them), then bisect between the largest stabilisable latency of the scan and the
+    next one to ``tolerance`` beats.  (The scan, not the bisection, guards against stabilisable islands at larger
     latencies: make it fine enough.)"""
     names = tuple(names)
 
     def best(L):
         r = optimise_gains(orbit, controller.with_values(controller_latency_beats=float(L)), names, grids,
-                           objective="max", n_starts=3, check_points=0, backend=backend)
+                           objective=objective, n_starts=3, check_points=0, backend=backend)
         return r.rho, r.gains
 
     latencies = [float(v) for v in latencies]
@@ -392,4 +414,23 @@ def linear_pitch_itae(orbit, controller: Controller, beats: int = 150, backend=N
     for k in range(1, beats + 1):
         z = M @ z
         total += k * abs(z[2])
+    return float(total)
+
+
+def linear_roll_itae(orbit, controller: Controller, beats: int = 150, backend=None) -> float:
+    """ITAE of the linearised 3-D closed loop's roll response: sum_k k |dphi_k| / |dphi_0| over ``beats`` beats after
+    a roll perturbation at the start of a beat (sampled at the actuation phase), the 3-D counterpart of
+    :func:`linear_pitch_itae` (inf where the loop is unstable, the heading aside)."""
+    if not controller.three_d:
+        raise FlycasError("linear_roll_itae needs a 3-D controller (roll_actuator or yaw_actuator)")
+    lin = orbit_linearisation_3d(orbit, controller, backend=backend)
+    cl = closed_loop_3d(lin, controller.law_3d())
+    if cl.max_abs_multiplier >= 1.0:
+        return float("inf")
+    z = np.zeros(cl.matrix.shape[0])
+    z[ROLL_INDEX] = 1.0
+    total = 0.0
+    for k in range(1, beats + 1):
+        z = cl.matrix @ z
+        total += k * abs(z[ROLL_INDEX])
     return float(total)

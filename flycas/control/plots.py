@@ -49,7 +49,7 @@ def stability_regions_figure(maps: dict, x_label: str = "$K_\\theta$ (deg/deg)",
     return fig
 
 
-def latency_figure(limits: dict, period_ms: float = 4.0, ax=None):
+def latency_figure(limits: dict, period_ms: float = 4.0, ax=None, ylabel: str = "min over gains of max $|\\mu|$"):
     """min over the gains of max |mu| against the latency, one curve per case; ``limits``:
     {case: [[L, rho], ...]} (the samples of :class:`~flycas.control.design.LatencyLimit`)."""
     plt = _plt()
@@ -62,7 +62,7 @@ def latency_figure(limits: dict, period_ms: float = 4.0, ax=None):
         ax.plot(s[:, 0], s[:, 1], ".-", label=case)
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("latency L (wing beats)")
-    ax.set_ylabel("min over gains of max $|\\mu|$")
+    ax.set_ylabel(ylabel)
     sec = ax.secondary_xaxis("top", functions=(lambda b: b * period_ms, lambda m: m / period_ms))
     sec.set_xlabel("latency (ms)")
     ax.legend(fontsize=8)
@@ -70,16 +70,18 @@ def latency_figure(limits: dict, period_ms: float = 4.0, ax=None):
 
 
 def recovery_figure(panels: dict, band_deg: float | None = None, reference_ms=(29.0, 8.0), xlim=(0.0, 150.0),
-                    ylim=(-25.0, 25.0)):
-    """Pitch deviation after a perturbation against time: one panel per case, one curve per controller;
-    ``panels``: {case: {label: (t_ms, dev_deg)}}.  ``reference_ms`` (mean, sd) shades Whitehead et al.'s correction
-    time 29 +- 8 ms; ``band_deg`` draws the recovery band."""
+                    ylim=(-25.0, 25.0), ylabel: str = "$\\theta_b - \\theta_b^*$ (deg)",
+                    reference_label: str = "Whitehead et al. 2015"):
+    """Pitch (or, with ``ylabel``, any angle's) deviation after a perturbation against time: one panel per case, one
+    curve per controller; ``panels``: {case: {label: (t_ms, dev_deg)}}.  ``reference_ms`` (mean, sd) shades a
+    measured correction time (default Whitehead et al.'s 29 +- 8 ms for pitch, named by ``reference_label``);
+    ``band_deg`` draws the recovery band."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(panels), figsize=(4.8 * len(panels), 3.4), constrained_layout=True, squeeze=False)
     for ax, (case, curves) in zip(axes[0], panels.items()):
         if reference_ms is not None:
             m, sd = reference_ms
-            ax.axvspan(m - sd, m + sd, color="0.88", label=f"Whitehead et al. 2015: {m:g} $\\pm$ {sd:g} ms")
+            ax.axvspan(m - sd, m + sd, color="0.88", label=f"{reference_label}: {m:g} $\\pm$ {sd:g} ms")
         for label, (t, dev) in curves.items():
             ax.plot(t, dev, lw=1, label=label)
         if band_deg is not None:
@@ -90,7 +92,7 @@ def recovery_figure(panels: dict, band_deg: float | None = None, reference_ms=(2
         ax.set_ylim(*ylim)
         ax.set_title(case, fontsize=9)
         ax.set_xlabel("time after the perturbation (ms)")
-        ax.set_ylabel("$\\theta_b - \\theta_b^*$ (deg)")
+        ax.set_ylabel(ylabel)
         ax.legend(fontsize=6.5)
     return fig
 
