@@ -23,6 +23,7 @@ import numpy as np
 
 from flycas.control import Controller, controlled_orbit, controlled_orbit_3d, roll_recovery
 from flycas.control import plots
+from flycas.errors import FlycasError
 from flycas.control.design import largest_stabilising_latency, linear_roll_itae, optimise_gains, stability_region
 from flycas.orbit import Condition, PeriodicProblem, solve_orbit
 from flycas.params import FlyParams
@@ -95,7 +96,7 @@ def main(quick: bool = False):
             f"a 3-D beat linearisation at a fractional latency {t_lin:.1f} s)")
     # 1. best roll gains and the lateral stability region over (K_phi, K_p), L = 0..3
     grids = (np.linspace(-1.0, 4.0, 11 if quick else 21), np.linspace(-10.0, 50.0, 13 if quick else 31))
-    n = 31 if quick else 121
+    n = 15 if quick else 101
     maps, regions, best = {}, {}, {}
     for case, o in cases.items():
         maps[case], regions[case], best[case] = {}, {}, {}
@@ -117,11 +118,22 @@ def main(quick: bool = False):
     out["roll_regions"] = regions
     # 2. the largest stabilising roll latency (PD roll gains; the lateral modes)
     limits = {}
-    scan = np.arange(0.0, 6.01, 1.0 if quick else 0.5)
+    scan = np.concatenate([np.arange(0.0, 4.0, 1.0 if quick else 0.5), np.arange(4.0, 20.01, 2.0 if quick else 1.0)])
     for case, o in cases.items():
         t0 = time.perf_counter()
-        lim = largest_stabilising_latency(o, base, ROLL, grids, scan, tolerance=2e-2 if quick else 1e-3,
-                                          objective="lateral")
+        top = optimise_gains(o, base.with_values(controller_latency_beats=float(scan[-1])), ROLL, grids,
+                             objective="lateral", check_points=0)
+        if top.rho < 1.0:  # stabilisable at the largest latency flycas accepts: nothing to bisect
+            log(f"  largest stabilising roll latency, {case}: beyond {scan[-1]:g} beats (the largest latency accepted): "
+                f"lateral max|mu| {top.rho:.6f} at K = {np.round(top.gains, 4)} there")
+            out.setdefault("roll_latency_beyond_scan", {})[case] = top.to_dict()
+            continue
+        try:
+            lim = largest_stabilising_latency(o, base, ROLL, grids, scan, tolerance=2e-2 if quick else 1e-3,
+                                              objective="lateral")
+        except FlycasError as err:  # e.g. every latency of the scan up to the largest allowed (20 beats) stabilisable
+            log(f"  largest stabilising roll latency, {case}: {err}")
+            continue
         limits[case] = lim
         log(f"  largest stabilising roll latency, {case}: {lim.latency_beats:.4f} beats = {lim.latency_ms:.3f} ms "
             f"(min lateral max|mu| {lim.rho_below:.6f} below, {lim.rho_above:.6f} above; gains "

@@ -35,17 +35,19 @@ from .closed_loop import orbit_linearisation
 from .controller import Controller
 
 __all__ = ["ClosedLoopSimulation", "simulate_closed_loop", "RecoveryResult", "recovery", "prony_rate",
-           "beat_integrator"]
+           "beat_integrator", "recovery_time"]
 
 
 @functools.lru_cache(maxsize=32)
-def beat_integrator(options, grid: tuple[float, ...], rtol: float, atol: float, backend: str):
-    """CVODES over one beat of the actuated longitudinal model: (x0[6], p = [params; inputs; t0]) -> states at the
-    phases ``grid`` (in (0, 1], increasing) counted from the start of the beat; ``inputs`` as
-    :func:`flycas.control.actuators.input_values`, t0 = tau_a T."""
-    g = simulation_rhs(options, "longitudinal", backend)
+def beat_integrator(options, grid: tuple[float, ...], rtol: float, atol: float, backend: str,
+                    kind: str = "longitudinal"):
+    """CVODES over one beat of the actuated longitudinal (``kind`` '3d': 3-D) model: (x0[6] (x0[13]), p = [params;
+    inputs; t0]) -> states at the phases ``grid`` (in (0, 1], increasing) counted from the start of the beat;
+    ``inputs`` as :func:`flycas.control.actuators.input_values` (:func:`flycas.control.actuators3d.input_values_3d`),
+    t0 = tau_a T."""
+    g = simulation_rhs(options, kind, backend)
     Sym = ca.SX if g.is_a("SXFunction") else ca.MX
-    x, tau, pa = Sym.sym("x", 6), Sym.sym("tau"), Sym.sym("p", g.size1_in(2))
+    x, tau, pa = Sym.sym("x", g.size1_in(0)), Sym.sym("tau"), Sym.sym("p", g.size1_in(2))
     dae = {"x": x, "t": tau, "p": pa, "ode": g(x, tau, pa)}
     return ca.integrator("flycas_closed_loop_beat", "cvodes", dae, 0.0, list(grid),
                          {"abstol": atol, "reltol": rtol, "max_num_steps": 100000})
@@ -238,6 +240,21 @@ def simulate_closed_loop(orbit, controller: Controller, beats: int = 30, pitch_d
         samples_per_beat=int(samples_per_beat))
 
 
+def recovery_time(t, deviation, band: float) -> float:
+    """The first time after which |deviation| stays below ``band`` to the end of the samples (t [ms], deviation in
+    the band's unit), the last crossing into the band interpolated linearly; 0 if never outside, nan if still
+    outside at the end."""
+    dev = np.abs(np.asarray(deviation, dtype=float))
+    outside = np.flatnonzero(dev >= band)
+    if len(outside) == 0:
+        return 0.0
+    if outside[-1] == len(dev) - 1:
+        return float("nan")  # still outside at the end
+    i = outside[-1]
+    a, b = dev[i], dev[i + 1]
+    return float(t[i] + (t[i + 1] - t[i]) * (a - band) / (a - b))
+
+
 @dataclass(frozen=True)
 class RecoveryResult:
     """Recovery from a pitch perturbation (:func:`recovery`).
@@ -282,19 +299,7 @@ def recovery(orbit, controller: Controller, pitch_deg: float = 20.0, threshold_f
                                backend=backend, rtol=rtol, atol=atol)
     law = controller.law()
     band = abs(pitch_deg) * float(threshold_fraction)
-    dev = np.abs(sim.pitch_deviation_deg)
-    outside = np.flatnonzero(dev >= band)
-    if not sim.success:
-        rec = float("nan")
-    elif len(outside) == 0:
-        rec = 0.0
-    elif outside[-1] == len(dev) - 1:
-        rec = float("nan")  # still outside at the end
-    else:
-        # linear interpolation of the last crossing into the band
-        i = outside[-1]
-        a, b = dev[i], dev[i + 1]
-        rec = float(sim.t[i] + (sim.t[i + 1] - sim.t[i]) * (a - band) / (a - b))
+    rec = recovery_time(sim.t, sim.pitch_deviation_deg, band) if sim.success else float("nan")
     response = law.delay * sim.period
     peak = float(np.max(np.abs(sim.commands))) / controller.actuator_scale if len(sim.commands) else 0.0
     return RecoveryResult(float(pitch_deg), band, rec, response, peak, sim)

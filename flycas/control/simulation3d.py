@@ -23,23 +23,20 @@ perturbations up to 100 deg in fruit flies).
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
 from ..errors import FlycasError
-from ..phase import simulation_rhs
 from ..states import HEADING_INDEX, LATERAL_MINIMAL, full_to_minimal, minimal_to_full
 from .actuators import pause_limits_ms
 from .actuators3d import input_values_3d
 from .beat_map3d import SENSED_INDEX_3D, actuated_options_3d
 from .closed_loop3d import orbit_linearisation_3d
 from .controller import Controller
-from .simulation import prony_rate
+from .simulation import beat_integrator, prony_rate, recovery_time
 
 __all__ = ["ClosedLoopSimulation3D", "simulate_closed_loop_3d", "RollRecovery", "roll_recovery",
            "beat_integrator_3d", "MINIMAL_SCALE"]
@@ -50,17 +47,11 @@ MINIMAL_SCALE = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.02, 0.02, 0.02])
 _ROLL = 3
 
 
-@functools.lru_cache(maxsize=16)
 def beat_integrator_3d(options, grid: tuple[float, ...], rtol: float, atol: float, backend: str):
-    """CVODES over one beat of the actuated 3-D model: (x0[13], p = [params; inputs; t0]) -> states at the phases
-    ``grid`` (in (0, 1], increasing) counted from the start of the beat; inputs as
+    """CVODES over one beat of the actuated 3-D model (:func:`flycas.control.simulation.beat_integrator` of kind
+    '3d'): (x0[13], p = [params; inputs; t0]) -> states at the phases ``grid``; inputs as
     :func:`flycas.control.actuators3d.input_values_3d`, t0 = tau_a T."""
-    g = simulation_rhs(options, "3d", backend)
-    Sym = ca.SX if g.is_a("SXFunction") else ca.MX
-    x, tau, pa = Sym.sym("x", 13), Sym.sym("tau"), Sym.sym("p", g.size1_in(2))
-    dae = {"x": x, "t": tau, "p": pa, "ode": g(x, tau, pa)}
-    return ca.integrator("flycas_closed_loop_beat_3d", "cvodes", dae, 0.0, list(grid),
-                         {"abstol": atol, "reltol": rtol, "max_num_steps": 100000})
+    return beat_integrator(options, grid, rtol, atol, backend, "3d")
 
 
 def _wrap(angle):
@@ -269,17 +260,7 @@ def roll_recovery(orbit, controller: Controller, roll_deg: float = 30.0, thresho
                                   samples_per_beat=samples_per_beat, backend=backend, rtol=rtol, atol=atol)
     band = abs(roll_deg) * float(threshold_fraction)
     dev = np.abs(sim.roll_deviation_deg)
-    outside = np.flatnonzero(dev >= band)
-    if not sim.success:
-        rec = float("nan")
-    elif len(outside) == 0:
-        rec = 0.0
-    elif outside[-1] == len(dev) - 1:
-        rec = float("nan")
-    else:
-        i = outside[-1]
-        a, b = dev[i], dev[i + 1]
-        rec = float(sim.t[i] + (sim.t[i + 1] - sim.t[i]) * (a - band) / (a - b))
+    rec = recovery_time(sim.t, dev, band) if sim.success else float("nan")
     law = controller.law_3d()
     scale = np.array([controller.actuator_scale, math.radians(1.0), math.radians(1.0)])
     peak = (tuple(float(v) for v in np.max(np.abs(sim.commands), axis=0) / scale) if len(sim.commands)
