@@ -16,27 +16,27 @@ tilted forward, theta_b > 0, is righted by moving the stroke forward: docs/MODEL
 
 User-facing parameters (:data:`CONTROLLER_SPECS`; A is the actuator's unit, deg or ms, :data:`ACTUATOR_UNITS`):
 
-=================================  ==========  =====================================================================
-controller_gain_pitch              A/deg       K_theta
-controller_gain_pitch_rate         A ms/deg    K_omega (per deg/ms of pitch rate)
-controller_gain_pitch_integral     A/(deg ms)  K_I (per deg ms of integrated pitch deviation)
-controller_gain_velocity_x         A/(m/s)     K_v
-controller_latency_beats           beats       L: from sensing to the start of the actuator's change
-controller_sensing_phase_deg       deg         tau_m: wing phase w t of the measurement within the beat
-controller_pause_phase_deg         deg         wing phase of the pause centre (actuator 'pause')
-controller_pause_width_deg         deg         half-width of the pause (actuator 'pause')
-controller_gain_roll               deg/deg     K_phi: roll actuator change per deg of roll deviation (3-D)
-controller_gain_roll_rate          deg ms/deg  K_p: per deg/ms of roll-rate deviation
-controller_gain_roll_integral      deg/(deg ms) K_I,phi: per deg ms of integrated roll deviation
-controller_gain_yaw                deg/deg     K_psi: yaw actuator change per deg of yaw (heading) deviation (3-D)
-controller_gain_yaw_rate           deg ms/deg  K_r: per deg/ms of yaw-rate deviation
-controller_gain_yaw_integral       deg/(deg ms) K_I,psi: per deg ms of integrated yaw deviation
-=================================  ==========  =====================================================================
+=================================  ============  ===================================================================
+controller_gain_pitch              A/deg         K_theta
+controller_gain_pitch_rate         A ms/deg      K_omega (per deg/ms of pitch rate)
+controller_gain_pitch_integral     A/(deg ms)    K_I (per deg ms of integrated pitch deviation)
+controller_gain_velocity_x         A/(m/s)       K_v
+controller_latency_beats           beats         L: from sensing to the start of the actuator's change
+controller_sensing_phase_deg       deg           tau_m: wing phase w t of the measurement within the beat
+controller_pause_phase_deg         deg           wing phase of the pause centre (actuator 'pause')
+controller_pause_width_deg         deg           half-width of the pause (actuator 'pause')
+controller_gain_roll               deg/deg       K_phi: roll actuator change per deg of roll deviation (3-D)
+controller_gain_roll_rate          deg ms/deg    K_p: per deg/ms of roll-rate deviation
+controller_gain_roll_integral      deg/(deg ms)  K_I,phi: per deg ms of integrated roll deviation
+controller_gain_yaw                deg/deg       K_psi: yaw actuator change per deg of yaw (heading) deviation (3-D)
+controller_gain_yaw_rate           deg ms/deg    K_r: per deg/ms of yaw-rate deviation
+controller_gain_yaw_integral       deg/(deg ms)  K_I,psi: per deg ms of integrated yaw deviation
+=================================  ============  ===================================================================
 
 In 3-D (:mod:`flycas.control.closed_loop3d`) a controller may also drive a roll and a yaw actuator
 (``roll_actuator``, ``yaw_actuator``: the asymmetric actuators of :mod:`flycas.control.actuators3d`, deg), each with
-its own PID law on its own angle and body rate, sensed like the pitch (:data:`flycas.control.beat_map3d.
-SENSED_NAMES_3D`), with the same latency and timing:
+its own PID law on its own angle and body rate, sensed like the pitch
+(:data:`flycas.control.beat_map3d.SENSED_NAMES_3D`), with the same latency and timing:
 
     u_roll = K_phi eps_phi + K_p eps_p + K_I,phi sum T eps_phi,    u_yaw = K_psi eps_psi + K_r eps_r + K_I,psi sum T eps_psi
 
