@@ -1,6 +1,6 @@
 """The fly's branches of periodic flight and their bifurcations, in user-facing parameters.
 
-A client of :mod:`flycas.periodic.continuation` and :mod:`flycas.periodic.curves` as :mod:`flycas.orbit` is of the
+A client of :mod:`flycas.periodic.orbit_continuation` and :mod:`flycas.periodic.curves` as :mod:`flycas.orbit` is of the
 orbit solver: a :class:`ContinuationSpec` names the continued parameter by its user-facing name and unit
 (``hinge_height_mm``, ``stroke_amplitude_deg``), :func:`run_continuation` solves the starting orbit (IPOPT from a cold
 start, with the independent periodicity check of :func:`flycas.orbit.solve_orbit`), continues it by pseudo-arclength
@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -36,7 +37,8 @@ from .periodic.bifurcation import FOLD, KINDS, NEIMARK_SACKER, PERIOD_DOUBLING
 from .phase import fly_ode
 from .version import __version__
 
-__all__ = ["ContinuationSpec", "ContinuationResult", "run_continuation", "load", "STABILITY_TOL", "CURVE_KINDS"]
+__all__ = ["ContinuationSpec", "ContinuationResult", "run_continuation", "load", "STABILITY_TOL", "CURVE_KINDS",
+           "user_message"]
 
 STABILITY_TOL = 1e-9
 """A located bifurcation changes the orbit's stability when its critical multipliers' modulus is within this of the
@@ -185,6 +187,46 @@ class ContinuationResult:
     def field(self) -> str:
         return spec(self.spec.parameter).field
 
+    @property
+    def parameter(self) -> str:
+        """The continued parameter's user-facing name (e.g. ``stroke_amplitude_deg``)."""
+        return self.spec.parameter
+
+    @property
+    def points(self) -> list:
+        """The engine's solutions along the branch (internal units; :meth:`orbit` wraps one for the fly)."""
+        return list(self.branch.points) if self.branch is not None else []
+
+    def values(self, name: str | None = None) -> np.ndarray:
+        """A parameter's values along the branch in its user unit (default: the continued parameter)."""
+        sp = spec(name or self.spec.parameter)
+        return np.array([_user(sp.field, s.params[sp.field]) for s in self.points], dtype=float)
+
+    @property
+    def max_abs_multiplier(self) -> np.ndarray:
+        """(n,) the largest multiplier modulus at every point."""
+        return np.array([s.max_abs_multiplier for s in self.points], dtype=float)
+
+    @property
+    def stable(self) -> np.ndarray:
+        """(n,) bool: the orbit at each point is stable (every |mu| < 1)."""
+        return np.array([bool(s.stable) for s in self.points], dtype=bool)
+
+    @property
+    def located(self) -> list[dict]:
+        """The located bifurcations, in the order met, as user-facing records: kind, parameter, value (user
+        unit), params (every parameter, user names), period [ms], theta_deg, multipliers, critical,
+        changes_stability, mean_vz [m/s]; the records of ``flycas continue --json``."""
+        return [self._bif(b) for b in (self.branch.bifurcations if self.branch is not None else [])]
+
+    def orbit(self, i: int):
+        """The fly's :class:`~flycas.orbit.PeriodicOrbit` at point ``i`` of the branch (its A_b, Delta Phi,
+        energetics and the independent periodicity check, as ``flycas orbit`` reports them)."""
+        from .orbit import orbit_from_solution
+
+        prob = PeriodicProblem(self.spec.params, self.spec.free, self.spec.conditions, self.spec.model)
+        return orbit_from_solution(prob, self.points[i])
+
     def _point(self, sol, names) -> dict:
         mu = sol.multipliers
         return {"params": {n: _user(spec(n).field, sol.params[spec(n).field]) for n in names},
@@ -194,7 +236,14 @@ class ContinuationResult:
 
     def _bif(self, b) -> dict:
         user = FlyParams.from_vector(b.solution.param_vector).to_dict()
-        return {"kind": b.kind, "parameter": self.spec.parameter, "value": user[self.spec.parameter],
+        pts = self.branch.points if self.branch is not None else []
+        fld = self.field
+        i = int(getattr(b, "index", -1))
+        bracket = ([_user(fld, pts[i].params[fld]), _user(fld, pts[i + 1].params[fld])]
+                   if 0 <= i < len(pts) - 1 else None)
+        return {"kind": b.kind, "parameter": self.spec.parameter, "unit": spec(self.spec.parameter).unit,
+                "value": user[self.spec.parameter], "located": bool(getattr(b, "located", True)),
+                "bracket": bracket,
                 "params": user, "period": float(b.period), "theta_deg": math.degrees(b.theta),
                 "multipliers": [[float(m.real), float(m.imag)] for m in b.multipliers],
                 "critical": [[float(m.real), float(m.imag)] for m in b.critical],
@@ -276,6 +325,26 @@ class ContinuationResult:
                                    {"units": "degree", "long_name": "argument of the critical multiplier"})
         param("bifurcation_", "bifurcation", self.spec.parameter, bsol, "at the located bifurcation")
         common("bifurcation_", "bifurcation", bsol, "at the located bifurcation")
+        dv["bifurcation_index"] = (["bifurcation"], np.array([int(b.index) for b in bifs], np.int32),
+                                   {"units": "1", "long_name": "the bifurcation lies between the branch points "
+                                                               "index and index + 1"})
+        dv["bifurcation_located"] = (["bifurcation"], np.array([bool(getattr(b, "located", True)) for b in bifs],
+                                                               np.int8),
+                                     {"units": "1", "long_name": "the parameter value was located (0: only "
+                                                                 "bracketed by the two points)",
+                                      "flag_values": np.array([0, 1], np.int8), "flag_meanings": "bracketed located"})
+        dv["bifurcation_changes_stability"] = (["bifurcation"], np.array([_changes_stability(b) for b in bifs],
+                                                                         np.int8),
+                                               {"units": "1", "long_name": "the orbit's stability changes there",
+                                                "flag_values": np.array([0, 1], np.int8),
+                                                "flag_meanings": "no yes"})
+        C = np.full((len(bifs), 2), np.nan, dtype=complex)
+        for k, b in enumerate(bifs):
+            C[k, : min(2, len(b.critical))] = np.asarray(b.critical, dtype=complex)[:2]
+        dv["bifurcation_critical_real"] = (["bifurcation", "critical"], C.real,
+                                           {"units": "1", "long_name": "real part of the critical multipliers"})
+        dv["bifurcation_critical_imag"] = (["bifurcation", "critical"], C.imag,
+                                           {"units": "1", "long_name": "imaginary part of the critical multipliers"})
         if self.spec.curve:
             for name in self.curve_names:
                 param("curve_", "curve_point", name, self.curve, f"along the {self.spec.curve} curve")
@@ -325,10 +394,11 @@ def _changes_stability(b) -> bool:
 
 
 def load(path):
-    """Read a ``flycas continue --out`` file back as an xarray Dataset."""
-    import xarray as xr
+    """Read a ``flycas continue --out`` file back as an xarray Dataset (FlycasError for a missing or non-netCDF
+    file)."""
+    from .io import load_netcdf
 
-    return xr.load_dataset(path, engine="netcdf4")
+    return load_netcdf(path)
 
 
 def _select(bifs, kind: str):
@@ -339,19 +409,27 @@ def _select(bifs, kind: str):
     return cand[0] if cand else None
 
 
-def run_continuation(spec_: ContinuationSpec, progress: Callable[[str, Any], None] | None = None
-                     ) -> ContinuationResult:
+def run_continuation(spec_: ContinuationSpec, progress: Callable[[str, Any], None] | None = None,
+                     start=None) -> ContinuationResult:
     """Continue the fly's periodic flight (module docstring).
 
     ``progress(stage, solution)`` is called after every point ('start', 'branch', 'curve'); a failure is a result
     with ``success=False`` and the reason, never an exception (bad input raises FlycasError before any work).
+    ``start``: a solved :class:`~flycas.orbit.PeriodicOrbit` of ``spec_.params`` to start from (default: solve it
+    with IPOPT from rest); it must carry its engine solution (an orbit solved in this process, not loaded).
+
+    Every message is in user-facing names and units (:func:`user_message`), built from the branch's status and
+    the parameter values of its end point.
     """
     t0 = time.perf_counter()
     ode = fly_ode(spec_.model)
     fld = spec(spec_.parameter).field
     prob = PeriodicProblem(spec_.params, spec_.free, spec_.conditions, spec_.model)
-    orbit = solve_orbit(prob, spec_.transcription, Ipopt(), floquet_method=spec_.floquet_method,
-                        backend=spec_.backend)
+    if start is None:
+        orbit = solve_orbit(prob, spec_.transcription, Ipopt(), floquet_method=spec_.floquet_method,
+                            backend=spec_.backend)
+    else:
+        orbit = start
     if progress is not None:
         progress("start", orbit.solution)
     if not orbit.success:
@@ -364,12 +442,14 @@ def run_continuation(spec_: ContinuationSpec, progress: Callable[[str, Any], Non
     cb = (lambda pt: progress("branch", pt.solution)) if progress is not None else None
     branch = continuation(ode, sol, fld, _internal(spec_.parameter, spec_.stop), spec_.max_steps, bounds=(lo, hi),
                           free=free, conditions=cond, options=spec_.options, callback=cb)
-    res = ContinuationResult(spec_, branch.success, branch.status, branch.message, branch=branch)
+    res = ContinuationResult(spec_, branch.success, branch.status, user_message(branch, spec_.parameter,
+                                                                                 (spec_.parameter,) + spec_.free),
+                             branch=branch)
     if branch.success and spec_.curve:
         bif = _select(branch.bifurcations, spec_.curve)
         if bif is None:
             res.success, res.status = False, "failed"
-            res.message = (f"{branch.message}; no {spec_.curve} point was located along the branch, so there is no "
+            res.message = (f"{res.message}; no {spec_.curve} point was located along the branch, so there is no "
                            "curve to continue")
         else:
             _curve(res, ode, bif, free, cond, progress)
@@ -395,7 +475,8 @@ def _curve(res: ContinuationResult, ode, bif, free, cond, progress) -> None:
         c = continue_bifurcation(ode, bif, f2, stop=end, max_steps=spec_.curve_max_steps, bounds=bounds, free=free,
                                  conditions=cond, options=spec_.options, user_values={f2: vals}, callback=cb)
         halves.append(c)
-        msgs.append(f"{'up' if end == hi else 'down'}: {c.message}")
+        msgs.append(f"{'up' if end == hi else 'down'}: "
+                    f"{user_message(c, name2, (name2, spec_.parameter) + spec_.free, counts=False)}")
         ok = ok and c.success
     up, down = halves
     # one curve from the lower end to the upper one; both halves start at the re-solved bifurcation
@@ -411,3 +492,77 @@ def _curve(res: ContinuationResult, ode, bif, free, cond, progress) -> None:
     res.message = f"{res.message}; curve {'; '.join(msgs)}"
     if not ok:
         res.success, res.status = False, "failed"
+
+
+# --- messages in user-facing names and units -------------------------------------------------------------------
+_END_TEXT = {"stop": "reached {v} (the requested stop)", "bounds": "reached the end of the allowed range, {v}",
+             "max_steps": "stopped after max_steps = {n} steps at {v}"}
+
+
+def _user_value_text(name: str, internal: float, digits: int = 10) -> str:
+    """``name = value unit`` of an internal value, to ``digits`` significant digits (70 deg, not 69.99999999999999
+    deg: the end values a branch lands on are exact to far fewer digits than a float prints)."""
+    sp = spec(name)
+    return f"{name} = {_user(sp.field, internal):.{digits}g}{sp.unit_text}"
+
+
+def _translate(text: str) -> str:
+    """An engine text with every ``<internal field> = <number>`` rewritten as ``<user name> = <user value> <unit>``
+    (for the free-form reason of a failure; the structured parts of a message never need it)."""
+    def sub(m):
+        sp = _BY_FIELD[m.group(1)]
+        return f"{sp.name} = {float(m.group(2)) / sp.scale:.8g}{sp.unit_text}"
+
+    fields = "|".join(sorted((re.escape(f) for f in _BY_FIELD if _BY_FIELD[f].name != f), key=len, reverse=True))
+    return re.sub(rf"\b({fields}) = ([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)", sub, text) if fields else text
+
+
+def user_message(branch, name: str, names: tuple[str, ...] = (), counts: bool = True) -> str:
+    """What happened along an engine Branch of the fly ODE, in user-facing names and units.
+
+    Built from the branch's ``status`` and the parameter values of its points, not from the engine's message
+    (whose parameters are the ODE's internal fields in internal units): ``stop`` and ``bounds`` give the end value
+    of ``name`` (the continued parameter, user-facing), ``max_steps`` where the branch got to, ``hopf`` the two
+    points that bracket the Hopf point (the end point is only the first point past it), ``failed`` the last point
+    computed and the engine's reason with its values translated.  ``names``: the user-facing parameters to report
+    at the last point of a failure (default ``name``).  ``counts``: append the number of points and bifurcations.
+    """
+    names = tuple(names) or (name,)
+    pts = list(branch.points)
+    fld = spec(name).field
+    status = branch.status
+    if not pts:
+        text = f"{status}: no points"
+    elif status in _END_TEXT:
+        digits = 10 if status == "max_steps" else 6
+        text = _END_TEXT[status].format(v=_user_value_text(name, pts[-1].params[fld], digits), n=len(pts) - 1)
+    elif status == "hopf":
+        end = getattr(branch, "end", None) or {}
+        sp = spec(name)
+        if end.get("value") is not None and end.get("bracket") is None and end.get("parameter") == fld:
+            text = (f"the orbit shrank to an equilibrium: the branch ends at the Hopf point "
+                    f"{_user_value_text(name, end['value'], 10)} (located on the equilibria)")
+        else:
+            if end.get("bracket") is not None:
+                a, b = (_user(fld, v) for v in end["bracket"])
+            else:
+                a, b = (_user(fld, p.params[fld]) for p in pts[-2:]) if len(pts) > 1 else (math.nan, math.nan)
+            text = (f"the orbit shrank to an equilibrium (a Hopf point) between {name} = {a:.8g} and "
+                    f"{b:.8g}{sp.unit_text}, where the branch ends (the Hopf point itself is not located)")
+    elif status == "homoclinic":
+        hc = getattr(branch, "homoclinic", None) or {}
+        v = hc.get("value", pts[-1].params[fld])
+        text = (f"the period grew to {hc.get('period', pts[-1].period):.6g} ms while the orbit nearly stopped: a "
+                f"homoclinic orbit near {_user_value_text(name, v, 8)}, where the branch ends")
+    else:
+        last = "; ".join(_user_value_text(n, pts[-1].params[spec(n).field], 8) for n in names)
+        reason = branch.message.split("; ")[0] if branch.message else status
+        reason = re.sub(r"\s*\(last point:[^)]*\)", "", _translate(reason))
+        text = f"{status}: {reason}; last point computed: {last}"
+    if counts:
+        located = [b for b in branch.bifurcations if getattr(b, "located", True)]
+        n_b, n_u = len(located), len(branch.bifurcations) - len(located)
+        text += f"; {len(pts)} points, {n_b} bifurcation{'s' if n_b != 1 else ''} located"
+        if n_u:
+            text += f", {n_u} detected but not located (bracketed)"
+    return text

@@ -208,7 +208,7 @@ class PeriodicOrbit:
     @property
     def error_estimate(self) -> dict | None:
         """The Richardson estimate of the discretisation error (multipliers, mean speeds), or None
-        (:func:`flycas.periodic.solve.richardson_estimate`; computed when first read)."""
+        (:func:`flycas.periodic.accuracy.estimate`; computed when first read)."""
         return self.loaded_error_estimate if self.solution is None else self.solution.error_estimate
 
     @property
@@ -417,6 +417,7 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
 
     Examples
     --------
+    >>> from flycas import Condition, PeriodicProblem, solve_orbit
     >>> hover = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(Condition("mean_vz", 0.0),))
     >>> orbit = solve_orbit(hover)                                     # doctest: +SKIP
     >>> orbit.params.get("stroke_amplitude_deg"), orbit.max_abs_multiplier   # doctest: +SKIP
