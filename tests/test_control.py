@@ -184,9 +184,34 @@ def test_latency_L_equals_a_latency_0_controller_behind_L_delay_states(ascent, l
     assert np.max(np.abs(np.diff(pitch))) > 1e-4  # the pitch does move
 
 
+def _eigenvalue_conditions(M):
+    """Eigenvalues of M and their condition numbers kappa_i = |x_i| |y_i| / |y_i^H x_i| (right x_i, left y_i)."""
+    import scipy.linalg
+
+    w, vl, vr = scipy.linalg.eig(M, left=True, right=True)
+    den = np.abs(np.sum(vl.conj() * vr, axis=0))
+    with np.errstate(divide="ignore"):
+        return w, np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / den
+
+
 def test_latency_L_matrix_equals_latency_0_matrix_with_explicit_delay_states(ascent):
-    """The same identity in linear algebra: the latency-3 closed-loop matrix against the latency-0 law's command
-    row fed through a shift register of three states, written out here."""
+    """The same identity in linear algebra: the latency-3 closed-loop matrix M3 against the latency-0 law's command
+    row fed through a shift register of three states, written out here (D).
+
+    M3 acts on (s, y_{k-1}, y_{k-2}, y_{k-3}, u_{k-1}) with the sensed vectors y = H s (3 entries each), D on
+    (s, c_{k-1}, c_{k-2}, c_{k-3}, u_{k-1}) with the scalar commands c = K y; Q = diag(I, K, K, K, 1) maps the first
+    onto the second, and the identity is Q M3 = D Q exactly (so D's 8 eigenvalues are eigenvalues of M3 and the 6
+    others are zeros: the shift register of the 2 x 3 sensed entries K does not see).
+
+    Tolerances from the arithmetic: (1) the products of Q M3 - D Q entrywise within 2 gamma_n (|Q| |M3| + |D| |Q|),
+    gamma_n = n eps / (1 - n eps) (Higham, Accuracy and Stability, Lemma 3.5 / eq. 3.13); (2) each of D's eigenvalues
+    within n eps (kappa_M3 |M3|_2 + kappa_D |D|_2) of its partner in M3 (LAPACK's QR algorithm is backward stable,
+    |E| <= p(n) eps |M|, and first-order perturbation moves a simple eigenvalue by kappa |E|): M3 is badly scaled for
+    its smallest eigenvalue (-0.0124: its eigenvector grows like lambda^-i along the delay line, kappa ~ 3e5), which a
+    fixed 1e-12 did not account for; (3) M3's zero eigenvalue is defective (Jordan blocks up to 3, the delay line), so
+    its 6 computed copies lie within (n eps |M3|_2)^(1/6) of 0 (a perturbation E moves an eigenvalue of a size-m
+    Jordan block by O(|E|^(1/m)), m <= 6 here).
+    """
     c0 = Controller(gain_pitch=0.3, gain_pitch_rate=9.0, latency_beats=0)
     c3 = c0.with_values(controller_latency_beats=3)
     lin = orbit_linearisation(ascent, c0, backend=VM)
@@ -200,10 +225,34 @@ def test_latency_L_matrix_equals_latency_0_matrix_with_explicit_delay_states(asc
     D[4, :4] = r                                    # push c_k
     D[5, 4] = D[6, 5] = 1.0
     D[7, 6] = 1.0                                   # u_k becomes u_{k-1}
-    mu3, _ = closed_loop_multipliers(lin, c3.law())
-    nu = np.linalg.eigvals(D)
-    print(f"latency-3 matrix vs explicit delay states: {_match(mu3[np.abs(mu3) > 1e-9], nu[np.abs(nu) > 1e-9]):.1e}")
-    assert _match(mu3[np.abs(mu3) > 1e-9], nu[np.abs(nu) > 1e-9]) <= 1e-12
+    M3 = closed_loop_matrix(lin, c3.law())
+    N = M3.shape[0]
+    assert N == 4 + 3 * 3 + 1
+    K = np.asarray(c3.law().K, dtype=float)
+    Q = np.zeros((n, N))
+    Q[:4, :4] = np.eye(4)
+    for i in range(3):
+        Q[4 + i, 4 + 3 * i:7 + 3 * i] = K
+    Q[7, N - 1] = 1.0
+    eps = np.finfo(float).eps
+    gamma = N * eps / (1 - N * eps)
+    gap = np.abs(Q @ M3 - D @ Q)
+    bound = 2 * gamma * (np.abs(Q) @ np.abs(M3) + np.abs(D) @ np.abs(Q))
+    print(f"Q M3 - D Q: max {gap.max():.1e}, max ratio to the round-off bound "
+          f"{np.max(gap[bound > 0] / bound[bound > 0]):.2f}; exact zero where the bound is 0: {np.all(gap[bound == 0] == 0)}")
+    assert np.all(gap <= bound)
+    mu3, k3 = _eigenvalue_conditions(M3)
+    nu, kd = _eigenvalue_conditions(D)
+    cost = np.abs(nu[:, None] - mu3[None, :])
+    i, j = linear_sum_assignment(cost)              # each of D's eigenvalues to one of M3's
+    tol = N * eps * (kd[i] * np.linalg.norm(D, 2) + k3[j] * np.linalg.norm(M3, 2))
+    for a, b, e, t in zip(nu[i], mu3[j], cost[i, j], tol):
+        print(f"  {a:.12f} vs {b:.12f}: {e:.1e} (bound {t:.1e})")
+    assert np.all(cost[i, j] <= tol)
+    rest = np.delete(mu3, j)
+    zero_radius = (N * eps * np.linalg.norm(M3, 2)) ** (1 / len(rest))
+    print(f"M3's other {len(rest)} eigenvalues: max |mu| {np.abs(rest).max():.1e} (bound {zero_radius:.1e})")
+    assert len(rest) == 6 and np.all(np.abs(rest) <= zero_radius)
 
 
 # --- interfaces -------------------------------------------------------------------------------------------------------
