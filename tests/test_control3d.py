@@ -153,11 +153,12 @@ def test_symmetric_actuation_reproduces_the_longitudinal_closed_loop(descent, la
     assert len(lateral) == 4 and _match(lateral, open_lateral) <= 1e-9
 
 
-@pytest.mark.parametrize("gains, stable", [((1.0, 10.0, 0.002), True), ((0.3, 2.0, 0.0), False)])
+@pytest.mark.parametrize("gains, stable", [((1.0, 10.0, 0.02), True), ((0.3, 2.0, 0.0), False)])
 def test_closed_loop_3d_rate_matches_the_nonlinear_simulation(descent, gains, stable):
     """A 0.01 deg roll in the nonlinear closed loop (CVODES on the quaternion model, beat by beat) grows or decays at
     ln max |mu| of the lateral modes per beat: fitted (Prony, the lateral channels v_y, phi_b, omega_x, omega_z) over
-    beats 3..30, within 1 % (the stable set with a roll integral)."""
+    beats 3..30, within 1 % (the stable set with a roll integral large enough to matter: T K_I = 0.08 deg/deg, and
+    the law without the integral's current term T K_I y_k decays 15 % faster)."""
     c = Controller(latency_beats=1, roll_actuator=ROLL, gain_roll=gains[0], gain_roll_rate=gains[1],
                    gain_roll_integral=gains[2])
     co = controlled_orbit_3d(descent, c)
