@@ -395,16 +395,30 @@ for L in (0, 1, 2, 3):
     maps3["descent, 55 deg"][L] = (xs, ys, stability_map(descent, c, ROLL[0], xs, ROLL[1], ys, objective="lateral"))
 fig = cplots.stability_regions_figure(maps3, x_label="$K_\\phi$ (deg/deg)", y_label="$K_p$ (deg ms/deg)"); plt.show()"""),
         ("md", """The multipliers against the nonlinear closed loop in 3-D (CVODES on the quaternion model, beat by beat), and the
-recovery from a 30° roll at the fly's latency of about 5 ms (1.25 beats), against Beatus et al.'s 30 ± 7 ms."""),
+recovery from a 30° roll at the fly's latency of about 5 ms (1.25 beats), against Beatus et al.'s 30 ± 7 ms, with the
+roll gains that `benchmarks/control3d_study.py` found fastest at that latency (min ITAE of the linearised roll
+response; its results ship as `control3d_study.json`). The shipped gains, chosen for L = 1, are shown beside them."""),
         ("code", """sim = simulate_closed_loop_3d(descent, dprob.controller, beats=30, roll_deg=0.01, samples_per_beat=1)
 lateral = [m for m, lab in zip(d3.multipliers, d3.modes) if lab == "lateral"]
 print(f"lateral ln max|mu| = {np.log(max(abs(m) for m in lateral)):+.6f}; fitted from the simulation "
       f"{sim.fitted_rate(3, None, int(np.sum(np.abs(lateral) > 0.05))):+.6f}")
-c5 = dprob.controller.with_values(controller_latency_beats=5.0 / descent.params.period)
-r = roll_recovery(descent, c5, roll_deg=30.0, beats=30 if QUICK else 100)
-print(f"30 deg roll at L = {c5.latency_beats:g} beats: recovered (10 % band) in {r.recovery_time_ms:.1f} ms, peak "
-      f"amplitude difference {r.peak_commands_deg[1]:.1f} deg")
-fig = cplots.recovery_figure({"descent, 55 deg": {"30 deg": (r.simulation.t, r.simulation.roll_deviation_deg)}},
+import json
+from flycas.problems import shipped_data
+fast = json.loads(shipped_data("control3d_study.json").read_text())["roll_recovery"]["descent, 55 deg, h = 1 mm"]
+fast = fast["fastest"]["controller"]
+L5 = 5.0 / descent.params.period
+curves = {}
+for label, c5 in (("study's fastest", dprob.controller.with_values(
+                      controller_latency_beats=L5, controller_gain_roll=fast["controller_gain_roll"],
+                      controller_gain_roll_rate=fast["controller_gain_roll_rate"])),
+                  ("shipped (L = 1)", dprob.controller.with_values(controller_latency_beats=L5))):
+    r = roll_recovery(descent, c5, roll_deg=30.0, beats=30 if QUICK else 100)
+    lat = controlled_orbit_3d(descent, c5).max_abs("lateral")
+    tag = f"{r.recovery_time_ms:.1f} ms" if np.isfinite(r.recovery_time_ms) else "not recovered"
+    print(f"{label} gains K = ({c5.gain_roll:.4g}, {c5.gain_roll_rate:.4g}) at L = {c5.latency_beats:g} beats: lateral "
+          f"max|mu| {lat:.5f}; 30 deg roll -> 10 % band: {tag}, peak amplitude difference {r.peak_commands_deg[1]:.1f} deg")
+    curves[f"{label}: {tag}"] = (r.simulation.t, r.simulation.roll_deviation_deg)
+fig = cplots.recovery_figure({"descent, 55 deg, 30 deg roll": curves},
                              band_deg=3.0, reference_ms=(30.0, 7.0), reference_label="Beatus et al. 2015",
                              ylabel="$\\phi_b - \\phi_b^*$ (deg)", xlim=(0, 400), ylim=(-35, 35)); plt.show()"""),
         ("md", """## The full-resolution study

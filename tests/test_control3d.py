@@ -153,6 +153,38 @@ def test_symmetric_actuation_reproduces_the_longitudinal_closed_loop(descent, la
     assert len(lateral) == 4 and _match(lateral, open_lateral) <= 1e-9
 
 
+def test_euler_rates_are_the_quaternion_kinematics():
+    """phi', theta', psi' of :func:`flycas.states.euler_rates` against the attitude kinematics the 3-D model integrates,
+    q' = q (x) (0, w) / 2 (body rates w, body -> lab quaternion): for constant w the exact solution is
+    q(t) = q(0) (x) (cos(|w| t / 2), sin(|w| t / 2) w / |w|), and the central difference of the Tait-Bryan angles of
+    q(+-h) (:func:`flycas.states.full_to_minimal`) is the angles' rate to h^2 |d3 angle / dt3| / 6 + eps / h ~ 1e-10
+    (h = 1e-5, rates and angles O(1)); tolerance 1e-8.  Attitudes away from the symmetric plane (|phi|, |theta|,
+    |psi| of 0.2 .. 0.9 rad), where every term of the rates matters (on symmetric flight phi = r = 0 and tan(theta) is
+    small, so the 3-D multipliers hardly see a wrong sign of the (q sin phi + r cos phi) tan(theta) term)."""
+    from flycas.states import euler_rates, full_to_minimal, minimal_to_full
+
+    def hamilton(a, b):
+        return np.concatenate([[a[0] * b[0] - a[1:] @ b[1:]], a[0] * b[1:] + b[0] * a[1:] + np.cross(a[1:], b[1:])])
+
+    rng = np.random.default_rng(7)
+    h, worst = 1e-5, 0.0
+    for _ in range(20):
+        angles = rng.uniform(0.2, 0.9, 3) * rng.choice([-1.0, 1.0], 3)
+        w = rng.uniform(-1.0, 1.0, 3)
+        x = minimal_to_full(np.concatenate([[0.3, -0.1, 0.2], angles, w]))
+        ang = []
+        for t in (h, -h):
+            n = np.linalg.norm(w)
+            xt = x.copy()
+            xt[6:10] = hamilton(x[6:10], np.concatenate([[np.cos(n * t / 2)], np.sin(n * t / 2) * w / n]))
+            ang.append(full_to_minimal(xt)[3:6])
+        fd = (ang[0] - ang[1]) / (2 * h)
+        mine = np.asarray(euler_rates(angles[0], angles[1], w)).ravel()
+        worst = max(worst, float(np.max(np.abs(fd - mine))))
+    print(f"Euler-angle rates vs the quaternion kinematics (20 attitudes): {worst:.1e}")
+    assert worst <= 1e-8
+
+
 @pytest.mark.parametrize("gains, stable", [((1.0, 10.0, 0.02), True), ((0.3, 2.0, 0.0), False)])
 def test_closed_loop_3d_rate_matches_the_nonlinear_simulation(descent, gains, stable):
     """A 0.01 deg roll in the nonlinear closed loop (CVODES on the quaternion model, beat by beat) grows or decays at
