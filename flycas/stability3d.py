@@ -58,8 +58,9 @@ def _d_heading_frame(phi, theta, dphi, dtheta):
 
 @functools.lru_cache(maxsize=8)
 def minimal_rhs(model_options: ModelOptions, backend: str) -> ca.Function:
-    """The 3-D right-hand side in the minimal coordinates, phase time: (z[9], tau, p) -> dz/dtau (tau = t / T,
-    T = 1/f from p), from the simulation's (compiled) 13-state right-hand side::
+    """The 3-D right-hand side in the minimal coordinates, phase time: (z[9], tau, p) -> dz/dtau.
+
+    tau = t / T, T = 1/f from p; from the simulation's (compiled) 13-state right-hand side::
 
         v_h' = M v_b' + M' v_b,  M = Ry(theta) Rx(phi),  v_b = M^T v_h;   (phi, theta, psi)' = T euler_rates;
         w_b' from the 13-state model

@@ -132,7 +132,9 @@ def heading_frame_matrix(phi, theta):
 
 
 def euler_rates(phi, theta, w):
-    """(phi', theta', psi') [rad/ms] of the Tait-Bryan angles from the body rates w = (p, q, r) [rad/ms] (SX/MX)::
+    """The rates of the Tait-Bryan angles from the body rates (SX/MX).
+
+    (phi', theta', psi') [rad/ms] from w = (p, q, r) [rad/ms]::
 
         phi' = p + (q sin phi + r cos phi) tan theta,  theta' = q cos phi - r sin phi,
         psi' = (q sin phi + r cos phi) / cos theta

@@ -163,7 +163,8 @@ def linearise_beat_3d(s0, params: FlyParams, model: ModelOptions, kinematics: Ac
     params, model : the orbit's parameters and (unactuated) structural options
     kinematics : the 3-D actuated family (wrapping ``model.kinematics``)
     actuation_phase, sensing_offset : tau_a and theta_m in [0, 1) [beats]
-    grid : the RK4 step grid (phases of the step starts in [0, 1); default :data:`DEFAULT_STEPS` uniform steps)
+    grid : the RK4 step grid (phases of the step starts in [0, 1); default ``flycas.control.beat_map.DEFAULT_STEPS``
+        uniform steps)
     backend : 'c' or 'vm' (default: 'c' when a compiler exists)
     pause_phase, pause_half_width : the pause's centre and half-width [rad] (pitch actuator 'pause' only)
     """

@@ -75,9 +75,9 @@ def _sym_of(f: ca.Function):
 def step_function(f: ca.Function, name: str = "rk4_step", arg_names: Sequence[str] | None = None) -> ca.Function:
     """One RK4 step of a right-hand side with quadratures, as a Function.
 
-    ``f``: (x, tau, *args) -> (dx/dtau, *dq/dtau).  Returns (x, q_1, ..., tau, h, *args) -> (x_next, q_1_next, ...,
-    tau_next), the quadratures q_i integrated alongside (not fed back); input names x, q (or q1, q2, ... for several),
-    tau, h and ``arg_names`` (default f's own input names), outputs x_next, q_next (q1_next, ...), tau_next.
+    ``f``: ``(x, tau, *args) -> (dx/dtau, *dq/dtau)``.  Returns ``(x, q_1, ..., tau, h, *args) -> (x_next, q_1_next,
+    ..., tau_next)``, the quadratures q_i integrated alongside (not fed back); input names x, q (or q1, q2, ... for
+    several), tau, h and ``arg_names`` (default f's own input names), outputs x_next, q_next (q1_next, ...), tau_next.
     """
     Sym = _sym_of(f)
     nq = f.n_out() - 1
@@ -100,7 +100,8 @@ def step_function(f: ca.Function, name: str = "rk4_step", arg_names: Sequence[st
 
 
 def state_step(f: ca.Function, name: str = "rk4_state_step") -> ca.Function:
-    """One RK4 step of the first output of ``f`` (x, tau, *args) -> (dx/dtau, ...), as (x, tau, h, *args) -> x_next.
+    """One RK4 step of the first output of ``f`` ``(x, tau, *args) -> (dx/dtau, ...)``, as ``(x, tau, h, *args) ->
+    x_next``.
 
     The form :func:`chain` accumulates; further outputs of ``f`` (quadratures) are not integrated.
     """
@@ -138,7 +139,7 @@ def interval(step: ca.Function, x0, tau0, dtau, steps: int, args: Sequence = (),
 
 
 def chain(step: ca.Function, n: int) -> ca.Function:
-    """n steps of a :func:`state_step` in one node: (x0, taus (1 x n), hs (1 x n), *args) -> X (ns x n), X[:, j]
+    """n steps of a :func:`state_step` in one node: ``(x0, taus (1 x n), hs (1 x n), *args) -> X (ns x n)``, X[:, j]
     the state after step j (step j starts at phase taus[j] with size hs[j]; ``args`` broadcast to every step)."""
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise FlycasError(f"n = {n!r}: expected an integer >= 1")
