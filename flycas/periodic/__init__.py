@@ -45,6 +45,16 @@ Modules: :mod:`~flycas.periodic.equilibrium` (solve and the stability record),
 coefficient, the bialternate product), :mod:`~flycas.periodic.equilibrium_fold` (folds),
 :mod:`~flycas.periodic.hopf_cycles` (branch switching at a Hopf point), :mod:`~flycas.periodic.examples` (Lorenz,
 Brusselator, AUTO's finite-difference Brusselator).
+
+Stability as a design goal (multiplier gradients; the largest mean of an average with max|mu| <= rho)::
+
+    from flycas.periodic import multiplier_sensitivities, optimize_periodic
+    s = multiplier_sensitivities(sol, ["mu"])                 # s.dmu, s.dabs (d|mu|), s.dmax_abs, s.clusters
+    best = optimize_periodic(ode, params, ["mu"], {"mu": (0.0, 2.0)}, "mean_x2", radius=0.9)
+
+Modules: :mod:`~flycas.periodic.multiplier_sensitivity` (exact d mu / d p),
+:mod:`~flycas.periodic.stability_constraints` (max|mu| < rho as smooth inequalities),
+:mod:`~flycas.periodic.design_nlp` (design NLPs with a stability constraint).
 """
 
 from .bifurcation import Bifurcation
@@ -65,6 +75,9 @@ from .equilibrium_continuation import EquilibriumBranch, EquilibriumEvent, conti
 from .equilibrium_fold import FoldPoint, locate_fold
 from .hopf import HopfPoint, locate_hopf, locate_hopf_from_orbit
 from .hopf_cycles import cycle_from_hopf, cycles_from_hopf, hopf_cycle_guess
+from .multiplier_sensitivity import MultiplierSensitivity, multiplier_sensitivities
+from .stability_constraints import inside_circle, schur_conditions, stability_margins
+from .design_nlp import PeriodicDesign, optimize_periodic
 
 __all__ = [
     "PeriodicODE",
@@ -110,4 +123,11 @@ __all__ = [
     "cycles_from_hopf",
     "cycle_from_hopf",
     "hopf_cycle_guess",
+    "multiplier_sensitivities",
+    "MultiplierSensitivity",
+    "schur_conditions",
+    "stability_margins",
+    "inside_circle",
+    "optimize_periodic",
+    "PeriodicDesign",
 ]
