@@ -292,7 +292,7 @@ def test_controller_section_is_validated():
         parse_problem({"kind": "orbit", "controller": {"actuator": "stroke_men"}})
     with pytest.raises(FlycasError, match="controller_latency_beats"):
         parse_problem({"kind": "orbit", "controller": {"controller_latency_beats": -1.0}})
-    with pytest.raises(FlycasError, match="kind = 'orbit' or 'sweep'"):
+    with pytest.raises(FlycasError, match="acts through the stability constraint"):  # issue 30: needs a radius
         parse_problem({"kind": "optimize", "controller": {}})
     p = parse_problem({"kind": "orbit"}).with_overrides({"controller_gain_pitch_rate": 3.0, "hinge_height_mm": 2.0})
     assert p.controller.gain_pitch_rate == 3.0 and p.params.get("hinge_height_mm") == 2.0
