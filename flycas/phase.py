@@ -81,8 +81,8 @@ def simulation_rhs(options: ModelOptions, kind: str, backend: str) -> ca.Functio
     p, t0 = pa[: model.n_p], pa[model.n_p]
     T = 1.0 / p[_IFREQ]
     g = ca.Function("flycas_sim_3d", [x, tau, pa], ca.cse([T * model.rhs(x, t0 + T * tau, p)]))
-    if backend == "c":
+    if backend in ("c", "auto"):
         from .backend import compile_function
 
-        g = compile_function(g)
+        g = compile_function(g, wait=backend == "c")  # 'auto': from the cache, else the VM (flycas.backend)
     return g

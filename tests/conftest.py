@@ -1,10 +1,15 @@
 """Shared fixtures: models are memoised per structure, so fixtures are cheap after the first use."""
 
 import json
+import os
 import pathlib
 
 import numpy as np
 import pytest
+
+# The suite checks numbers with compiled code, as a sweep or a benchmark runs them: backend 'c' compiles first
+# (flycas.backend); the tests of the default 'auto' policy set their own environment.
+os.environ.setdefault("FLYCAS_BACKEND", "c")
 
 from flycas.model import FlyModel, ModelOptions
 from flycas.params import FlyParams

@@ -192,8 +192,6 @@ def test_bench_reports_the_required_keys():
 def test_compile_notice_fast_first_build_and_linking(tmp_path, monkeypatch, capsys):
     """A build announces itself on stderr; a fast-first build loads the -O0 library at once and the optimised one
     appears in the cache from a background process; a Function calling a compiled one links against its library."""
-    import time
-
     monkeypatch.setenv("FLYCAS_CACHE_DIR", str(tmp_path))
     monkeypatch.delenv("FLYCAS_QUIET", raising=False)
     f = _small_function(3.75)
@@ -203,11 +201,8 @@ def test_compile_notice_fast_first_build_and_linking(tmp_path, monkeypatch, caps
     x = np.array([0.3, 0.1, -1.0])
     assert np.allclose(np.asarray(g(x)), np.asarray(f(x)), rtol=1e-15)
     lib = codegen.library_path(codegen.generate_source([f]))  # the optimised library (default settings)
-    for _ in range(300):
-        if lib.exists() and not lib.with_suffix(".building").exists():
-            break
-        time.sleep(0.1)
-    assert lib.exists()
+    assert codegen.wait_for_background_builds(timeout=300)
+    assert codegen._entry_ok(lib)
     codegen.forget_loaded()
     before = codegen.build_stats()["compiles"]
     h = compile_function(f, fast_first=True)  # now served by the optimised library: no build, no notice

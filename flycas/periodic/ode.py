@@ -274,15 +274,20 @@ class PeriodicODE:
         """(x, tau, p, T) -> (dx/dtau, dq/dtau) = T (f, g) at t = T tau: the right-hand side every transcription uses.
 
         ``backend`` 'vm' gives an SX Function for CasADi's virtual machine (inlined, common subexpressions merged);
-        'c' the same compiled to C (:func:`flycas.backend.compile_function`, cached by content hash).
+        'c' the same compiled to C (:func:`flycas.backend.compile_function`, cached by content hash); 'auto' the
+        compiled one if its library is in the cache, else the SX Function while the library is compiled in the
+        background (:mod:`flycas.backend`: a one-off problem does not wait for the compiler).
         """
         if backend not in self._phase_rhs:
             if backend == "vm":
                 self._phase_rhs[backend] = self._build_phase_rhs()
-            elif backend == "c":
+            elif backend in ("c", "auto"):  # [backend policy hook 1 of 2: the right-hand side]
                 from ..backend import compile_function
 
-                self._phase_rhs[backend] = compile_function(self.phase_rhs("vm"))
+                f = compile_function(self.phase_rhs("vm"), wait=backend == "c")
+                if backend == "c" or f.class_name() == "External":
+                    self._phase_rhs[backend] = f
+                return f  # 'auto' on the VM is not remembered: a later request may find the finished library
             else:
                 from ..backend import resolve_backend
 

@@ -212,14 +212,16 @@ class PeriodicSystem:
 
     def compiled(self, fn: ca.Function) -> ca.Function:
         """``fn`` (an MX Function built on this system's discretisation) compiled to C and linked against the
-        right-hand side's library when the backend is 'c'; else ``fn`` itself."""
+        right-hand side's library when the backend is 'c' (waiting for the compiler) or 'auto' (from the cache, else
+        ``fn`` on the VM while the library is compiled in the background: :mod:`flycas.backend`); else ``fn``
+        itself."""
         f = self.disc.f
-        if self.disc.backend == "c" and f.class_name() == "External":
+        if self.disc.backend in ("c", "auto") and f.class_name() == "External":  # [backend policy hook 2 of 2]
             from ..backend import compile_function, library_of
 
             lib = library_of(f)
             if lib is not None:
-                return compile_function(fn, with_jacobian=False, link=(lib,))
+                return compile_function(fn, with_jacobian=False, link=(lib,), wait=self.disc.backend == "c")
         return fn
 
     def sensitivities_fn(self) -> ca.Function:

@@ -82,13 +82,16 @@ class VariationalODE(PeriodicODE):
 
     def phase_rhs(self, backend: str = "vm") -> ca.Function:
         """As :meth:`PeriodicODE.phase_rhs`; the compiled one is built at -O1 (module docstring)."""
-        if backend != "c":
+        if backend not in ("c", "auto"):
             return super().phase_rhs(backend)
-        if getattr(self, "_compiled_rhs", None) is None:
+        if getattr(self, "_compiled_rhs", None) is None:  # [backend policy: as hook 1 in PeriodicODE.phase_rhs]
             from ..backend import CompilerSettings, compile_function
 
-            self._compiled_rhs = compile_function(super().phase_rhs("vm"),
-                                                  settings=CompilerSettings(flags=COMPILE_FLAGS))
+            f = compile_function(super().phase_rhs("vm"), settings=CompilerSettings(flags=COMPILE_FLAGS),
+                                 wait=backend == "c")
+            if backend == "auto" and f.class_name() != "External":
+                return f  # on the VM for now, the library compiled in the background (not remembered)
+            self._compiled_rhs = f
         return self._compiled_rhs
 
 
