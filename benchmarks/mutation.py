@@ -41,6 +41,7 @@ class Mutant:
 
 T_ORBIT = "tests/test_orbit.py"
 T_PER = "tests/test_periodic.py"
+T_POLICY = "tests/test_backend_policy.py"
 
 MUTANTS = [
     # --- reported quantities of an orbit ------------------------------------------------------------------
@@ -70,8 +71,34 @@ MUTANTS = [
            "        if self.wing_chord > 10 * self.wing_span:", ("tests/test_params.py", "tests/test_reliability.py")),
     # --- the compile cache ----------------------------------------------------------------------------------
     Mutant("compiled library looked up by name", "flycas/backend.py",
-           'key = hashlib.sha256("\\0".join([source, exe,', 'key = hashlib.sha256("\\0".join([source[:200], exe,',
+           "parts = [source, exe,", "parts = [source[:200], exe,",
            ("tests/test_backend.py::test_same_name_different_bodies_get_their_own_libraries",)),
+    # --- when to compile, and the cache under concurrency (issue 27 items 3, 4) -------------------------------
+    Mutant("'auto' waits for the compiler", "flycas/backend.py", "if not wait and not _entry_ok(lib):",
+           "if False:", (f"{T_POLICY}::test_no_wait_gives_the_vm_now_and_the_library_later",)),
+    Mutant("'auto' right-hand side on the VM remembered", "flycas/periodic/ode.py",
+           'if backend == "c" or f.class_name() == "External":', "if True:",
+           (f"{T_POLICY}::test_auto_right_hand_side_is_picked_up_once_built",)),
+    Mutant("'auto' system Functions compiled first", "flycas/periodic/system.py",
+           'link=(lib,), wait=self.disc.backend == "c")', "link=(lib,), wait=True)",
+           (f"{T_POLICY}::test_solve_on_an_empty_cache_does_not_compile_and_says_so",)),
+    Mutant("workload break-even off by one", "flycas/backend.py",
+           'return "c" if solves >= break_even_solves else "vm"', 'return "c" if solves > break_even_solves else "vm"',
+           (f"{T_POLICY}::test_backend_names_and_the_workload_rule",)),
+    Mutant("build lock shared, not exclusive", "flycas/backend.py", "fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)",
+           "fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)",
+           (f"{T_POLICY}::test_four_processes_on_a_cold_cache_compile_each_library_once",)),
+    Mutant("library published before its checksum record", "flycas/backend.py",
+           '        os.replace(tmp_meta, lib.with_suffix(".json"))  # the record first ...\n'
+           "        os.replace(out, lib)  # ... then the library: a reader never sees a library without its record\n",
+           "        os.replace(out, lib)\n        os.replace(tmp_meta, lib.with_suffix(\".json\"))\n",
+           (f"{T_POLICY}::test_the_record_is_written_before_the_library",)),
+    Mutant("reader rebuilds without waiting for the lock", "flycas/backend.py",
+           "    held = lock.try_acquire()\n    if not held:\n", "    held = True\n    if not held:\n",
+           (f"{T_POLICY}::test_a_reader_waits_for_a_publication_in_progress_instead_of_rebuilding",)),
+    Mutant("native builds not keyed by the CPU", "flycas/backend.py",
+           "    if settings.march_native:\n        parts.append(native_target(exe))\n", "",
+           (f"{T_POLICY}::test_native_builds_are_keyed_by_the_cpu",)),
     # --- dynamics ---------------------------------------------------------------------------------------------
     Mutant("joint couple loses d x F_c", "flycas/dynamics.py",
            "tau_c = J_w @ beta_w + gyro - ld.torque + cross(ws.motion.d, F_c)",
@@ -187,6 +214,21 @@ MUTANTS = [
            '"multipliers": [[float(m.real), float(m.imag)] for m in mu],',
            '"multipliers": [[float(m.real), -float(m.imag)] for m in mu],',
            ("tests/test_sweep.py::test_sweep_matches_single_orbit_solves",)),
+    Mutant("checkpoint header's code not compared", "flycas/sweep.py",
+           '    if header.get("code") != code:\n        raise _code_changed(path, header.get("code"), code)\n', "",
+           ("tests/test_sweep_code.py::test_a_checkpoint_of_other_code_is_refused_naming_both_or_recomputed",)),
+    Mutant("checkpoint chains' code not compared", "flycas/sweep.py",
+           '        if d.get("code") != code:\n            raise _code_changed(path, d.get("code"), code)\n', "",
+           ("tests/test_sweep_code.py::test_a_chain_of_other_code_or_an_unrecorded_code_is_refused",)),
+    Mutant("code digest without the model", "flycas/sweep.py",
+           '_NOT_NUMERIC = frozenset({"cli.py",', '_NOT_NUMERIC = frozenset({"model.py", "cli.py",',
+           ("tests/test_sweep_code.py::test_code_identity_follows_the_sources_that_compute_the_numbers",)),
+    Mutant("a worker's code not checked", "flycas/sweep.py", 'if res.get("code") != code:  # a worker', "if False:  #",
+           ("tests/test_sweep_code.py::test_a_worker_running_other_code_is_refused",)),
+    Mutant("sweep backend by ten times the grid", "flycas/sweep.py",
+           "backend_for_workload(spec_.backend, int(np.prod(spec_.shape)),",
+           "backend_for_workload(spec_.backend, 10 * int(np.prod(spec_.shape)),",
+           ("tests/test_sweep_code.py::test_the_sweep_backend_is_decided_by_the_grid",)),
     Mutant("checkpoint checksum not verified", "flycas/sweep.py",
            "        if hashlib.sha256(body.encode()).hexdigest() != d[\"sha256\"]:\n            return None\n",
            "", ("tests/test_sweep.py::test_corrupt_checkpoint_detected",)),

@@ -19,7 +19,12 @@ with no overhead at all.  Keys of ``flycas bench --json``:
     solve, multipliers, error estimate, periodicity check.
 ``cold_main_job_s``
     The README's main job (``flycas optimize problems/optimal_hinge.toml``) as a fresh process with an empty
-    compile cache, compile included.
+    compile cache, with the default backend ('auto': nothing is waited for, :mod:`flycas.backend`).
+``cold_vdp_s``, ``cold_hopf_continuation_s``
+    The README's first periodic-orbit example (Van der Pol, one solve) and its continuation example (the Hopf
+    normal form through its fold), each as a fresh process (whole process: start-up, import, solve) with an empty
+    compile cache and the default backend; ``cold_vdp_compile_first_s`` the first with ``FLYCAS_BACKEND=c`` (what
+    the default was before 'auto'; only with ``compile_first=True``, it takes about a minute).
 ``compile_3d_s``
     Until the compiled 3-D right-hand side (with its Jacobian) is usable, in a fresh process with an empty cache
     (the -O0 first build; ``compile_3d_optimised_s`` the optimised build that replaces it in the background).
@@ -144,11 +149,70 @@ print(json.dumps({"graph_build": t1 - t0, "compile": t2 - t1}))
 """
 
 
-def _fresh_process(script: str, env_extra: dict) -> tuple[float, str]:
+_README_VDP = """import casadi as ca
+from flycas.periodic import PeriodicODE, solve_periodic, Collocation, Newton
+
+x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
+f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
+ode = PeriodicODE.autonomous(f, state_names=["x", "y"], param_names=["mu"])
+
+sol = solve_periodic(ode, params={"mu": 1.0}, guess=[2.0, 0.0], period=6.5,
+                     transcription=Collocation(40, 4), solver=Newton())
+print(sol.success, f"T = {sol.period:.8f}")                 # True T = 6.66328686
+print("multipliers:", sol.multipliers, "trivial one:", sol.trivial_index)   # 1 and 8.597e-4
+print("stable:", sol.stable, "orbit samples:", sol.sample(100).shape)       # (100, 2) at uniform phase
+"""
+"""The README's Van der Pol example, verbatim (``tests/test_backend_policy.py`` checks that it is)."""
+
+_README_HOPF = """import math
+import casadi as ca
+import numpy as np
+from flycas.periodic import PeriodicODE, solve_periodic, continuation, Collocation, Newton
+
+x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 2)                      # p = (mu, nu)
+r2 = x[0] ** 2 + x[1] ** 2
+g = p[0] + p[1] * r2 - r2 ** 2
+f = ca.Function("hopf", [x, p], [ca.vertcat(g * x[0] - 2 * math.pi * x[1], 2 * math.pi * x[0] + g * x[1])])
+ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu", "nu"])
+
+r0 = math.sqrt((1 + math.sqrt(3)) / 2)                           # the outer cycle at mu = 0.5
+theta = 2 * np.pi * np.arange(64) / 64
+sol = solve_periodic(ode, {"mu": 0.5, "nu": 1.0}, guess=np.c_[r0 * np.cos(theta), r0 * np.sin(theta)], period=1.1,
+                     transcription=Collocation(20, 4), solver=Newton())
+branch = continuation(ode, sol, parameter="mu", stop=-1.0, max_steps=200)
+for b in branch.bifurcations:
+    print(f"{b.kind} at mu = {b.value:.8f}")                     # fold at mu = -0.25000000
+print(len(branch.points), "points; the last has r^2 =", round(float(np.sum(branch.points[-1].x0 ** 2)), 6))
+"""
+"""The README's continuation example, verbatim."""
+
+
+def _fresh_process(script: str, env_extra: dict, default_backend: bool = False) -> tuple[float, str]:
     env = dict(os.environ, **env_extra)
+    if default_backend:
+        env.pop("FLYCAS_BACKEND", None)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True)
     return time.perf_counter() - t0, out.stdout.strip().splitlines()[-1]
+
+
+def _cold_run(script: str, env_extra: dict | None = None) -> float:
+    """Whole-process seconds of ``script`` in a fresh process with an empty compile cache and the default backend
+    (unless ``env_extra`` sets one); the background builds it leaves are waited for before the cache is removed."""
+    with tempfile.TemporaryDirectory() as cache:
+        seconds, _ = _fresh_process(script, {"FLYCAS_CACHE_DIR": cache, "FLYCAS_QUIET": "1", **(env_extra or {})},
+                                    default_backend=not env_extra or "FLYCAS_BACKEND" not in env_extra)
+        _wait_for_builds(cache)
+        return seconds
+
+
+def _wait_for_builds(cache: str, timeout: float = 600.0) -> None:
+    """Wait until no background build is left in the cache ``cache`` (each holds its source file until it ends)."""
+    import pathlib
+
+    deadline = time.monotonic() + timeout
+    while any(pathlib.Path(cache).glob(".flycas-src-*")) and time.monotonic() < deadline:
+        time.sleep(0.2)
 
 
 def _rhs_costs(f_c, f_vm, ode, pv, repeat):
@@ -171,11 +235,13 @@ def _rhs_costs(f_c, f_vm, ode, pv, repeat):
 
 
 def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=print, fresh: bool = True,
-                   quick: bool = False) -> dict:
+                   quick: bool = False, compile_first: bool = False) -> dict:
     """Run all benchmarks; return a dict of timings, floors and ratios (the keys of ``flycas bench --json``).
 
     ``fresh`` runs the measurements that need fresh processes with empty compile caches (cold main job, the
-    phases of a cold orbit solve, the 3-D compile; about a minute).  ``quick``: one repetition, no fresh
+    phases of a cold orbit solve, the 3-D compile, the README's periodic-orbit examples; about a minute;
+    ``compile_first`` adds the Van der Pol example with ``FLYCAS_BACKEND=c``, another minute).  ``quick``: one
+    repetition, no fresh
     processes, the NumPy-model estimate skipped, and a 3 x 6 sweep instead of fig 2d's 21 x 41 -- a check that
     everything runs (seconds), not a measurement.
     """
@@ -231,14 +297,17 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
     tr = MultipleShooting()
     N, M = tr.intervals, tr.steps
     n_rk = 4 * N * M  # RHS evaluations of one residual
-    base = solve_orbit(PeriodicProblem(), tr, Newton(), direction="hinge_height_mm")
+    # compiled code as a sweep runs it, whatever the cache holds (the default 'auto' would take the VM for what is
+    # not compiled yet: flycas.backend)
+    bk = "c" if out["c_available"] else "vm"
+    base = solve_orbit(PeriodicProblem(), tr, Newton(), direction="hinge_height_mm", backend=bk)
     near = PeriodicProblem(params=params.with_values(hinge_height_mm=1.05))
     for check, key in ((False, "warm_orbit_s"), (True, "warm_orbit_checked_s")):
         ts = []
-        solve_orbit(near, tr, Newton(), guess=base, check=check)  # warm-up
+        solve_orbit(near, tr, Newton(), guess=base, check=check, backend=bk)  # warm-up
         for _ in range(max(4 * repeat + 1, 5)):  # ~10 ms each: many repeats for a steady median
             t0 = time.perf_counter()
-            ow = solve_orbit(near, tr, Newton(), guess=base, check=check)
+            ow = solve_orbit(near, tr, Newton(), guess=base, check=check, backend=bk)
             ts.append(time.perf_counter() - t0)
         out[key] = statistics.median(ts)
     sol = ow.solution
@@ -263,18 +332,18 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
         f"Jacobians = {floor_warm * 1e3:.1f} ms; evaluations {ev}; its error estimate "
         f"{out['error_estimate_s'] * 1e3:.1f} ms more ({est['multipliers']:.1e} on the multipliers)")
     hover_trim = PeriodicProblem(free=("stroke_amplitude_deg",), conditions=(_hover(),))
-    solve_orbit(hover_trim)
+    solve_orbit(hover_trim, backend=bk)
     cold = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        solve_orbit(hover_trim, solver=Ipopt())
+        solve_orbit(hover_trim, solver=Ipopt(), backend=bk)
         cold.append(time.perf_counter() - t0)
     out["cold_trim_s"] = statistics.median(cold)
     # orbit from rest: flycas (Newton from a forward sweep) vs SciPy shooting on the same compiled RHS
     fl = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        oc = solve_orbit(PeriodicProblem(), tr, Newton())
+        oc = solve_orbit(PeriodicProblem(), tr, Newton(), backend=bk)
         fl.append(time.perf_counter() - t0)
     flycas_cold = statistics.median(fl)
     sp_times = []
@@ -319,9 +388,16 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
             env = {"FLYCAS_CACHE_DIR": cache, "FLYCAS_QUIET": "1"}
             problem = os.path.join(os.path.dirname(__file__), "problem_files", "optimal_hinge.toml")
             t0 = time.perf_counter()
+            env_main = dict(os.environ, **env)
+            env_main.pop("FLYCAS_BACKEND", None)  # the default, as a user runs it
             subprocess.run([sys.executable, "-m", "flycas", "optimize", problem], capture_output=True, check=True,
-                           env=dict(os.environ, **env))
+                           env=env_main)
             out["cold_main_job_s"] = time.perf_counter() - t0
+            _wait_for_builds(cache)
+        out["cold_vdp_s"] = _cold_run(_README_VDP)
+        out["cold_hopf_continuation_s"] = _cold_run(_README_HOPF)
+        if compile_first:
+            out["cold_vdp_compile_first_s"] = _cold_run(_README_VDP, {"FLYCAS_BACKEND": "c"})
         with tempfile.TemporaryDirectory() as cache:
             env = {"FLYCAS_CACHE_DIR": cache, "FLYCAS_QUIET": "1", "FLYCAS_FAST_FIRST": "1"}
             _, line = _fresh_process(_COMPILE3D_SCRIPT, env)
@@ -335,7 +411,10 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
         floors["compile_3d_s"] = {"seconds": out["compile_3d_s"], "note": "the -O0 build itself"}
         log(f"fresh process, empty cache: one orbit {json.dumps({k: round(v, 3) for k, v in ph.items() if k != 'success'})}"
             f"; main job {out['cold_main_job_s']:.1f} s; 3-D RHS usable after {out['compile_3d_s']:.1f} s "
-            f"(-O0; optimised build {out['compile_3d_optimised_s']:.1f} s in the background)")
+            f"(-O0; optimised build {out['compile_3d_optimised_s']:.1f} s in the background); README examples, "
+            f"whole process: Van der Pol {out['cold_vdp_s']:.1f} s"
+            + (f" ({out['cold_vdp_compile_first_s']:.1f} s compiling first)" if compile_first else "")
+            + f", Hopf continuation {out['cold_hopf_continuation_s']:.1f} s")
     # --- 4. the fig2d sweep ---------------------------------------------------------------------------------
     if sweep:
         from .problems import load_problem
@@ -373,6 +452,8 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
     }
     if "cold_main_job_s" in out:
         out["targets"]["cold_main_job_le_10s"] = out["cold_main_job_s"] <= 10.0
+        out["targets"]["cold_vdp_le_2s"] = out["cold_vdp_s"] <= 2.0
+        out["targets"]["cold_hopf_continuation_le_5s"] = out["cold_hopf_continuation_s"] <= 5.0
         out["targets"]["compile_3d_le_15s"] = out["compile_3d_s"] <= 15.0
     if "sweep_fig2d_s" in out and not quick:
         out["targets"]["sweep_fig2d_le_10s"] = out["sweep_fig2d_s"] <= 10.0

@@ -434,7 +434,8 @@ def _cmd_sweep(args) -> int:
         executor = client
     try:
         res = run_sweep(prob.sweep_spec(), out=args.out, executor=executor, workers=args.workers,
-                        resume=args.resume, progress=False if args.quiet else None, log=_stderr)
+                        resume=args.resume, progress=False if args.quiet else None, log=_stderr,
+                        on_code_change=args.if_code_changed)
     finally:
         if client is not None:
             client.close()
@@ -565,7 +566,7 @@ def _cmd_bench(args) -> int:
 
     log = _stderr if args.json else print
     res = run_benchmarks(repeat=args.repeat, sweep=not args.no_sweep, workers=args.workers, log=log,
-                         fresh=not args.no_fresh, quick=args.quick)
+                         fresh=not args.no_fresh, quick=args.quick, compile_first=args.compile_first)
     if args.json:
         _print_json(res)
     else:
@@ -677,9 +678,11 @@ def _model_args(backend: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--n-span", type=int, default=None, metavar="N",
                    help=f"span quadrature points per wing (default: the problem's, else {DEFAULT_N_SPAN})")
     if backend:
-        p.add_argument("--backend", choices=("c", "vm"), default=None,
-                       help="compiled C dynamics or the CasADi virtual machine (default: c when a C compiler "
-                            "exists)")
+        p.add_argument("--backend", choices=("c", "vm", "auto"), default=None,
+                       help="c: compiled C dynamics, compiling first if need be; vm: the CasADi virtual machine; "
+                            "auto (the default when a C compiler exists): compiled code from the cache, the VM for "
+                            "what is not compiled yet while it compiles in the background for later runs (sweeps of "
+                            "100 points or more compile first)")
     return p
 
 
@@ -741,6 +744,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster (tcp://host:port); start its workers with --nthreads 1")
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep from its checkpoint")
+    p.add_argument("--if-code-changed", choices=("refuse", "recompute"), default="refuse",
+                   help="with --resume, for a checkpoint written by another flycas version, edited model or engine "
+                        "sources or another backend: refuse it (default; the message names both) or discard its "
+                        "chains and compute the sweep again")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
@@ -794,6 +801,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the fresh-process, empty-cache timings (cold main job, 3-D compile; about a minute)")
     p.add_argument("--repeat", type=int, default=5, help="repetitions per timing (median)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for the sweep")
+    p.add_argument("--compile-first", action="store_true",
+                   help="also time the README's Van der Pol example on an empty cache with backend 'c', compiling "
+                        "first (the default before 'auto'; about a minute more)")
     p.set_defaults(func=_cmd_bench)
 
     p = _sub(sub, "params", "list every parameter with its value, unit and allowed range", "",

@@ -28,7 +28,7 @@ Layout (every section optional except where a ``kind`` needs it)::
     name = "ipopt"                      # or "newton"
     tol = 1e-12
     max_iter = 200
-    backend = "c"                       # or "vm"; default: "c" when a C compiler is available
+    backend = "c"                       # or "vm", "auto"; default: "auto" when a C compiler is available
 
     [optimize]                          # kind = "optimize" only
     objective = "max_vz"                # or "min_A_b"
@@ -291,7 +291,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "tol": Key(NUMBER, "convergence tolerance", _float_range(0.0, 1e-2, open_lo=True)),
         "max_iter": Key(int, "iteration limit", _int_range(1, 100000)),
         "print_level": Key(int, "IPOPT print level", _int_range(0, 12)),
-        "backend": Key(str, "'c' (compiled dynamics) or 'vm' (CasADi virtual machine)", _one_of("c", "vm")),
+        "backend": Key(str, "'c' (compiled dynamics, compiling first), 'vm' (CasADi virtual machine) or 'auto' "
+                       "(compiled code from the cache, the VM for the rest: flycas.backend)", _one_of("c", "vm", "auto")),
     },
     "optimize": {
         "objective": Key(str, "'max_vz', 'min_A_b' or 'max_vz_fixed_power'",

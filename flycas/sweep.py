@@ -24,6 +24,19 @@ one sweep.  The linearisation of the beat map is cached, so a chain over gains c
 Nothing is lost: every finished chain is appended (with a checksum) to ``<out>.checkpoint.jsonl``; ``resume=True``
 recomputes only the missing chains; the final netCDF file is written atomically (temporary file + rename) and the
 checkpoint removed; a lock file ``<out>.lock`` refuses a second sweep writing to the same output.
+
+A checkpoint knows the code that computed it (:func:`code_identity`: the flycas version, the SHA-256 of the
+package's sources that compute the numbers, and the backend), in its header and in every chain.  Resuming with
+other code -- an upgrade of flycas, an edited model, another backend -- would put chains of two codes into one
+file under the new label, so it is refused with a message naming both (``on_code_change="refuse"``, the default)
+or, as the user chooses, the old chains are discarded and the sweep computed again (``on_code_change="recompute"``;
+CLI ``--if-code-changed recompute``).  A chain returned by a worker running other code (a Dask cluster with another
+flycas) is refused the same way.
+
+Backend: a sweep's numbers must not depend on what the compile cache holds, so the default backend is decided by
+the grid alone (:func:`flycas.backend.backend_for_workload`): compiled C, compiling first, from
+:data:`COMPILE_FIRST_POINTS` points up (where that is faster overall even on an empty cache), the CasADi virtual
+machine below.
 """
 
 from __future__ import annotations
@@ -31,6 +44,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 from concurrent.futures.process import BrokenProcessPool
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -45,6 +59,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .version import __version__
+from .backend import backend_for_workload
 from .errors import FlycasError, PlausibilityWarning
 from .model import ModelOptions
 from .orbit import PeriodicProblem, solve_orbit
@@ -54,7 +69,17 @@ from .control.closed_loop import controlled_orbit
 from .control.controller import CONTROLLER_PARAMETERS, Controller, controller_spec, is_controller_parameter
 
 __all__ = ["SweepSpec", "SweepResult", "run_sweep", "load", "chains_of", "run_chain", "POINT_FIELDS",
-           "CheckpointError"]
+           "CheckpointError", "CodeChangedError", "COMPILE_FIRST_POINTS", "ON_CODE_CHANGE", "code_identity", "sweep_backend"]
+
+COMPILE_FIRST_POINTS = 100
+"""Sweeps of at least this many grid points compile the model first (backend 'c'); smaller ones run on the CasADi
+virtual machine (unless a backend is given).  Measured on an empty cache, one process, a one-axis sweep of the
+model fly (``flycas bench`` machine, loaded; CPU seconds, whole process): 12 solves 10.9 s compiled-first against
+4.9 s on the VM, 46 solves 13.8 s against 8.4 s, 126 solves 14.5 s against 15.5 s -- compiling (9.6 s there)
+pays from about 110 solves, 9 ms a solve compiled against 94 ms on the VM."""
+
+ON_CODE_CHANGE = ("refuse", "recompute")
+"""What a resume does with a checkpoint written by other code (module docstring)."""
 
 POINT_FIELDS = ("success", "mean_vx", "mean_vz", "max_abs_multiplier", "A_b_deg", "delta_phi_deg", "iterations",
                 "wall_time_s")
@@ -77,7 +102,49 @@ LONG_NAMES = {
 
 
 class CheckpointError(FlycasError):
-    """A checkpoint that cannot be used (corrupt, or from a different sweep)."""
+    """A checkpoint that cannot be used (corrupt, from a different sweep, or written by other code)."""
+
+
+_NOT_NUMERIC = frozenset({"cli.py", "__main__.py", "bench.py", "plots.py", "figures.py", "diagrams.py"})
+"""Modules of the package that cannot change a sweep's numbers (front ends, plotting, benchmarks): left out of
+:func:`code_identity`'s digest, so that editing them does not invalidate checkpoints."""
+
+
+def sources_digest(root: pathlib.Path) -> str:
+    """SHA-256 of the Python sources of the package at ``root`` (relative paths and bytes, in path order), the
+    modules of ``_NOT_NUMERIC`` left out."""
+    h = hashlib.sha256()
+    for path in sorted(pathlib.Path(root).rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel in _NOT_NUMERIC or "__pycache__" in rel:
+            continue
+        h.update(rel.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _source_digest() -> str:
+    return sources_digest(pathlib.Path(__file__).resolve().parent)
+
+
+def code_identity(backend: str) -> dict:
+    """The code a sweep's chains are computed with: ``flycas_version``, ``code_sha256`` -- the SHA-256 of every
+    source file of the installed flycas package (model, engine, control, orbit layer; not the front ends in
+    ``_NOT_NUMERIC``), so an edited model changes it even without a new version -- and the ``backend`` ('c' or
+    'vm': they agree to round-off, not bit for bit)."""
+    return {"flycas_version": __version__, "code_sha256": _source_digest(), "backend": backend}
+
+
+def _describe_code(code: dict | None) -> str:
+    if not code:
+        return "an unknown flycas version (a checkpoint from before flycas recorded its code)"
+    return (f"flycas {code.get('flycas_version')} (sources {str(code.get('code_sha256'))[:12]}, backend "
+            f"{code.get('backend')})")
+
+
+def sweep_backend(spec_: "SweepSpec") -> str:
+    """The backend the chains of ``spec_`` run with: its own, else by the grid's size (module docstring)."""
+    return backend_for_workload(spec_.backend, int(np.prod(spec_.shape)), COMPILE_FIRST_POINTS)
 
 
 @dataclass(frozen=True)
@@ -229,8 +296,10 @@ def _record(orbit, wall: float) -> dict:
 
 
 class _Solver:
-    def __init__(self, spec_: SweepSpec, chain: Chain, stop: threading.Event | None = None):
+    def __init__(self, spec_: SweepSpec, chain: Chain, stop: threading.Event | None = None,
+                 backend: str | None = None):
         self.spec, self.chain, self.stop = spec_, chain, stop
+        self.backend = sweep_backend(spec_) if backend is None else backend
         self.stats = {"solves": 0, "kinsol": 0, "newton": 0, "ipopt": 0, "FJ": 0, "jacobian_previous": 0,
                       "jacobian_own": 0}
 
@@ -254,7 +323,7 @@ class _Solver:
         axis = self.spec.axes[-1][0]  # the continued parameter: the tangent predictor's direction (a controller
         #                               parameter leaves the orbit as it is: no direction)
         kw = dict(transcription=self.spec.transcription, floquet_method=self.spec.floquet_method,
-                  backend=self.spec.backend, direction=None if is_controller_parameter(axis) else axis)
+                  backend=self.backend, direction=None if is_controller_parameter(axis) else axis)
         if cold:  # Newton from a forward sweep of one period; IPOPT (globalised) if that fails
             o = self._count(solve_orbit(prob, solver=Newton(), guess=None, **kw))
             if not o.success:
@@ -313,25 +382,27 @@ _ENGINE_LOCK = threading.Lock()
 """CasADi and IPOPT are not thread-safe: chains run one at a time in a process, whatever executor calls them."""
 
 
-def run_chain(spec_dict: dict, chain: Chain) -> dict:
-    """Compute one chain (module docstring).  Top-level and picklable, for any executor.
+def run_chain(spec_dict: dict, chain: Chain, backend: str | None = None) -> dict:
+    """Compute one chain (module docstring) with ``backend`` (default: :func:`sweep_backend`).  Top-level and
+    picklable, for any executor.
 
     Returns {"chain": id, "points": [[inner index, record], ...], "crossings": [...], "stats": {"solves", "kinsol",
-    "newton", "ipopt", "FJ", "jacobian_previous", "jacobian_own"}, "plausibility": [message, ...]} (the numbers of
-    orbit solves, by solver, of system Jacobians at solutions, and of warm KINSOL solves that iterated with the
-    previous solution's Jacobian or had to repeat with their own; boundary location included; the distinct
-    plausibility warnings of its orbits).
+    "newton", "ipopt", "FJ", "jacobian_previous", "jacobian_own"}, "plausibility": [message, ...], "code":
+    :func:`code_identity`} (the numbers of orbit solves, by solver, of system Jacobians at solutions, and of warm
+    KINSOL solves that iterated with the previous solution's Jacobian or had to repeat with their own; boundary
+    location included; the distinct plausibility warnings of its orbits; the code that computed it).
     """
     with _ENGINE_LOCK:
-        return _run_chain(spec_dict, chain)
+        return _run_chain(spec_dict, chain, None, backend)
 
 
-def _run_chain(spec_dict: dict, chain: Chain, stop: threading.Event | None = None) -> dict:
+def _run_chain(spec_dict: dict, chain: Chain, stop: threading.Event | None = None,
+               backend: str | None = None) -> dict:
     # plausibility warnings repeat for every orbit of a chain: collect them (once each) for the caller to report
     # in one line, instead of a warning with a source line per orbit from every worker process
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PlausibilityWarning)
-        res = _chain_points(spec_dict, chain, stop)
+        res = _chain_points(spec_dict, chain, stop, backend)
     notes = []
     for w in caught:
         if issubclass(w.category, PlausibilityWarning):
@@ -343,10 +414,10 @@ def _run_chain(spec_dict: dict, chain: Chain, stop: threading.Event | None = Non
     return res
 
 
-def _chain_points(spec_dict: dict, chain: Chain, stop: threading.Event | None) -> dict:
+def _chain_points(spec_dict: dict, chain: Chain, stop: threading.Event | None, backend: str | None) -> dict:
     spec_ = SweepSpec.from_dict(spec_dict)
     vals = spec_.axes[-1][1]
-    sol = _Solver(spec_, chain, stop)
+    sol = _Solver(spec_, chain, stop, backend)
     points: dict[int, dict] = {}
     t0 = time.perf_counter()
     o0 = sol.solve(vals[chain.start], None, cold=True)
@@ -375,7 +446,7 @@ def _chain_points(spec_dict: dict, chain: Chain, stop: threading.Event | None) -
             i += direction
     crossings.sort(key=lambda c: c["value"])
     return {"chain": chain.id, "points": [[i, points[i]] for i in sorted(points)], "crossings": crossings,
-            "stats": dict(sol.stats)}
+            "stats": dict(sol.stats), "code": code_identity(sol.backend)}
 
 
 # --- checkpoints -----------------------------------------------------------------------------------------------
@@ -395,18 +466,44 @@ def _parse_line(text: str) -> dict | None:
         return None
 
 
-def read_checkpoint(path: pathlib.Path, spec_: SweepSpec) -> dict[int, dict]:
+class CodeChangedError(CheckpointError):
+    """A checkpoint written by other code than this process runs (another flycas version, edited sources, another
+    backend); ``then`` and ``now`` are the two :func:`code_identity` records (``then`` None: not recorded)."""
+
+    def __init__(self, message: str, then: dict | None = None, now: dict | None = None):
+        super().__init__(message)
+        self.then, self.now = then, now
+
+
+def _header(spec_: SweepSpec, code: dict) -> dict:
+    return {"flycas_sweep_checkpoint": 2, "spec_sha256": spec_.digest(), "spec": spec_.to_dict(), "code": code}
+
+
+def _code_changed(path, then: dict | None, now: dict) -> CodeChangedError:
+    return CodeChangedError(
+        f"{path}: the checkpoint was written by {_describe_code(then)}, but this is {_describe_code(now)}: resuming "
+        "would mix chains computed by two codes. Compute the sweep again with this code (CLI: --resume "
+        "--if-code-changed recompute; Python: run_sweep(..., resume=True, on_code_change='recompute')), or resume "
+        "with the code that wrote it", then, now)
+
+
+def read_checkpoint(path: pathlib.Path, spec_: SweepSpec, code: dict | None = None) -> dict[int, dict]:
     """Finished chains in a checkpoint.  A torn last line (a killed writer) is dropped with a warning; any other
-    damage, or a checkpoint of a different sweep, raises :class:`CheckpointError`."""
+    damage, or a checkpoint of a different sweep, raises :class:`CheckpointError`; one written by other code than
+    ``code`` (default: :func:`code_identity` with the sweep's backend) -- in its header or in any chain -- raises
+    :class:`CodeChangedError`, whose message names both."""
+    code = code_identity(sweep_backend(spec_)) if code is None else code
     raw = path.read_text().splitlines(keepends=True)
     if not raw:
         return {}
     header = _parse_line(raw[0])
-    if header is None or header.get("flycas_sweep_checkpoint") != 1:
+    if header is None or header.get("flycas_sweep_checkpoint") not in (1, 2):
         raise CheckpointError(f"{path}: not a flycas sweep checkpoint, or its header is corrupt")
     if header.get("spec_sha256") != spec_.digest():
         raise CheckpointError(f"{path}: the checkpoint belongs to a different sweep (grid or settings changed); "
                               "delete it or restore the original problem")
+    if header.get("code") != code:
+        raise _code_changed(path, header.get("code"), code)
     out: dict[int, dict] = {}
     for k, text in enumerate(raw[1:], start=2):
         d = _parse_line(text)
@@ -419,6 +516,8 @@ def read_checkpoint(path: pathlib.Path, spec_: SweepSpec) -> dict[int, dict]:
                                   "trusted -- delete it to start over")
         if d["chain"] in out:
             raise CheckpointError(f"{path}: chain {d['chain']} appears twice")
+        if d.get("code") != code:
+            raise _code_changed(path, d.get("code"), code)
         out[d["chain"]] = d
     return out
 
@@ -612,7 +711,8 @@ def _as_executor(executor):
 
 
 def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, workers: int = 1,
-              resume: bool = False, progress: bool | None = None, log=None) -> SweepResult:
+              resume: bool = False, progress: bool | None = None, log=None,
+              on_code_change: str = "refuse") -> SweepResult:
     """Run a sweep (module docstring).
 
     Parameters
@@ -625,6 +725,9 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
         (``dask worker ADDRESS --nthreads 1 --nworkers N``); a threaded worker is safe but no faster, and a
         message says so.
     resume : continue from ``<out>.checkpoint.jsonl``; without it an existing checkpoint is an error
+    on_code_change : what a resume does with a checkpoint written by other code (another flycas version, edited
+        sources, another backend: :func:`code_identity`): 'refuse' (:class:`CodeChangedError`, naming both codes) or
+        'recompute' (discard its chains and compute the sweep again, with a message)
     progress : show a tqdm progress bar (default: when stderr is a terminal)
     log : callable for messages (default: warnings.warn); the CLI passes a printer to stderr
 
@@ -634,8 +737,12 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
     script, call :func:`run_sweep` under ``if __name__ == "__main__":``.
     """
     say = log if log is not None else (lambda message: warnings.warn(message, stacklevel=3))
+    if on_code_change not in ON_CODE_CHANGE:
+        raise FlycasError(f"on_code_change = {on_code_change!r}: expected one of {ON_CODE_CHANGE}")
     chains = chains_of(spec_)
     spec_dict = spec_.to_dict()
+    backend = sweep_backend(spec_)
+    code = code_identity(backend)
     done: dict[int, dict] = {}
     ckpt = lock = None
     threads = _dask_threads(executor) if executor is not None else 0
@@ -661,10 +768,17 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
             if not resume:
                 raise FlycasError(f"{ckpt} exists from an interrupted sweep: resume it (CLI: --resume; Python: "
                                   "run_sweep(..., resume=True)) or delete it to start over")
-            done = read_checkpoint(ckpt, spec_)
-            say(f"flycas: resuming from {ckpt}: {len(done)} of {len(chains)} chains already done")
+            try:
+                done = read_checkpoint(ckpt, spec_, code)
+                say(f"flycas: resuming from {ckpt}: {len(done)} of {len(chains)} chains already done")
+            except CodeChangedError as err:
+                if on_code_change != "recompute":
+                    raise
+                done = {}
+                say(f"flycas: {ckpt} was written by {_describe_code(err.then)}, this is {_describe_code(err.now)}: "
+                    "its chains are discarded and the sweep is computed again (on_code_change='recompute')")
             # rewrite the checkpoint without a torn tail so that appends stay well-formed
-            text = _line({"flycas_sweep_checkpoint": 1, "spec_sha256": spec_.digest(), "spec": spec_dict})
+            text = _line(_header(spec_, code))
             text += "".join(_line(done[c]) for c in sorted(done))
             from .io import write_bytes_atomic
 
@@ -673,7 +787,7 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
             if resume:
                 say(f"flycas: nothing to resume ({ckpt} does not exist): computing the sweep from the start")
             with open(ckpt, "w") as fh:
-                fh.write(_line({"flycas_sweep_checkpoint": 1, "spec_sha256": spec_.digest(), "spec": spec_dict}))
+                fh.write(_line(_header(spec_, code)))
                 fh.flush()
                 os.fsync(fh.fileno())
         todo = [c for c in chains if c.id not in done]
@@ -692,6 +806,10 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
 
         def finished(res: dict) -> None:
             nonlocal failures
+            if res.get("code") != code:  # a worker with another flycas (a Dask cluster installed apart)
+                raise FlycasError(f"chain {res['chain']} was computed by {_describe_code(res.get('code'))} on a "
+                                  f"worker, but this sweep runs {_describe_code(code)}: every worker must run the "
+                                  "same flycas")
             done[res["chain"]] = res
             for msg in res.get("plausibility", ()):
                 if msg not in noted:
@@ -722,9 +840,9 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
             if executor is None:
                 for c in todo:
                     with _ENGINE_LOCK:
-                        finished(_run_chain(spec_dict, c, stop))
+                        finished(_run_chain(spec_dict, c, stop, backend))
             else:
-                futs = [executor.submit(run_chain, spec_dict, c) for c in todo]
+                futs = [executor.submit(run_chain, spec_dict, c, backend) for c in todo]
                 for fut in cf.as_completed(futs):
                     finished(fut.result())
         except BrokenProcessPool:

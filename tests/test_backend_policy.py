@@ -310,3 +310,14 @@ def test_native_target_describes_this_cpu():
     assert text.split(":")[0] in ("gcc-target", "clang-target", "cpu") and len(text) > 20
     if text.startswith("gcc-target"):
         assert "-march=" in text and "[enabled]" in text
+
+
+def test_bench_cold_scripts_are_the_readme_examples():
+    """``flycas bench`` times the README's periodic-orbit examples on an empty cache: they are the README's blocks."""
+    import pathlib
+
+    from flycas import bench
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "```python\n" + bench._README_VDP + "```" in readme
+    assert "```python\n" + bench._README_HOPF + "```" in readme

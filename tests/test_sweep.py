@@ -212,9 +212,9 @@ def test_corrupt_checkpoint_detected(tmp_path):
     out = tmp_path / "c.nc"
     run_sweep(spec, out=out, progress=False)
     # make a checkpoint by hand from a completed run: header + two chains, then damage the middle line
-    from flycas.sweep import _line, chains_of, run_chain
+    from flycas.sweep import _header, _line, chains_of, code_identity, run_chain, sweep_backend
 
-    lines = [_line({"flycas_sweep_checkpoint": 1, "spec_sha256": spec.digest(), "spec": spec.to_dict()})]
+    lines = [_line(_header(spec, code_identity(sweep_backend(spec))))]
     for c in chains_of(spec):
         lines.append(_line(run_chain(spec.to_dict(), c)))
     ck = tmp_path / "c2.nc.checkpoint.jsonl"
