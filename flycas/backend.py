@@ -501,6 +501,16 @@ def _background_build(argv: Sequence[str]) -> None:
         pathlib.Path(src).unlink(missing_ok=True)
 
 
+_BACKGROUND_MAIN = (
+    "import importlib.util, sys\n"
+    "spec = importlib.util.spec_from_file_location('flycas_background_build', sys.argv[1])\n"
+    "mod = sys.modules[spec.name] = importlib.util.module_from_spec(spec)\n"
+    "spec.loader.exec_module(mod)\n"
+    "mod._background_build(sys.argv[2:])\n")
+"""The detached build process: this module loaded by its path, without the flycas package (whose import costs about
+a second of CPU that the run which started the build would share its cores with)."""
+
+
 def _start_background(source: str, lib: pathlib.Path, settings: CompilerSettings, link: Sequence) -> bool:
     """Start the build of ``lib`` in a detached process at lower priority (unless a build of it is running: its
     lock is held); True if started."""
@@ -512,9 +522,8 @@ def _start_background(source: str, lib: pathlib.Path, settings: CompilerSettings
         fd, src = tempfile.mkstemp(suffix=".c", prefix=".flycas-src-", dir=lib.parent)
         with os.fdopen(fd, "w") as fh:
             fh.write(source)
-        cmd = [sys.executable, "-c", "import sys; from flycas.backend import _background_build; "
-               "_background_build(sys.argv[1:])", src, str(lib), settings.opt, settings.executable() or
-               settings.compiler, *[str(p) for p in link]]
+        cmd = [sys.executable, "-c", _BACKGROUND_MAIN, __file__, src, str(lib), settings.opt,
+               settings.executable() or settings.compiler, *[str(p) for p in link]]
         _background.append(subprocess.Popen(cmd, start_new_session=True, stdin=subprocess.DEVNULL,
                                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, close_fds=True))
         return True
