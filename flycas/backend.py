@@ -386,7 +386,8 @@ class _BuildLock:
             os.close(fd)
             return False
         os.ftruncate(fd, 0)
-        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()} since {time.time():.0f}\n".encode())
+        since = time.strftime("%Y-%m-%d %H:%M:%S")
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()} since {since}\n".encode())
         self._fd = fd
         return True
 
@@ -600,10 +601,11 @@ def _load(f: ca.Function, lib: pathlib.Path, source: str, settings: CompilerSett
 
 
 def _defer(f: ca.Function, lib: pathlib.Path, source: str, settings: CompilerSettings, link: Sequence) -> None:
-    """Leave the build of ``lib`` to a background process (started unless one is running), announced once."""
-    started = _start_background(source, lib, settings, link)
+    """Leave the build of ``lib`` to a background process (started unless one is running), announced once: a
+    second request in this process neither starts another build nor repeats the notice."""
     if str(lib) in _deferred:
         return
+    started = _start_background(source, lib, settings, link)
     _deferred.add(str(lib))
     _stats["deferred"] += 1
     est = _estimated_seconds(len(source.encode()), settings.opt)

@@ -406,8 +406,9 @@ def run_benchmarks(repeat: int = 5, sweep: bool = True, workers: int = 2, log=pr
             out["graph_build_3d_s"] = d["graph_build"]
         out["compile_3d_optimised_s"] = _optimised_3d_compile()
         ph = out["orbit_phases_cold_s"]
-        floors["cold_main_job_s"] = {"seconds": ph["import"] + ph["graph_build"] + ph["compile_rhs"],
-                                     "note": "import + graph build + compile of the RHS library in a fresh process"}
+        floors["cold_main_job_s"] = {"seconds": ph["import"] + ph["graph_build"],
+                                     "note": "import + graph build in a fresh process (the default backend 'auto' "
+                                             "compiles nothing in the foreground)"}
         floors["compile_3d_s"] = {"seconds": out["compile_3d_s"], "note": "the -O0 build itself"}
         log(f"fresh process, empty cache: one orbit {json.dumps({k: round(v, 3) for k, v in ph.items() if k != 'success'})}"
             f"; main job {out['cold_main_job_s']:.1f} s; 3-D RHS usable after {out['compile_3d_s']:.1f} s "

@@ -292,7 +292,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "max_iter": Key(int, "iteration limit", _int_range(1, 100000)),
         "print_level": Key(int, "IPOPT print level", _int_range(0, 12)),
         "backend": Key(str, "'c' (compiled dynamics, compiling first), 'vm' (CasADi virtual machine) or 'auto' "
-                       "(compiled code from the cache, the VM for the rest: flycas.backend)", _one_of("c", "vm", "auto")),
+                       "(compiled code from the cache, the VM for the rest: flycas.backend)",
+                       _one_of("c", "vm", "auto")),
     },
     "optimize": {
         "objective": Key(str, "'max_vz', 'min_A_b' or 'max_vz_fixed_power'",

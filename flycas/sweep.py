@@ -69,7 +69,8 @@ from .control.closed_loop import controlled_orbit
 from .control.controller import CONTROLLER_PARAMETERS, Controller, controller_spec, is_controller_parameter
 
 __all__ = ["SweepSpec", "SweepResult", "run_sweep", "load", "chains_of", "run_chain", "POINT_FIELDS",
-           "CheckpointError", "CodeChangedError", "COMPILE_FIRST_POINTS", "ON_CODE_CHANGE", "code_identity", "sweep_backend"]
+           "CheckpointError", "CodeChangedError", "COMPILE_FIRST_POINTS", "ON_CODE_CHANGE", "code_identity",
+           "sweep_backend", "sources_digest"]
 
 COMPILE_FIRST_POINTS = 100
 """Sweeps of at least this many grid points compile the model first (backend 'c'); smaller ones run on the CasADi
