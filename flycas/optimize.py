@@ -203,7 +203,7 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
     objective : 'max_vz' or 'min_A_b'
     transcription : MultipleShooting (default) or Collocation
     guess : a PeriodicOrbit (warm start) or None (a periodic orbit at ``params`` is solved first)
-    backend : 'c' or 'vm' (default: c when a compiler exists)
+    backend : 'c', 'vm' or 'auto' (default with a C compiler: compiled code from the cache; flycas.backend)
     sensitivities : fixed parameters p for which d(objective*)/dp and d(design*)/dp are computed by continuation
     sensitivity_step : {name: delta} (user units) for the central differences (default 1e-3 of the value, or 1e-3)
 

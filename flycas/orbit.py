@@ -404,7 +404,7 @@ def solve_orbit(problem: PeriodicProblem | None = None, transcription=None, solv
         or a PeriodicOrbit (warm start: its unknowns when the transcription matches, else its samples)
     floquet_method : 'schur' (periodic Schur, default) or 'product'
     check : run the independent periodicity check (CVODES); ``success`` requires it to pass
-    backend : 'c' (compiled dynamics; default when a C compiler exists) or 'vm' (CasADi virtual machine)
+    backend : 'auto' (default with a C compiler: compiled code from the cache, else the VM), 'c' or 'vm'
     direction : user-facing name of a parameter along which a continuation will move (e.g.
         ``"hinge_height_mm"``): the solution then carries the branch tangent along it, and the next solve along
         it starts from the tangent predictor (default: the step from a guess orbit's parameters)

@@ -173,7 +173,7 @@ def simulate(params: FlyParams | None = None, beats: int = 10, x0=None, kind: st
     rtol, atol : CVODES tolerances
     options : structural model options
     max_steps : CVODES step budget between two output samples
-    backend : 'c' (compiled right-hand side; default when a C compiler exists) or 'vm'
+    backend : 'auto' (default with a C compiler: compiled code from the cache, else the VM; flycas.backend), 'c' or 'vm'
 
     Returns
     -------

@@ -155,7 +155,7 @@ def linearise_beat(s0, params: FlyParams, model: ModelOptions, kinematics: Actua
     actuation_phase : tau_a in [0, 1): where the beats start
     sensing_offset : theta_m in [0, 1): where, into the beat, the controller senses
     steps : RK4 steps per beat (module docstring)
-    backend : 'c' or 'vm' (default: 'c' when a compiler exists)
+    backend : 'c', 'vm' or 'auto' (default with a C compiler: compiled code from the cache)
     pause_phase, pause_half_width : the pause's centre (wing phase) and half-width [rad]; actuator 'pause' only
     """
     from ..backend import resolve_backend

@@ -303,7 +303,7 @@ def solve_periodic(ode: PeriodicODE, params=None, guess=None, period: float | No
     bounds : {name: (lo, hi)} for free parameters (and 'period'); IPOPT enforces them, and a solution of either
         solver outside them is reported as failed
     reference : the orbit the phase condition refers to (default: the initial guess)
-    backend : 'c' (compiled right-hand side; default when a C compiler exists) or 'vm'
+    backend : 'auto' (default with a C compiler: compiled code from the cache, else the VM; flycas.backend), 'c' or 'vm'
     floquet_method : 'schur' (periodic Schur; every multiplier to round-off) or 'product'
     direction : parameter direction ({name: value} or a vector) of the branch tangent stored with the solution
         (:mod:`flycas.periodic.tangent`); default: the step from a guess solution's parameters to these
