@@ -216,7 +216,7 @@ MUTANTS = [
            ("tests/test_sweep.py::test_sweep_matches_single_orbit_solves",)),
     Mutant("checkpoint header's code not compared", "flycas/sweep.py",
            '    if header.get("code") != code:\n        raise _code_changed(path, header.get("code"), code)\n', "",
-           ("tests/test_sweep_code.py::test_a_checkpoint_of_other_code_is_refused_naming_both_or_recomputed",)),
+           ("tests/test_sweep_code.py::test_a_chain_of_other_code_or_an_unrecorded_code_is_refused",)),
     Mutant("checkpoint chains' code not compared", "flycas/sweep.py",
            '        if d.get("code") != code:\n            raise _code_changed(path, d.get("code"), code)\n', "",
            ("tests/test_sweep_code.py::test_a_chain_of_other_code_or_an_unrecorded_code_is_refused",)),

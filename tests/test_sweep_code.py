@@ -83,6 +83,9 @@ def test_a_chain_of_other_code_or_an_unrecorded_code_is_refused(tmp_path):
     _checkpoint(ckpt, TINY, now, OTHER)  # a header of this code, chains of another
     with pytest.raises(CodeChangedError, match="0.1.9"):
         S.read_checkpoint(ckpt, TINY)
+    _checkpoint(ckpt, TINY, OTHER, now)  # and the other way round: the header alone decides too
+    with pytest.raises(CodeChangedError, match="0.1.9"):
+        S.read_checkpoint(ckpt, TINY)
     _checkpoint(ckpt, TINY, now, now)
     assert len(S.read_checkpoint(ckpt, TINY)) == 1
     # another backend is other code too (C and the VM agree to round-off, not bit for bit)
