@@ -12,10 +12,13 @@ Backends: when to compile
 library is not in the cache yet.  ``"auto"`` (the default when a C compiler is found, :func:`default_backend`):
 compiled code *from the cache*; a library that is not there yet is compiled in a detached background process for
 later runs while this run uses the virtual machine at once -- a one-off problem never waits for a compile it would
-not amortise.  Each such choice is announced on stderr in one line.  Measured on this project's machine (2 cores,
-empty cache, whole process; ``flycas bench`` keys ``cold_vdp_s`` and ``cold_hopf_continuation_s``): the README's Van
-der Pol solve took 40 s with ``"c"`` (35 s of them compiling 1.7 MB of C that one solve never pays back) and takes
-the VM's time with ``"auto"``.  Work that knows it *will* amortise a compile asks for it: :func:`backend_for_workload`
+not amortise.  Each such choice is announced on stderr in one line.  Measured (2 cores, empty cache, whole process,
+paired runs; ``flycas bench`` keys ``cold_vdp_s`` and ``cold_hopf_continuation_s``): the README's Van der Pol solve
+spends most of its time with ``"c"`` compiling 1.7 MB of C that one solve never pays back (18.5 s in all); with
+``"auto"`` it takes 2.3 s (0.12 times; 0.77 s of CPU against 7.8 s), the README's continuation example 2.0 s
+against 14.5 s, and the README's main job (``flycas optimize optimal_hinge``) 0.79 times its time.  Work that knows
+it *will* amortise a
+compile asks for it: :func:`backend_for_workload`
 gives ``"c"`` above a measured break-even number of solves (``flycas sweep`` uses it), and ``backend="c"`` always
 compiles first.  The fly's sweeps and benchmarks therefore run compiled code as before.
 
@@ -252,7 +255,9 @@ def generate_source(functions: Sequence[ca.Function], with_jacobian: bool = True
     return cg.dump()
 
 
+@functools.lru_cache(maxsize=8)
 def _compiler_version(exe: str) -> str:
+    """The first line of ``exe --version`` (once per process: every cache key holds it)."""
     try:
         out = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=30)
         return out.stdout.splitlines()[0] if out.stdout else ""
