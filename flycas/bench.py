@@ -161,6 +161,7 @@ sol = solve_periodic(ode, params={"mu": 1.0}, guess=[2.0, 0.0], period=6.5,
 print(sol.success, f"T = {sol.period:.8f}")                 # True T = 6.66328686
 print("multipliers:", sol.multipliers, "trivial one:", sol.trivial_index)   # 1 and 8.597e-4
 print("stable:", sol.stable, "orbit samples:", sol.sample(100).shape)       # (100, 2) at uniform phase
+print("estimated error of T:", f"{sol.error_estimate['period']:.1e}")      # against a refined mesh
 """
 """The README's Van der Pol example, verbatim (``tests/test_backend_policy.py`` checks that it is)."""
 

@@ -77,7 +77,9 @@ COMPILE_FIRST_POINTS = 100
 virtual machine (unless a backend is given).  Measured on an empty cache, one process, a one-axis sweep of the
 model fly (``flycas bench`` machine, loaded; CPU seconds, whole process): 12 solves 10.9 s compiled-first against
 4.9 s on the VM, 46 solves 13.8 s against 8.4 s, 126 solves 14.5 s against 15.5 s -- compiling (9.6 s there)
-pays from about 110 solves, 9 ms a solve compiled against 94 ms on the VM."""
+pays from about 110 solves, 9 ms a solve compiled against 94 ms on the VM.  Measured again on the engine of
+issue 27 items 1-2 (load 5.5, hinge-height chains without boundary location): 12 solves 6.2 s against 3.0 s,
+46 solves 6.8 s against 5.3 s -- a smaller compile, break-even near 80 solves; 100 is kept (between the two)."""
 
 ON_CODE_CHANGE = ("refuse", "recompute")
 """What a resume does with a checkpoint written by other code (module docstring)."""
@@ -106,7 +108,8 @@ class CheckpointError(FlycasError):
     """A checkpoint that cannot be used (corrupt, from a different sweep, or written by other code)."""
 
 
-_NOT_NUMERIC = frozenset({"cli.py", "__main__.py", "bench.py", "plots.py", "figures.py", "diagrams.py"})
+_NOT_NUMERIC = frozenset({"cli.py", "__main__.py", "bench.py", "plots.py", "figures.py", "diagrams.py",
+                          "animation.py"})
 """Modules of the package that cannot change a sweep's numbers (front ends, plotting, benchmarks): left out of
 :func:`code_identity`'s digest, so that editing them does not invalidate checkpoints."""
 
@@ -259,6 +262,16 @@ def chains_of(spec_: SweepSpec) -> list[Chain]:
 def _axis_spec(name: str):
     """The ParamSpec of an axis: a model parameter or a controller parameter."""
     return controller_spec(name) if is_controller_parameter(name) else spec(name)
+
+
+def _axis_unit(name: str, controller) -> str:
+    """An axis's unit as a person reads it: a controller gain's actuator unit A replaced by the actuator's own."""
+    unit = _axis_spec(name).unit
+    if controller is not None and is_controller_parameter(name):
+        import re
+
+        unit = re.sub(r"\bA\b", controller.to_dict()["actuator_unit"], unit)
+    return unit
 
 
 def _point_values(spec_: SweepSpec, chain: Chain, value: float) -> dict[str, float]:
@@ -584,7 +597,8 @@ class SweepResult:
         import xarray as xr
 
         dims = list(self.spec.names)
-        coords = {n: (n, np.asarray(v), {"units": _axis_spec(n).unit, "long_name": _axis_spec(n).doc})
+        ctl = self.spec.controller
+        coords = {n: (n, np.asarray(v), {"units": _axis_unit(n, ctl), "long_name": _axis_spec(n).doc})
                   for n, v in self.spec.axes}
         n_modes = self.multipliers.shape[-1]
         nb = len(self.crossings)
@@ -607,10 +621,10 @@ class SweepResult:
                                          {"units": "1", "long_name": "imaginary part of the Floquet multiplier"})
         inner, outer = self.spec.names[-1], self.spec.names[0]
         data_vars["boundary_value"] = (["crossing"], np.array([c["value"] for c in self.crossings], float),
-                                       {"units": _axis_spec(inner).unit, "long_name": f"{inner} where max|mu| = 1"})
+                                       {"units": _axis_unit(inner, ctl), "long_name": f"{inner} where max|mu| = 1"})
         data_vars["boundary_outer"] = (["crossing"], np.array([np.nan if c["outer"] is None else c["outer"]
                                                                for c in self.crossings], float),
-                                       {"units": _axis_spec(outer).unit if len(dims) == 2 else "1",
+                                       {"units": _axis_unit(outer, ctl) if len(dims) == 2 else "1",
                                         "long_name": (f"{outer} of the chain the crossing lies on" if len(dims) == 2
                                                       else "unused (one-axis sweep)")})
         data_vars["boundary_type"] = (["crossing"], np.array([c["type"] for c in self.crossings] if nb else [],

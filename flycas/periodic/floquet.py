@@ -19,10 +19,26 @@ Two methods, selected by name:
 
 Eigenvectors are those of the explicit product (they are needed for the leading, unstable modes, which the
 product resolves well).
+
+Autonomous orbits (:func:`autonomous_multipliers`): the trivial multiplier is deflated before the nontrivial ones
+are computed.  The interval Jacobian J_k maps the flow direction f(x_k) to f(x_{k+1}) (up to the discretisation
+error), so in the orthonormal bases Q_k = [f(x_k) / |f(x_k)|, V_k] the factors are block upper triangular,
+Q_{k+1}^T J_k Q_k = [[a_k, b_k], [c_k, D_k]] with c_k of the order of the discretisation error: the nontrivial
+multipliers are those of the periodic product of the (n-1) x (n-1) blocks D_k (dropping c_k changes them at second
+order), and the trivial one is the eigenvalue of the undeflated product nearest prod a_k.  Of the two sets of
+nontrivial multipliers -- the undeflated periodic Schur decomposition's (exact eigenvalues of the discrete
+monodromy, where resolved) and the deflated ones -- the one whose product is closer to the exact determinant
+det M = prod_k det J_k is reported; a planar orbit's one nontrivial multiplier is det M / mu_trivial exactly.  This matters for strongly contracting or relaxation orbits, whose
+nontrivial multipliers are many orders of magnitude below 1 and whose periodic eigenvalue problem, undeflated, is so
+ill-conditioned that even the periodic Schur decomposition loses them (measured: FitzHugh-Nagumo, eps = 0.08, a
+multiplier 1.8e-17 returned as 0; deflated: 1.80677e-17, the exact eigenvalue of the product of the same factors
+to 4e-9; the shortest Lorenz orbit: the undeflated one is right to 1e-12, the deflated one to 5e-6).  Products
+are accumulated in logarithms (``log_abs``), so that a multiplier neither underflows nor loses digits.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -30,7 +46,7 @@ import numpy as np
 
 from ..errors import FlycasError
 
-__all__ = ["FloquetResult", "monodromy", "multipliers", "METHODS", "trivial_index"]
+__all__ = ["FloquetResult", "monodromy", "multipliers", "METHODS", "trivial_index", "autonomous_multipliers"]
 
 METHODS = ("schur", "product")
 
@@ -43,6 +59,9 @@ class FloquetResult:
     eigenvectors: np.ndarray
     method: str
     monodromy: np.ndarray
+    trivial: int | None = None
+    log_abs: np.ndarray | None = None
+    deflation_error: float | None = None
 
     @property
     def max_abs(self) -> float:
@@ -134,3 +153,98 @@ def trivial_index(result: FloquetResult, direction: np.ndarray, tol: float = 1e-
     V = result.eigenvectors
     align = [abs(np.vdot(V[:, i], d)) / max(np.linalg.norm(V[:, i]) * np.linalg.norm(d), 1e-300) for i in cand]
     return int(cand[int(np.argmax(align))])
+
+
+def _householder(v: np.ndarray) -> np.ndarray:
+    """An orthogonal matrix whose first column is v / |v| (a Householder reflection)."""
+    n = len(v)
+    v = v / np.linalg.norm(v)
+    e = np.zeros(n)
+    e[0] = 1.0
+    u = v - e
+    nu = float(u @ u)
+    if nu < 1e-30:
+        return np.eye(n)
+    return np.eye(n) - 2.0 * np.outer(u, u) / nu
+
+
+def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndarray],
+                           method: str = "schur") -> FloquetResult:
+    """Floquet multipliers of an autonomous orbit with the trivial one deflated (module docstring).
+
+    Parameters
+    ----------
+    factors : the interval Jacobians [J_0, ..., J_{N-1}] (time order)
+    flow : the flow direction f(x_k) at the start of every interval, [f_0, ..., f_{N-1}] (any positive multiples)
+    method : the method for the nontrivial multipliers ('schur' or 'product')
+
+    Returns
+    -------
+    FloquetResult with ``trivial`` the index of the trivial multiplier, ``log_abs`` log |mu| of every multiplier
+    (exact for a planar orbit even where mu underflows) and ``deflation_error`` max_k |c_k| / |J_k| (how far the
+    factors are from mapping the flow onto itself: the discretisation's consistency in the flow direction).
+    """
+    if method not in METHODS:
+        raise FlycasError(f"Floquet method {method!r}: expected one of {METHODS}")
+    factors = [np.asarray(J, dtype=float) for J in factors]
+    n = factors[0].shape[0]
+    flow = [np.asarray(f, dtype=float).ravel() for f in flow]
+    if len(flow) != len(factors) or any(not np.linalg.norm(f) > 0 for f in flow) or n < 2:
+        return multipliers(factors, method)
+    Q = [_householder(f) for f in flow]
+    N = len(factors)
+    log_a, sign_a, D, c_rel = 0.0, 1.0, [], 0.0
+    for k, J in enumerate(factors):
+        Jt = Q[(k + 1) % N].T @ J @ Q[k]
+        a = Jt[0, 0]
+        log_a += math.log(abs(a)) if a != 0 else -math.inf
+        sign_a *= math.copysign(1.0, a)
+        D.append(Jt[1:, 1:])
+        c_rel = max(c_rel, float(np.max(np.abs(Jt[1:, 0]))) / max(float(np.max(np.abs(J))), 1e-300))
+    if n > 2:
+        nontriv = multipliers(D, method).multipliers
+        with np.errstate(divide="ignore"):
+            log_nt = np.log(np.abs(nontriv))
+    # the determinant of the discrete monodromy, exactly (in logarithms): det M = prod_k det J_k
+    dets = [np.linalg.slogdet(J) for J in factors]
+    log_det, sign_det = float(sum(ld for _, ld in dets)), float(np.prod([sg for sg, _ in dets]))
+    # the trivial multiplier from the undeflated problem: its eigenvalue nearest prod a_k (well conditioned, and not
+    # moved by the basis' misalignment with the discrete flow, which prod a_k is: Stuart-Landau, RK4 40 x 10,
+    # 1 - 9.7e-8 against 1 - 4e-10)
+    mu_d = complex(sign_a * math.exp(log_a))
+    full = np.asarray(_schur_eigenvalues(factors) if method == "schur" else np.linalg.eigvals(monodromy(factors)))
+    k = int(np.argmin(np.abs(full - mu_d)))
+    mu_triv = complex(full[k]) if abs(full[k] - mu_d) <= 1e-3 * max(1.0, abs(mu_d)) else mu_d
+    if abs(mu_triv.imag) <= 1e-12:
+        mu_triv = complex(mu_triv.real, 0.0)
+    log_a = math.log(abs(mu_triv))
+    if n == 2:
+        # one nontrivial multiplier: exactly det M / mu_trivial (the identity holds for the discrete monodromy)
+        log_nt = np.array([log_det - log_a])
+        nontriv = np.array([sign_det * math.copysign(1.0, mu_triv.real) * math.exp(log_nt[0])], dtype=complex)
+    else:
+        # the undeflated periodic Schur multipliers are the exact eigenvalues of the discrete monodromy where they
+        # are resolved, the deflated ones where not (far below the largest): the set whose product is closer to
+        # the exact determinant is taken
+        rest = np.delete(full, k) if mu_triv == complex(full[k]) else full[np.argsort(np.abs(full - mu_d))[1:]]
+        with np.errstate(divide="ignore"):
+            miss_u = abs(float(np.sum(np.log(np.abs(rest)))) + log_a - log_det)
+            miss_d = abs(float(np.sum(log_nt)) + log_a - log_det)
+        if miss_u <= miss_d:
+            nontriv = np.asarray(rest, dtype=complex)
+            with np.errstate(divide="ignore"):
+                log_nt = np.log(np.abs(nontriv))
+    mu = np.r_[[mu_triv], nontriv]
+    logs = np.r_[[log_a], log_nt]
+    order = np.lexsort((-mu.imag, -logs))
+    mu, logs = mu[order], logs[order]
+    trivial = int(np.flatnonzero(order == 0)[0])
+    M = monodromy(factors)
+    if not np.all(np.isfinite(M)):
+        raise FloatingPointError("the monodromy matrix has non-finite entries")
+    w, V = np.linalg.eig(M)
+    idx = [int(np.argmin(np.abs(w - m))) for m in mu]
+    V = V[:, idx].copy()
+    # the trivial multiplier's eigenvector is the flow direction itself
+    V[:, trivial] = flow[0] / np.linalg.norm(flow[0])
+    return FloquetResult(mu, V, method, M, trivial, logs, c_rel)
