@@ -14,12 +14,12 @@ compiled code *from the cache*; a library that is not there yet is compiled in a
 later runs while this run uses the virtual machine at once -- a one-off problem never waits for a compile it would
 not amortise.  Each such choice is announced on stderr in one line.  Measured (2 cores, empty cache, whole process;
 ``flycas bench`` keys ``cold_vdp_s`` and ``cold_hopf_continuation_s``; on the engine of issue 27 items 1-2, load
-3-4): the README's Van der Pol solve spends most of its time with ``"c"`` compiling 1.2 MB of C that one solve
-never pays back (7.7 s in all); with ``"auto"`` it takes 1.3 s (median of 3; 0.16 times), the README's
-continuation example 2.3 s against 7.8 s.  The README's main job (``flycas optimize optimal_hinge``, three design
-NLPs) is about break-even: 11.8 and 15.1 s with ``"auto"`` against 11.5 and 12.3 s compiling first (paired; CPU 1.5
-times) -- before that engine (1.7 MB of C for Van der Pol) the figures were 2.3 s against 18.5 s, 2.0 s against
-14.5 s and 0.79 times.  Work that knows it *will* amortise a compile asks for it: :func:`backend_for_workload`
+2): the README's Van der Pol solve spends most of its time with ``"c"`` compiling 1.2 MB of C that one solve
+never pays back (8.6 s in all); with ``"auto"`` it takes 2.0 s (median of 5; 0.23 times; importing flycas is most
+of it), the README's continuation example 2.8 s against 10.0 s.  The README's main job (``flycas optimize
+optimal_hinge``, three design NLPs) is about break-even: 11.9 and 17.0 s with ``"auto"`` against 12.3 and 14.5 s
+compiling first (paired; CPU 1.4 times) -- before that engine (1.7 MB of C for Van der Pol) the figures were 2.3 s
+against 18.5 s, 2.0 s against 14.5 s and 0.79 times.  Work that knows it *will* amortise a compile asks for it: :func:`backend_for_workload`
 gives ``"c"`` above a measured break-even number of solves (``flycas sweep`` uses it), and ``backend="c"`` always
 compiles first.  The fly's sweeps and benchmarks therefore run compiled code as before.
 
