@@ -19,6 +19,7 @@ WangCoefficients, DickinsonCoefficients,
 ExpressionCoefficients                                 force-coefficient models
 BodyAero, Surface                                      body drag and attached surfaces
 scale_params, check_plausibility                       geometric scaling, validity warnings
+orbit_multiplier_sensitivities, pareto_front           multiplier gradients; design for stability (issue 30)
 """
 
 from .version import __version__  # noqa: E402
@@ -29,7 +30,7 @@ from .free_flight import perturbation_experiment, simulate, tethered_force  # no
 from .orbit import (Collocation, Condition, Ipopt, MultipleShooting, Newton, PeriodicOrbit,  # noqa: E402
                     PeriodicProblem, solve_orbit)
 from .stability3d import full_model_multipliers  # noqa: E402
-from .optimize import continue_optimum, optimize_design, optimize_hinge  # noqa: E402
+from .optimize import continue_optimum, optimize_design, optimize_hinge, pareto_front  # noqa: E402
 from .sweep import SweepSpec, run_sweep  # noqa: E402
 from .continuing import continue_orbit  # noqa: E402
 from .reduced import ReducedModel, h_star_formula, scan_hinge  # noqa: E402
@@ -41,6 +42,7 @@ from .coefficients import DickinsonCoefficients, ExpressionCoefficients, WangCoe
 from .body_aero import BodyAero, Surface  # noqa: E402
 from .scaling import scale_params  # noqa: E402
 from .plausibility import check_plausibility  # noqa: E402
+from .stability_design import orbit_multiplier_sensitivities  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -85,4 +87,6 @@ __all__ = [
     "Surface",
     "scale_params",
     "check_plausibility",
+    "orbit_multiplier_sensitivities",
+    "pareto_front",
 ]

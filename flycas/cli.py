@@ -31,7 +31,7 @@ SCHEDULER_TIMEOUT_S = 10.0
 """How long `flycas sweep --scheduler ADDRESS` waits for the scheduler to answer (announced on stderr first)."""
 
 QUANTITY_UNITS = {"mean_vz": "m/s", "mean_vx": "m/s", "A_b_deg": "deg", "delta_phi_deg": "deg",
-                  "mean_pitch_deg": "deg"}
+                  "mean_pitch_deg": "deg", "max_abs_multiplier": "1"}
 
 
 class _ArgumentError(Exception):
@@ -244,6 +244,7 @@ def _load_kind(path, kind: str, command: str):
 def _cmd_orbit(args) -> int:
     from .orbit import PeriodicOrbit, solve_orbit
 
+    _sensitivity_names(getattr(args, "sensitivities", None))  # bad names are bad input: before any work
     if str(args.problem).endswith(".json"):
         return _reanalyse_orbit(args, PeriodicOrbit.load(args.problem))
     prob = _load_kind(args.problem, "orbit", "orbit")
@@ -262,9 +263,9 @@ def _cmd_orbit(args) -> int:
                         backend=args.backend or prob.backend,
                         error_estimate=False if args.no_error_estimate else "lazy")
     if prob.controller is not None:
-        from .control.closed_loop import controlled_orbit
+        from .control.closed_loop3d import attach_controller
 
-        orbit = controlled_orbit(orbit, prob.controller)
+        orbit = attach_controller(orbit, prob.controller, full_3d=args.full_3d)  # 3-D: a 3-D controller or --full-3d
     return _report_orbit(args, prob.source, prob.description, orbit, overrides)
 
 
@@ -291,6 +292,44 @@ def _classify_3d(mu3, mu_long) -> list[str]:
     return labels
 
 
+def _closed_loop_3d_keys(orbit) -> dict:
+    """The --full-3d keys of a closed loop in 3-D (the heading's neutral multiplier, if any, put back and labelled)."""
+    mu, modes = list(orbit.multipliers), list(orbit.modes)
+    if orbit.heading_multiplier is not None:
+        mu.append(orbit.heading_multiplier)
+        modes.append("heading")
+    return {"multipliers_3d": [[float(m.real), float(m.imag)] for m in mu], "multipliers_3d_modes": modes,
+            "max_abs_multiplier_3d": float(orbit.max_abs_multiplier), "stable_3d": bool(orbit.stable)}
+
+
+def _sensitivity_names(text: str | None) -> tuple[str, ...]:
+    """The parameters of --sensitivities (checked: user-facing names of parameters that may vary)."""
+    if text is None:
+        return ()
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise FlycasError("--sensitivities: give at least one parameter name, e.g. hinge_height_mm")
+    for n in names:
+        spec(n)
+    return names
+
+
+def _multiplier_sensitivity_lines(s) -> list[str]:
+    """--sensitivities as text: d|mu| and d arg(mu) per multiplier and parameter, d max|mu|, clusters."""
+    lines = ["  multiplier gradients (exact: left/right eigenvectors and the orbit's implicit derivative):"]
+    for j, name in enumerate(s.parameters):
+        unit = spec(name).unit
+        lines.append(f"    per {unit} of {name}:  d max|mu| = {s.dmax_abs[j]:+.6g}")
+        for i, m in enumerate(s.multipliers):
+            if np.isnan(s.dabs[i, j]):
+                lines.append(f"      mu = {_format_multipliers([m])}: in a near-multiple cluster (not differentiated)")
+                continue
+            lines.append(f"      mu = {_format_multipliers([m])}: d mu = {s.dmu[i, j]:.6g}, d|mu| = "
+                         f"{s.dabs[i, j]:+.6g}, d arg mu = {np.degrees(s.darg[i, j]):+.6g} deg")
+    lines += [f"    note: {m}" for m in s.messages]
+    return lines
+
+
 def _report_orbit(args, source, description, orbit, overrides) -> int:
     from .symmetry import orbit_symmetry
 
@@ -302,8 +341,18 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
     sym = orbit_symmetry(orbit) if orbit.success else None
     d["symmetry"] = sym
     d["model_summary"] = _model_text(orbit.model_options, orbit.transcription).strip()[len("model: "):]
+    sens_names = _sensitivity_names(getattr(args, "sensitivities", None))
+    sens = None
+    if sens_names and orbit.success:
+        from .stability_design import orbit_multiplier_sensitivities
+
+        sens = orbit_multiplier_sensitivities(orbit, sens_names)
+        d["multiplier_sensitivities"] = sens.to_dict()
     full = None
-    if args.full_3d and orbit.success:
+    if hasattr(orbit, "heading_multiplier"):  # a closed loop in 3-D: its own verdict
+        if args.full_3d and orbit.success:
+            d.update(_closed_loop_3d_keys(orbit))
+    elif args.full_3d and orbit.success:
         from .stability3d import full_model_multipliers
 
         full = full_model_multipliers(orbit, backend=orbit.backend).multipliers
@@ -326,6 +375,8 @@ def _report_orbit(args, source, description, orbit, overrides) -> int:
                 f"{_format_multipliers([m])} ({lab})" for m, lab in zip(full, d["multipliers_3d_modes"])))
             verdict = "stable" if d["stable_3d"] else "unstable"
             print(f"  in 3-D: max |mu| = {d['max_abs_multiplier_3d']:.5f} (heading mode excluded) -> {verdict}")
+        if sens is not None:
+            print("\n".join(_multiplier_sensitivity_lines(sens)))
         if args.out:
             print(f"  orbit written to {args.out}")
     return EXIT_OK if orbit.success else EXIT_FAILED
@@ -400,6 +451,9 @@ def _orbit_summary(source, description, orbit, overrides, sym=None) -> str:
     if sym is not None:
         lines.append(_symmetry_text(sym))
     lines.append(f"  body oscillation A_b = {orbit.A_b_deg:.4f} deg, phase Delta Phi = {orbit.delta_phi_deg:.2f} deg")
+    if hasattr(orbit, "heading_multiplier"):
+        lines.extend(_controller_3d_lines(orbit))
+        return "\n".join(lines)
     if hasattr(orbit, "controller"):
         lines.extend(_controller_lines(orbit))
         return "\n".join(lines)
@@ -431,6 +485,34 @@ def _controller_lines(orbit) -> list[str]:
                  f"zero): {_format_multipliers(nz)}")
     lines.append(f"    max |mu| = {orbit.max_abs_multiplier:.5f} -> {'stable' if orbit.stable else 'unstable'} "
                  "with the controller")
+    return lines
+
+
+def _controller_3d_lines(orbit) -> list[str]:
+    """The closed loop of a ControlledOrbit3D (text output): the 3-D verdict, the heading apart."""
+    c = orbit.controller
+    d = c.to_dict()
+    law = c.law()
+    acts = [f"pitch {c.actuator} [{d['actuator_unit']}]"]
+    acts += [f"{ch} {a} [deg]" for ch, a in (("roll", c.roll_actuator), ("yaw", c.yaw_actuator)) if a]
+    lines = [f"  controller (3-D): actuators {', '.join(acts)}; " + ", ".join(
+        f"{k} = {v:g}" for k, v in d.items() if k.startswith("controller_") and v != 0.0
+        and (c.actuator == "pause" or "pause" not in k) or k == "controller_latency_beats"),
+        f"    timing: sensed {360 * ((law.actuation_phase + law.sensing_offset) % 1):g} deg into the wing beat, "
+        f"acted on {law.delay} beat(s) later from wing phase {360 * law.actuation_phase:g} deg"]
+    lines.append(f"  open-loop multipliers (longitudinal): {_format_multipliers(orbit.open_loop_multipliers)}")
+    lines.append(f"  open-loop 3-D multipliers: {_format_multipliers(orbit.open_loop_multipliers_3d)}")
+    lines.append(f"    max |mu| = {orbit.open_loop_max_abs_multiplier_3d:.5f} (heading excluded) -> "
+                 f"{'stable' if orbit.open_loop_stable_3d else 'unstable'} in 3-D without control")
+    shown = [(m, lab) for m, lab in zip(orbit.multipliers, orbit.modes) if lab != "zero"]
+    n_zero = len(orbit.multipliers) - len(shown)
+    lines.append(f"  closed-loop 3-D multipliers ({len(orbit.closed_loop_state_names)} states, {n_zero} zero): " +
+                 ", ".join(f"{_format_multipliers([m])} ({lab})" for m, lab in shown))
+    h = orbit.heading_multiplier
+    lines.append("    heading: " + (f"{_format_multipliers([h])} (neutral, reported apart)" if h is not None else
+                                    "held by the yaw-angle feedback (its mode is labelled and counts)"))
+    lines.append(f"    max |mu| = {orbit.max_abs_multiplier:.5f} (heading excluded) -> "
+                 f"{'stable' if orbit.stable else 'unstable'} in 3-D with the controller")
     return lines
 
 
@@ -501,7 +583,8 @@ def _cmd_optimize(args) -> int:
     prob = dataclasses.replace(prob, model=_model_options(prob.model, args))
     res = optimize_design(prob.params, prob.design, prob.bounds, prob.objective, prob.transcription,
                           backend=args.backend or prob.backend, sensitivities=prob.sensitivities,
-                          model=prob.model)
+                          model=prob.model, radius=prob.radius, controller=prob.controller,
+                          conditions=prob.design_conditions)
     d = res.to_dict()
     if args.json:
         _print_json(d)
@@ -518,6 +601,7 @@ def _cmd_optimize(args) -> int:
         print(f"  {_value_text(n, v)}")
     print(f"  h* = {res.h_star_mm:.6f} mm   mean v_z* = {res.mean_vz:+.6f} m/s   "
           f"(objective {res.objective} = {res.objective_value:.6g})")
+    print("\n".join(_stability_design_lines(res)))
     if res.objective.startswith("max_vz") and res.mean_vz < 0:
         print("  note: the fastest climb at these kinematics is a descent (v_z* < 0): within the bounds no hinge "
               "position lets the fly hover at this stroke amplitude")
@@ -529,6 +613,24 @@ def _cmd_optimize(args) -> int:
     for k, v in res.sensitivities.items():
         print(f"  {k} = {v:.6g} {_sensitivity_unit(k)}")
     return EXIT_OK
+
+
+def _stability_design_lines(res) -> list[str]:
+    """The stability constraint of a design NLP (text output of `flycas optimize`)."""
+    if res.radius is None:
+        return []
+    loop = "closed-loop" if res.controller is not None else "open-loop"
+    state = "active" if res.active else "inactive"
+    what = "smallest reachable" if res.objective == "min_radius" else "constraint"
+    lines = [f"  stability ({loop}): {what} rho = {res.radius:.10g}; max |mu| at the optimum = "
+             f"{res.spectral_radius:.10g} ({state}; "
+             + ("periodic Schur" if res.controller is None else "flycas.control's closed-loop matrix") + ")"]
+    if res.controller is not None:
+        c = res.controller
+        lines.append(f"  controller ({c.actuator}, latency {c.latency_beats:g} beats): K_theta = {c.gain_pitch:.6g} "
+                     f"{'deg/deg'}, K_omega = {c.gain_pitch_rate:.6g} deg ms/deg, K_v = {c.gain_velocity_x:.6g} "
+                     "deg/(m/s)")
+    return lines
 
 
 def _cmd_sweep(args) -> int:
@@ -1012,10 +1114,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--guess", default=None, metavar="ORBIT.json", help="start from an orbit saved with --out")
     p.add_argument("--out", default=None, metavar="ORBIT.json", help="write the orbit (with time series) as JSON")
     p.add_argument("--full-3d", action="store_true",
-                   help="also the multipliers of the full 3-D model at the orbit (lateral modes)")
+                   help="also the multipliers of the full 3-D model at the orbit (lateral modes); with a controller "
+                        "the closed loop in 3-D")
     p.add_argument("--no-error-estimate", action="store_true",
                    help="skip the error estimate of the reported numbers (time mesh, span quadrature, sign "
                         "smoothing; a few seconds)")
+    p.add_argument("--sensitivities", default=None, metavar="NAME[,NAME...]",
+                   help="exact gradients of the (open-loop) Floquet multipliers with respect to these parameters, "
+                        "per user unit (e.g. hinge_height_mm,wing_mass_mg)")
     p.set_defaults(func=_cmd_orbit)
 
     p = _sub(sub, "optimize", "direct NLP: the design (by default the hinge height) of fastest ascent",
