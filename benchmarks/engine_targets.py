@@ -17,8 +17,8 @@ Cases (each in a fresh process with ``FLYCAS_CACHE_DIR`` an empty directory, so 
     AUTO's finite-difference Brusselator ``brf`` (16 states; :func:`flycas.periodic.examples.brusselator_fd`): the
     cycle near its first Hopf point (settled by SciPy's Radau), then 10 continuation steps in L (11 points).
 ``vdp100``
-    Van der Pol, collocation 40 x 4, continued in mu from 1 to 10 with the step capped so that the branch has about
-    100 points.
+    Van der Pol, collocation 40 x 4, continued in mu from 1 to 10 with the step capped at 0.1 (about 100 points;
+    the figures include the count).
 
 Each case reports its whole-process wall time and the time of its engine calls (``solve_s``,
 ``continuation_s``).  The same script measures an older checkout (run it with that checkout's Python): the
@@ -137,8 +137,8 @@ def case_vdp100() -> dict:
     sol = solve_periodic(ode, {"mu": 1.0}, guess=[2.0, 0.0], period=6.5, transcription=Collocation(40, 4),
                          solver=Newton())
     t1 = time.perf_counter()
-    br = continuation(ode, sol, "mu", stop=10.0, max_steps=150,
-                      options=ContinuationOptions(step=0.02, max_step=0.02))
+    br = continuation(ode, sol, "mu", stop=10.0, max_steps=300,
+                      options=ContinuationOptions(step=0.1, max_step=0.1))
     t2 = time.perf_counter()
     return {"solve_s": t1 - t0, "continuation_s": t2 - t1, "points": len(br.points),
             "last_mu": float(br.points[-1].params["mu"]), "status": br.status}
