@@ -317,8 +317,17 @@ def multiplier_sensitivities(sol, parameters: Sequence[str], cluster_tol: float 
 
     Examples
     --------
-    >>> s = multiplier_sensitivities(sol, ["mu"])                       # doctest: +SKIP
-    >>> s.dmu[:, 0], s.dabs[:, 0], s.dmax_abs                           # doctest: +SKIP
+    >>> import casadi as ca
+    >>> from flycas.periodic import Collocation, Newton, PeriodicODE, solve_periodic
+    >>> from flycas.periodic.multiplier_sensitivity import multiplier_sensitivities
+    >>> x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    >>> f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
+    >>> ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
+    >>> sol = solve_periodic(ode, {"mu": 1.0}, guess=[2.0, 0.0], period=6.5, transcription=Collocation(40, 4),
+    ...                      solver=Newton())
+    >>> s = multiplier_sensitivities(sol, ["mu"])
+    >>> s.dmu.shape
+    (2, 1)
     """
     ode = sol.ode
     parameters = tuple(parameters)
