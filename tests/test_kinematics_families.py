@@ -115,7 +115,9 @@ def test_waveform_coefficients_are_trimmable_parameters():
     assert o.success, o.message
     assert abs(o.mean_vz) <= 1e-10 and o.params.get("stroke_sin1") > w.stroke[1]  # more first harmonic to hover
     pv, z = symbolic_vector(p, ["wing_pitch_cos3", "stroke_sin1"])
-    assert ca.jacobian(pv, z).nnz() == 2 and p.index("wing_pitch_cos3") == 34 + 10 + 4
+    # the layout: the base parameters (the pitch hinge's among them), the stroke's coefficients, then the pitch's
+    n_base = len(FlyParams().to_vector())
+    assert ca.jacobian(pv, z).nnz() == 2 and p.index("wing_pitch_cos3") == n_base + len(w.stroke) + 4
 
 
 def test_families_reject_mismatched_parameters():
