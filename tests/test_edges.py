@@ -58,6 +58,39 @@ def test_degenerate_van_der_pol_starts_are_the_orbit_or_a_named_failure(tr, solv
         assert not sol.success and sol.status == "equilibrium" and "equilibrium" in sol.message
     if sol.status == "period_collapsed":
         assert "T -> 0" in sol.message
+    if abs(sol.period) <= 1e-6 * period:  # the cause named is the collapse, not the equilibrium it resembles
+        assert sol.status == "period_collapsed", (sol.status, sol.message)
+
+
+def test_the_equilibrium_guard_has_an_absolute_floor():
+    """An amplitude below EQUILIBRIUM_AMPLITUDE of the state scales is an equilibrium whatever the guess (a guess of
+    no amplitude information, or a tiny one); above it, only a collapse relative to the guess is."""
+    from flycas.periodic import guards
+
+    tiny = 0.1 * guards.EQUILIBRIUM_AMPLITUDE
+    assert guards.is_equilibrium(tiny, None) and guards.is_equilibrium(tiny, tiny)
+    assert not guards.is_equilibrium(1e-3, None) and not guards.is_equilibrium(1e-3, 1.0)
+    assert guards.is_equilibrium(0.5 * guards.COLLAPSE_RATIO, 1.0)
+
+
+def test_a_solver_reporting_failure_is_not_accepted_however_small_the_residual(monkeypatch):
+    """The acceptance rule has two parts: the solver's own verdict and the measured residual.  A test double whose
+    solver reports failure at the true solution: success=False, the solver's status and flag recorded."""
+    import importlib
+
+    solve_mod = importlib.import_module("flycas.periodic.solve")
+    real = solve_mod.run_solver
+
+    def failing(*args, **kw):
+        run = real(*args, **kw)
+        run.solver_success, run.solver_status = False, "test_double_failure"
+        return run
+
+    monkeypatch.setattr(solve_mod, "run_solver", failing)
+    sol = solve_periodic(vdp(), {"mu": 1.0}, guess=[2.0, 0.0], period=6.6, transcription=MultipleShooting(20, 8),
+                         solver=Newton(), backend=BACKEND)
+    assert not sol.success and sol.solver_success is False and sol.residual <= Newton().tol
+    assert "test_double_failure" in sol.message
 
 
 def test_a_multiple_cover_is_rejected_on_request():
