@@ -49,26 +49,16 @@ import math
 import pathlib
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 from .errors import FlycasError
+from .schema import NUMBER, Key, validate_table
 
 __all__ = ["KIND", "SCHEMA", "EquilibriumProblem", "EquilibriumStudy", "parse_equilibrium_problem",
            "run_equilibrium_problem"]
 
 KIND = "equilibrium"
 EVENT_KINDS = ("fold", "hopf", "branch_point", "neutral_saddle")
-NUMBER = (int, float)
-
-
-@dataclass(frozen=True)
-class Key:
-    """One key of the schema: a type, a description, a check returning what was expected (or None)."""
-
-    type: type | tuple
-    doc: str
-    check: Callable[[Any], str | None] | None = None
-    required: bool = False
 
 
 def _range(lo, hi, integer=False, open_lo=False):
@@ -172,37 +162,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
 SECTIONS = tuple(s for s in SCHEMA if s) + ("params",)
 
 
-def _type_name(t) -> str:
-    names = {str: "a string", int: "an integer", float: "a number", bool: "true or false", list: "a list",
-             dict: "a table"}
-    if t is NUMBER:
-        return "a number"
-    if isinstance(t, tuple):
-        return " or ".join(names.get(x, str(x)) for x in t)
-    return names.get(t, str(t))
-
-
 def _validate(source: str, section: str, table: Mapping[str, Any]) -> dict[str, Any]:
-    schema = SCHEMA[section]
-    label = f"[{section}] " if section else ""
-    out = {}
-    for key, value in table.items():
-        if key not in schema:
-            close = difflib.get_close_matches(key, list(schema), n=1, cutoff=0.6)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(schema)}"
-            raise FlycasError(f"{source}: {label}unknown key {key!r}{hint}")
-        k = schema[key]
-        if (isinstance(value, bool) and k.type is not bool) or not isinstance(value, k.type):
-            raise FlycasError(f"{source}: {label}{key} = {value!r}: expected {_type_name(k.type)} ({k.doc})")
-        if k.check is not None:
-            problem = k.check(float(value) if k.type is NUMBER else value)
-            if problem:
-                raise FlycasError(f"{source}: {label}{key} = {value!r}: expected {problem}")
-        out[key] = value
-    for key, k in schema.items():
-        if k.required and key not in out:
-            raise FlycasError(f"{source}: {label}missing required key {key!r} ({k.doc})")
-    return out
+    return validate_table(source, section, table, SCHEMA[section])
 
 
 def _load_function(spec: str, source: str):

@@ -100,9 +100,10 @@ import tomllib
 from dataclasses import dataclass, field
 
 import numpy as np
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 from .errors import FlycasError
+from .schema import NUMBER, Key, validate_table
 from .model import ModelOptions
 from .orbit import PITCH_TRANSCRIPTION, QUANTITIES, Condition, PeriodicProblem
 from .periodic import Collocation, Ipopt, MultipleShooting, Newton
@@ -118,16 +119,6 @@ KINDS = ("orbit", "optimize", "sweep", "continue", "equilibrium")
 
 _HINGE_PARAMETERS = ("wing_pitch_stiffness_uNmm_rad", "wing_pitch_rest_deg", "wing_pitch_damping_uNmm_ms_rad")
 """[params] that act only with [wing_pitch] joint = 'passive' or 'driven' (so setting them otherwise is an error)."""
-
-
-@dataclass(frozen=True)
-class Key:
-    """One key of the schema: a type, a check and a description."""
-
-    type: type | tuple
-    doc: str
-    check: Callable[[Any], str | None] | None = None
-    required: bool = False
 
 
 def _int_range(lo, hi):
@@ -183,9 +174,6 @@ def _design_list(v):
 
     return _names_in(v, DESIGN_PARAMETERS + GAIN_NAMES, "design parameters (or controller gains)", distinct=True,
                      coefficients=True)
-
-
-NUMBER = (int, float)
 
 
 def _bounds_table(v):
@@ -487,40 +475,8 @@ class Problem:
         return dataclasses.replace(self, params=self.params.with_values(_where=where, **fly), controller=controller)
 
 
-def _type_name(t) -> str:
-    if t is NUMBER:
-        return "a number"
-    names = {str: "a string", int: "an integer", float: "a number", bool: "true or false", list: "a list"}
-    return names.get(t, str(t))
-
-
-def _check_type(value, t) -> bool:
-    if isinstance(value, bool) and t is not bool:
-        return False
-    return isinstance(value, t)
-
-
 def _validate_section(where: str, section: str, table: Mapping[str, Any]) -> dict[str, Any]:
-    schema = SCHEMA[section]
-    out = {}
-    label = f"[{section}] " if section else ""
-    for key, value in table.items():
-        if key not in schema:
-            close = difflib.get_close_matches(key, list(schema), n=1, cutoff=0.6)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(schema)}"
-            raise FlycasError(f"{where}: {label}unknown key {key!r}{hint}")
-        k = schema[key]
-        if not _check_type(value, k.type):
-            raise FlycasError(f"{where}: {label}{key} = {value!r}: expected {_type_name(k.type)} ({k.doc})")
-        if k.check is not None:
-            problem = k.check(float(value) if k.type is NUMBER else value)
-            if problem:
-                raise FlycasError(f"{where}: {label}{key} = {value!r}: expected {problem}")
-        out[key] = value
-    for key, k in schema.items():
-        if k.required and key not in out:
-            raise FlycasError(f"{where}: {label}missing required key {key!r} ({k.doc})")
-    return out
+    return validate_table(where, section, table, SCHEMA[section])
 
 
 def parse_problem(doc: Mapping[str, Any], source: str = "<problem>") -> Problem:
