@@ -65,7 +65,7 @@ MUTANTS = [
            "x = np.concatenate([[0.0], np.cumsum(np.diff(tt) * 0.5 * (S[1:, 1] + S[:-1, 1]))])",
            (f"{T_ORBIT}::test_orbit_positions_integrate_the_velocities",)),
     # --- input validation ----------------------------------------------------------------------------------
-    Mutant("unknown key in a known section ignored", "flycas/problems.py", "        if key not in schema:\n",
+    Mutant("unknown key in a known section ignored", "flycas/schema.py", "        if key not in schema:\n",
            "        if key not in schema and False:\n",
            ("tests/test_problems.py::test_misspelt_key_through_the_cli_exit_2",)),
     Mutant("open upper range end accepted", "flycas/params.py",
