@@ -151,6 +151,23 @@ def uniform_grid(steps: int) -> np.ndarray:
     return np.arange(int(steps)) / int(steps)
 
 
+def checked_beat(backend, grid, steps: int, actuation_phase: float, sensing_offset: float, pause_actuated: bool,
+                 pause_phase: float, pause_half_width: float) -> tuple[str, np.ndarray, np.ndarray]:
+    """The checked inputs of an actuated beat map (the longitudinal one and the 3-D one): the resolved backend, the
+    step grid (``steps`` uniform steps when ``grid`` is None) and the pause's (centre, half-width); bad phases raise
+    FlycasError."""
+    from ..backend import resolve_backend
+
+    backend = resolve_backend(backend)
+    grid = uniform_grid(steps) if grid is None else np.asarray(grid, dtype=float)
+    for name, v in (("actuation_phase", actuation_phase), ("sensing_offset", sensing_offset)):
+        if not 0.0 <= v < 1.0:
+            raise FlycasError(f"{name} = {v!r}: expected a fraction of a beat in [0, 1)")
+    if pause_actuated:
+        check_pause_inside(pause_phase, pause_half_width, actuation_phase)
+    return backend, grid, np.array([pause_phase, pause_half_width], dtype=float)
+
+
 def linearise_beat(s0, params: FlyParams, model: ModelOptions, kinematics: ActuatedKinematics,
                    actuation_phase: float = 0.0, sensing_offset: float = 0.0, steps: int = DEFAULT_STEPS,
                    backend: str | None = None, pause_phase: float = math.pi / 2,
@@ -170,16 +187,8 @@ def linearise_beat(s0, params: FlyParams, model: ModelOptions, kinematics: Actua
     grid : the RK4 step grid (phases of the step starts in [0, 1), e.g. :func:`flycas.periodic.rk4.transcription_grid`
         of the orbit's transcription); the beat's steps are the grid's, split at tau_a and tau_a + theta_m
     """
-    from ..backend import resolve_backend
-
-    backend = resolve_backend(backend)
-    grid = uniform_grid(steps) if grid is None else np.asarray(grid, dtype=float)
-    for name, v in (("actuation_phase", actuation_phase), ("sensing_offset", sensing_offset)):
-        if not 0.0 <= v < 1.0:
-            raise FlycasError(f"{name} = {v!r}: expected a fraction of a beat in [0, 1)")
-    if kinematics.actuator == "pause":
-        check_pause_inside(pause_phase, pause_half_width, actuation_phase)
-    pause = np.array([pause_phase, pause_half_width], dtype=float)
+    backend, grid, pause = checked_beat(backend, grid, steps, actuation_phase, sensing_offset,
+                                        kinematics.actuator == "pause", pause_phase, pause_half_width)
     opts = actuated_options(model, kinematics)
     pb = params.to_vector()
     T = params.period

@@ -47,9 +47,8 @@ from ..params import FlyParams
 from ..periodic import rk4
 from ..stability3d import check_pitch, minimal_rhs
 from ..states import HEADING_INDEX, LONGITUDINAL_MINIMAL, poincare_to_minimal
-from .actuators import check_pause_inside
 from .actuators3d import INPUT_NAMES_3D, ActuatedKinematics3D
-from .beat_map import DEFAULT_STEPS, beat_steps, uniform_grid
+from .beat_map import DEFAULT_STEPS, beat_steps, checked_beat
 
 __all__ = ["SENSED_NAMES_3D", "SENSED_UNITS_3D", "SENSED_INDEX_3D", "BeatLinearisation3D", "linearise_beat_3d",
            "beat_function_3d", "actuated_options_3d", "FIXED_POINT_TOL"]
@@ -168,16 +167,8 @@ def linearise_beat_3d(s0, params: FlyParams, model: ModelOptions, kinematics: Ac
     backend : 'c' or 'vm' (default: 'c' when a compiler exists)
     pause_phase, pause_half_width : the pause's centre and half-width [rad] (pitch actuator 'pause' only)
     """
-    from ..backend import resolve_backend
-
-    backend = resolve_backend(backend)
-    grid = uniform_grid(DEFAULT_STEPS) if grid is None else np.asarray(grid, dtype=float)
-    for name, v in (("actuation_phase", actuation_phase), ("sensing_offset", sensing_offset)):
-        if not 0.0 <= v < 1.0:
-            raise FlycasError(f"{name} = {v!r}: expected a fraction of a beat in [0, 1)")
-    if kinematics.pitch == "pause":
-        check_pause_inside(pause_phase, pause_half_width, actuation_phase)
-    pause = np.array([pause_phase, pause_half_width], dtype=float)
+    backend, grid, pause = checked_beat(backend, grid, DEFAULT_STEPS, actuation_phase, sensing_offset,
+                                        kinematics.pitch == "pause", pause_phase, pause_half_width)
     opts = actuated_options_3d(model, kinematics)
     pb = params.to_vector()
     zero = np.zeros(6)
