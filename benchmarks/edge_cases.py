@@ -12,7 +12,6 @@ import pathlib
 import sys
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 import test_edges as te  # noqa: E402
@@ -98,14 +97,8 @@ def branches() -> None:
     print(f"trimmed Duffing with z: {[(x.kind, f'{x.value:.1e}') for x in b.bifurcations]}")
 
     ode, I0 = te.fitzhugh_nagumo(), 0.34
-    sim = solve_ivp(lambda t, y: [y[0] - y[0] ** 3 / 3 - y[1] + I0, 0.08 * (y[0] + 0.7 - 0.8 * y[1])], (0, 600),
-                    [0, 0], rtol=1e-10, atol=1e-12, dense_output=True)
-    ts = np.linspace(300, 600, 300001)
-    v = sim.sol(ts)[0]
-    up = np.flatnonzero((v[:-1] < 0) & (v[1:] >= 0))
-    T0 = ts[up[-1]] - ts[up[-2]]
-    sol = solve_periodic(ode, {"I": I0}, guess=sim.sol(ts[up[-2]] + np.arange(512) * T0 / 512).T, period=T0,
-                         transcription=Collocation(150, 6), **KW)
+    guess, T0 = te.fhn_relaxation_cycle(I0)
+    sol = solve_periodic(ode, {"I": I0}, guess=guess, period=T0, transcription=Collocation(150, 6), **KW)
     br = continuation(ode, sol, "I", stop=0.2, max_steps=40)
     amp = [float(np.ptp(p.sample(64)[:, 0])) for p in br.points]
     liouville = max(p.liouville()["error"] for p in br.points)

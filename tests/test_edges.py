@@ -318,6 +318,18 @@ def fhn_period_scipy(I, x0, T0, eps=0.08, a=0.7, b=0.8):
     return tc[-1] - tc[-2]
 
 
+def fhn_relaxation_cycle(I0: float, n: int = 512):
+    """(n samples of one period, the period) of FitzHugh-Nagumo's attracting cycle at I0 by SciPy (from the origin,
+    the second half of 600 time units, periods from upward crossings of v = 0)."""
+    sim = solve_ivp(lambda t, y: [y[0] - y[0] ** 3 / 3 - y[1] + I0, 0.08 * (y[0] + 0.7 - 0.8 * y[1])], (0, 600),
+                    [0, 0], rtol=1e-10, atol=1e-12, dense_output=True)
+    ts = np.linspace(300, 600, 300001)
+    v = sim.sol(ts)[0]
+    up = np.flatnonzero((v[:-1] < 0) & (v[1:] >= 0))
+    T0 = ts[up[-1]] - ts[up[-2]]
+    return sim.sol(ts[up[-2]] + np.arange(n) * T0 / n).T, T0
+
+
 def test_canard_explosion_planar_counts_and_liouville():
     """FitzHugh-Nagumo (eps = 0.08) from its relaxation cycle at I = 0.34 through the canard explosion (the
     amplitude falls from 3.8 to below 2 within ~1e-10 in I): a planar system's one nontrivial multiplier is real and
@@ -326,14 +338,9 @@ def test_canard_explosion_planar_counts_and_liouville():
     Collocation 150 x 6: Liouville needs h T |f_x| small everywhere, not only where the states move fast."""
     ode = fitzhugh_nagumo()
     I0 = 0.34
-    sim = solve_ivp(lambda t, y: [y[0] - y[0] ** 3 / 3 - y[1] + I0, 0.08 * (y[0] + 0.7 - 0.8 * y[1])], (0, 600),
-                    [0, 0], rtol=1e-10, atol=1e-12, dense_output=True)
-    ts = np.linspace(300, 600, 300001)
-    v = sim.sol(ts)[0]
-    up = np.flatnonzero((v[:-1] < 0) & (v[1:] >= 0))
-    T0 = ts[up[-1]] - ts[up[-2]]
-    sol = solve_periodic(ode, {"I": I0}, guess=sim.sol(ts[up[-2]] + np.arange(512) * T0 / 512).T, period=T0,
-                         transcription=Collocation(150, 6), solver=Newton(), backend=BACKEND)
+    guess, T0 = fhn_relaxation_cycle(I0)
+    sol = solve_periodic(ode, {"I": I0}, guess=guess, period=T0, transcription=Collocation(150, 6), solver=Newton(),
+                         backend=BACKEND)
     assert sol.success, sol.message
     br = continuation(ode, sol, "I", stop=0.2, max_steps=40)
     assert br.success, br.message
