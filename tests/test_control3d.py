@@ -324,3 +324,21 @@ def test_roll_gain_by_latency_sweep_reports_the_closed_loop_in_3d(descent, tmp_p
     assert rho[1, 0] > 1.0 > rho[1, 1]
     with pytest.raises(FlycasError, match="roll_actuator"):
         SweepSpec(axes=(("controller_gain_roll", (0.0, 1.0)),), controller=Controller())
+
+
+@pytest.mark.parametrize("three_d", [False, True], ids=["longitudinal", "3-D"])
+@pytest.mark.parametrize("name,value", [("actuation_phase", 1.0), ("sensing_offset", -0.1)])
+def test_beat_phases_outside_a_beat_are_refused_before_any_work(three_d, name, value):
+    """Both actuated beat maps check their phases (one function, checked_beat): a fraction of a beat in [0, 1)."""
+    from flycas.control.beat_map import linearise_beat
+    from flycas.control.beat_map3d import linearise_beat_3d
+    from flycas.model import ModelOptions
+    from flycas.params import FlyParams
+
+    phases = {"actuation_phase": 0.0, "sensing_offset": 0.0, name: value}
+    with pytest.raises(FlycasError, match=rf"{name} = {value!r}: expected a fraction of a beat in \[0, 1\)"):
+        if three_d:
+            linearise_beat_3d(np.zeros(4), FlyParams(), ModelOptions(), ActuatedKinematics3D(), backend="vm",
+                              **phases)
+        else:
+            linearise_beat(np.zeros(4), FlyParams(), ModelOptions(), ActuatedKinematics(), backend="vm", **phases)
