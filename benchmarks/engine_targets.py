@@ -5,6 +5,8 @@ Usage::
     python benchmarks/engine_targets.py                 # every case, a table on stdout
     python benchmarks/engine_targets.py --case brf11    # one case (prints one JSON line)
     python benchmarks/engine_targets.py --json out.json
+    python benchmarks/engine_targets.py --case vdp100 --base /path/to/old/venv/bin/python --pairs 5
+                                                        # before and after, alternating, medians and their ratio
 
 Cases (each in a fresh process with ``FLYCAS_CACHE_DIR`` an empty directory, so that any compile is paid):
 
@@ -19,6 +21,10 @@ Cases (each in a fresh process with ``FLYCAS_CACHE_DIR`` an empty directory, so 
 ``vdp100``
     Van der Pol, collocation 40 x 4, continued in mu from 1 to 10 with the step capped at 0.1 (about 100 points;
     the figures include the count).
+
+Before the timings the measured package's bytecode is compiled (``compileall``), as ``pip install`` does for an
+installed wheel: an editable checkout under ``PYTHONDONTWRITEBYTECODE=1`` would otherwise compile every module from
+source in every process (about 0.3 s each time), a cost no installed user pays.
 
 Each case reports its whole-process wall time and the time of its engine calls (``solve_s``,
 ``continuation_s``).  The same script measures an older checkout (run it with that checkout's Python): the
@@ -144,6 +150,29 @@ def case_vdp100() -> dict:
             "last_mu": float(br.points[-1].params["mu"]), "status": br.status}
 
 
+def precompile(python: str = sys.executable) -> None:
+    """Compile the bytecode of the flycas that ``python`` imports (module docstring: as ``pip install`` does)."""
+    subprocess.run([python, "-c", "import compileall, os, flycas; "
+                    "compileall.compile_dir(os.path.dirname(flycas.__file__), quiet=1)"],
+                   check=True, capture_output=True, cwd=tempfile.gettempdir())
+
+
+def paired(name: str, base: str, pairs: int) -> dict:
+    """``name`` run ``pairs`` times with ``base``'s Python and with this one, alternating (so that a drift of the
+    machine's speed affects both alike): the median whole-process times and their ratio."""
+    import statistics
+
+    precompile(base)
+    precompile()
+    before, after = [], []
+    for _ in range(pairs):
+        before.append(run_case(name, base)["process_s"])
+        after.append(run_case(name)["process_s"])
+    b, a = statistics.median(before), statistics.median(after)
+    return {"case": name, "before_s": before, "after_s": after, "before_median_s": b, "after_median_s": a,
+            "speedup": b / a}
+
+
 def run_case(name: str, python: str = sys.executable) -> dict:
     """``name`` in a fresh process of ``python`` with an empty compile cache: its figures and whole wall time."""
     with tempfile.TemporaryDirectory() as cache:
@@ -163,11 +192,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", choices=CASES, help="run one case in this process (prints one JSON line)")
     ap.add_argument("--json", help="write the figures to this file")
+    ap.add_argument("--base", help="the Python of an older checkout: run --case with it and with this one, paired")
+    ap.add_argument("--pairs", type=int, default=5, help="pairs with --base (default 5)")
     args = ap.parse_args(argv)
+    if args.base:
+        if not args.case:
+            ap.error("--base needs --case")
+        r = paired(args.case, args.base, args.pairs)
+        print(f"{r['case']}: before median {r['before_median_s']:.2f} s {r['before_s']}, after median "
+              f"{r['after_median_s']:.2f} s {r['after_s']}: x {r['speedup']:.2f}")
+        return 0
     if args.case:
         figures = globals()[f"case_{args.case}"]()
         print(json.dumps(figures))
         return 0
+    precompile()
     rows = [run_case(c) for c in CASES]
     for r in rows:
         extra = {k: v for k, v in r.items() if k not in ("case", "process_s")}

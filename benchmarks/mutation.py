@@ -429,7 +429,7 @@ MUTANTS = [
            "        if float(np.max(np.abs(Y - X))) <= COVER_TOL * a:", "        if False:",
            (f"{T_EDGE}::test_degenerate_van_der_pol_starts_are_the_orbit_or_a_named_failure",)),
     Mutant("trivial multiplier not deflated", "flycas/periodic/floquet.py",
-           "        D.append(Jt[1:, 1:])", "        D.append(J[1:, 1:])",
+           "    D = list(Jt[:, 1:, 1:])", "    D = list(F[:, 1:, 1:])",
            (f"{T_PER}::test_stuart_landau_analytic_orbit_and_multipliers",)),
     Mutant("Neimark-Sacker crossings not counted", "flycas/periodic/events.py",
            "    if n_complex:\n        out.events.append(bf.NEIMARK_SACKER)", "    if False:\n        out.events.append(bf.NEIMARK_SACKER)",

@@ -36,7 +36,6 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from . import dynamics as dyn
 from .model import FlyModel, ModelOptions
@@ -170,6 +169,8 @@ def critical_surface_drag(model: LinearPitchModel, z: float, b_max: float = 1.0)
     """Smallest linear drag b [mg/ms] at height z [mm] making the linear model stable (None if none <= b_max)."""
     def margin(b):
         return model.with_surface(b, z).routh_hurwitz_margin
+
+    from scipy.optimize import brentq  # imported here: scipy.optimize costs 0.4 s at import
 
     if margin(0.0) > 0:
         return 0.0

@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from .errors import FlycasError
 from .kinematics import wing_angles
@@ -208,6 +207,8 @@ def scan_hinge(params: FlyParams | None = None, h_mm=None, lift_to_drag: float =
     A, P = res[:, 0], res[:, 1]
     i = int(np.argmin(A))
     lo, hi = h_mm[max(i - 1, 0)], h_mm[min(i + 1, len(h_mm) - 1)]
+    from scipy.optimize import brentq, minimize_scalar  # imported here: scipy.optimize costs 0.4 s at import
+
     opt = minimize_scalar(lambda h: _at_h(params, h, **kw).body_oscillation()[0], bounds=(lo, hi),
                           method="bounded", options={"xatol": 1e-9})
     h_min = float(opt.x)

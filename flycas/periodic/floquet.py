@@ -100,8 +100,10 @@ def _schur_eigenvalues(factors: Sequence[np.ndarray]) -> np.ndarray:
     HQ, tau = slycot.mb03vd(n, 1, n, A)
     Q = slycot.mb03vy(n, 1, n, HQ, tau)
     H = np.array(HQ, order="F")
-    for j in range(p):  # keep the Hessenberg / triangular parts only
-        H[:, :, j] = np.triu(H[:, :, j], -1 if j == 0 else 0)
+    # keep the Hessenberg (first factor) and triangular (the others) parts only
+    H[:, :, 0] = np.triu(H[:, :, 0], -1)
+    if p > 1:
+        H[:, :, 1:] = np.where(np.triu(np.ones((n, n), dtype=bool))[:, :, None], H[:, :, 1:], 0.0)
     _, _, w = slycot.mb03wd("E", "N", n, 1, n, 1, n, H, Q)
     return np.asarray(w, dtype=complex)
 
@@ -155,17 +157,17 @@ def trivial_index(result: FloquetResult, direction: np.ndarray, tol: float = 1e-
     return int(cand[int(np.argmax(align))])
 
 
-def _householder(v: np.ndarray) -> np.ndarray:
-    """An orthogonal matrix whose first column is v / |v| (a Householder reflection)."""
-    n = len(v)
-    v = v / np.linalg.norm(v)
-    e = np.zeros(n)
-    e[0] = 1.0
-    u = v - e
-    nu = float(u @ u)
-    if nu < 1e-30:
-        return np.eye(n)
-    return np.eye(n) - 2.0 * np.outer(u, u) / nu
+def _householders(V: np.ndarray) -> np.ndarray:
+    """(N, n, n): for each row v of V (N, n) an orthogonal matrix whose first column is v / |v| (a Householder
+    reflection; the identity where v is already along e_1)."""
+    N, n = V.shape
+    U = V / np.linalg.norm(V, axis=1, keepdims=True)
+    U[:, 0] -= 1.0
+    nu = np.einsum("ki,ki->k", U, U)
+    ok = nu >= 1e-30
+    Q = np.broadcast_to(np.eye(n), (N, n, n)).copy()
+    Q[ok] -= 2.0 * U[ok, :, None] * U[ok, None, :] / nu[ok, None, None]
+    return Q
 
 
 def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndarray],
@@ -191,23 +193,23 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
     flow = [np.asarray(f, dtype=float).ravel() for f in flow]
     if len(flow) != len(factors) or any(not np.linalg.norm(f) > 0 for f in flow) or n < 2:
         return multipliers(factors, method)
-    Q = [_householder(f) for f in flow]
-    N = len(factors)
-    log_a, sign_a, D, c_rel = 0.0, 1.0, [], 0.0
-    for k, J in enumerate(factors):
-        Jt = Q[(k + 1) % N].T @ J @ Q[k]
-        a = Jt[0, 0]
-        log_a += math.log(abs(a)) if a != 0 else -math.inf
-        sign_a *= math.copysign(1.0, a)
-        D.append(Jt[1:, 1:])
-        c_rel = max(c_rel, float(np.max(np.abs(Jt[1:, 0]))) / max(float(np.max(np.abs(J))), 1e-300))
+    Q = _householders(np.array(flow))
+    F = np.array(factors)
+    # J~_k = Q_{k+1}^T J_k Q_k for every interval at once (one stacked product instead of a Python loop per block)
+    Jt = np.matmul(np.matmul(np.swapaxes(np.roll(Q, -1, axis=0), 1, 2), F), Q)
+    a = Jt[:, 0, 0]
+    with np.errstate(divide="ignore"):
+        log_a = float(np.sum(np.log(np.abs(a))))
+    sign_a = float(np.prod(np.copysign(1.0, a)))
+    D = list(Jt[:, 1:, 1:])
+    c_rel = float(np.max(np.max(np.abs(Jt[:, 1:, 0]), axis=1) / np.maximum(np.max(np.abs(F), axis=(1, 2)), 1e-300)))
     if n > 2:
         nontriv = multipliers(D, method).multipliers
         with np.errstate(divide="ignore"):
             log_nt = np.log(np.abs(nontriv))
     # the determinant of the discrete monodromy, exactly (in logarithms): det M = prod_k det J_k
-    dets = [np.linalg.slogdet(J) for J in factors]
-    log_det, sign_det = float(sum(ld for _, ld in dets)), float(np.prod([sg for sg, _ in dets]))
+    signs, logdets = np.linalg.slogdet(F)
+    log_det, sign_det = float(np.sum(logdets)), float(np.prod(signs))
     # the trivial multiplier from the undeflated problem: its eigenvalue nearest prod a_k (well conditioned, and not
     # moved by the basis' misalignment with the discrete flow, which prod a_k is: Stuart-Landau, RK4 40 x 10,
     # 1 - 9.7e-8 against 1 - 4e-10)
