@@ -1,0 +1,227 @@
+"""Machine-generated mutants, one module at a time, judged by that module's owner tests alone (issue 32).
+
+Usage::
+
+    pip install -e '.[mutation]'                       # mutmut, pinned
+    python benchmarks/mutation_scan.py flycas/measured_kinematics.py
+    python benchmarks/mutation_scan.py --list           # the module -> owner tests map
+    python benchmarks/mutation_scan.py MODULE... --json scan.json --survivors survivors.txt
+
+The mutants are written by `mutmut <https://mutmut.readthedocs.io>`_ (3.x), not by us: operators, comparisons,
+constants, string literals, arguments, return values.  For each module the script copies the repository's tracked
+files into a scratch directory, configures mutmut there (``[tool.mutmut]``: that module only, its owner tests of
+:data:`OWNERS` only, pytest without xdist) and runs ``mutmut run``; the working tree is never touched.  mutmut runs
+each mutant against the owner tests that execute the mutated function (a fork of a process that has collected
+them once), so a scan of a module takes minutes, not hours.
+
+The report per module: mutants, killed, survived, timeouts, mutants in code no owner test executes ("no tests"),
+and the score ``killed / (mutants - equivalent)`` where *equivalent* are the survivors listed in
+:data:`EQUIVALENT` with their reasons.  Every other survivor counts against the score.  Each survivor is printed
+with its diff (``--survivors``) and tagged by what it changes:
+
+``message``
+    only a string literal inside an error, a warning or a notice (the text a user reads);
+``literal``
+    only a string literal elsewhere (a key, a name, a format);
+``code``
+    anything else (an operator, a number, a condition, an argument): a test is missing or the code is dead.
+
+The hand-written catalogue ``benchmarks/mutation.py`` stays: it holds the physics mutants a tool cannot write
+(a wrong sign convention, a missing term) and must stay at 100 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+OWNERS: dict[str, tuple[str, ...]] = {
+    # module: the test files that own it (the tests a maintainer runs first after editing it)
+    "flycas/periodic/orbit_continuation.py": ("tests/test_continuation.py", "tests/test_edges.py"),
+    "flycas/periodic/bifurcation.py": ("tests/test_continuation.py", "tests/test_edges.py"),
+    "flycas/periodic/events.py": ("tests/test_continuation.py", "tests/test_edges.py"),
+    "flycas/periodic/curves.py": ("tests/test_continuation.py", "tests/test_edges.py"),
+    "flycas/periodic/floquet.py": ("tests/test_floquet.py",),
+    "flycas/periodic/diagnostics.py": ("tests/test_reliability.py", "tests/test_floquet.py"),
+    "flycas/periodic/tangent.py": ("tests/test_results_data.py", "tests/test_periodic.py"),
+    "flycas/periodic/solve.py": ("tests/test_periodic.py", "tests/test_edges.py"),
+    "flycas/periodic/system.py": ("tests/test_periodic.py", "tests/test_layering.py"),
+    "flycas/control/beat_map.py": ("tests/test_control.py", "tests/test_control3d.py"),
+    "flycas/control/controller.py": ("tests/test_control.py",),
+    "flycas/energetics.py": ("tests/test_energetics.py",),
+    "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
+    "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),
+    "flycas/params.py": ("tests/test_params.py",),
+    "flycas/sweep.py": ("tests/test_sweep.py", "tests/test_sweep_code.py"),
+    "flycas/cli.py": ("tests/test_cli.py",),
+    "flycas/schema.py": ("tests/test_problems.py", "tests/test_equilibrium_problems.py"),
+}
+
+EQUIVALENT: dict[str, str] = {
+    # mutmut's mutant name: why no test can tell it from the original
+}
+
+MUTMUT_CONFIG = """
+[tool.mutmut]
+source_paths = ["flycas"]
+only_mutate = ["{module}"]
+pytest_add_cli_args = ["-o", "addopts=", "-p", "no:xdist", "-q", "-x"]
+pytest_add_cli_args_test_selection = {tests}
+also_copy = ["docs", "problems", "README.md", "benchmarks", "notebooks"]
+"""
+
+_MESSAGE_LINE = re.compile(r"raise |FlycasError\(|warn\(|_notify\(|print\(|log\.\w+\(|message|reason|note")
+_STRING = re.compile(r"""(?:[rbuf]{0,2})("([^"\\]|\\.)*"|'([^'\\]|\\.)*')""")
+
+
+def _tracked_copy(dest: pathlib.Path) -> None:
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, check=True, capture_output=True).stdout
+    for rel in files.decode().split("\0"):
+        if not rel:
+            continue
+        src = ROOT / rel
+        if src.is_symlink() or not src.is_file():
+            if src.is_symlink():
+                (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+                (dest / rel).symlink_to(src.readlink())
+            continue
+        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dest / rel)
+
+
+def classify(diff: str) -> str:
+    """'message', 'literal' or 'code' (module docstring) for a mutant's unified diff."""
+    minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    plus = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    if len(minus) != len(plus) or not minus:
+        return "code"
+    for a, b in zip(minus, plus):
+        if _STRING.sub('""', a) != _STRING.sub('""', b):
+            return "code"
+    return "message" if any(_MESSAGE_LINE.search(a) for a in minus) else "literal"
+
+
+_REPORT = r"""
+import json, sys
+from pathlib import Path
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+from mutmut.stats import status_by_exit_code
+meta = json.loads(Path(sys.argv[1]).read_text())
+out = {}
+for name, code in meta["exit_code_by_key"].items():
+    status = status_by_exit_code[code]
+    out[name] = {"status": status, "diff": get_diff_for_mutant(name, path=sys.argv[2]) if status != "killed" else ""}
+print(json.dumps(out))
+"""
+
+
+def scan(module: str, max_children: int, log: pathlib.Path | None = None) -> dict:
+    """Run mutmut on ``module`` with its owner tests in a scratch copy; the per-mutant verdicts and the counts."""
+    if module not in OWNERS:
+        raise SystemExit(f"module {module!r} has no owner tests in OWNERS (benchmarks/mutation_scan.py)")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="flycas-scan-") as tmp:
+        work = pathlib.Path(tmp)
+        _tracked_copy(work)
+        with open(work / "pyproject.toml", "a") as fh:
+            fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module]))))
+        env_cache = work / ".flycas-cache"
+        env = {**__import__("os").environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
+        r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)],
+                           cwd=work, env=env, capture_output=True, text=True)
+        if log is not None:
+            log.write_text(r.stdout[-20000:] + "\n" + r.stderr[-20000:])
+        meta = work / "mutants" / (module + ".meta")
+        if r.returncode != 0 or not meta.exists():
+            tail = (r.stdout + r.stderr).strip().splitlines()[-5:]
+            return {"module": module, "error": " | ".join(tail), "seconds": time.perf_counter() - t0}
+        rep = subprocess.run([sys.executable, "-c", _REPORT, str(meta), str(work / "mutants" / module)], cwd=work,
+                             env=env, capture_output=True, text=True, check=True)
+        mutants = json.loads(rep.stdout)
+    for name, m in mutants.items():
+        if m["status"] == "survived":
+            m["kind"] = "equivalent" if name in EQUIVALENT else classify(m["diff"])
+    counts: dict[str, int] = {}
+    for m in mutants.values():
+        key = m["status"] if m["status"] != "survived" else f"survived:{m['kind']}"
+        counts[key] = counts.get(key, 0) + 1
+    n_eq = counts.get("survived:equivalent", 0)
+    score = counts.get("killed", 0) / max(len(mutants) - n_eq, 1)
+    return {"module": module, "tests": list(OWNERS[module]), "mutants": len(mutants), "counts": counts,
+            "score": score, "seconds": time.perf_counter() - t0, "verdicts": mutants}
+
+
+def table(rows: list[dict]) -> str:
+    head = ("| module | owner tests | mutants | killed | survived (code / literal / message) | timeout | "
+            "no tests | equivalent | score |\n|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| `{r['module']}` | — | error: {r['error'][:80]} | | | | | | |")
+            continue
+        c = r["counts"]
+        surv = [c.get(f"survived:{k}", 0) for k in ("code", "literal", "message")]
+        lines.append(f"| `{r['module']}` | {', '.join(pathlib.Path(t).name for t in r['tests'])} | {r['mutants']} | "
+                     f"{c.get('killed', 0)} | {sum(surv)} ({surv[0]} / {surv[1]} / {surv[2]}) | "
+                     f"{c.get('timeout', 0)} | {c.get('no tests', 0)} | {c.get('survived:equivalent', 0)} | "
+                     f"{100 * r['score']:.0f} % |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("modules", nargs="*", help="modules to scan (paths as in OWNERS; default: all)")
+    ap.add_argument("--list", action="store_true", help="print the module -> owner tests map and exit")
+    ap.add_argument("--max-children", type=int, default=2, help="parallel mutant runs (default 2)")
+    ap.add_argument("--json", help="write every verdict (with the survivors' diffs) to this file")
+    ap.add_argument("--survivors", help="write the survivors' diffs, by kind, to this text file")
+    ap.add_argument("--log-dir", help="keep mutmut's output per module in this directory")
+    args = ap.parse_args(argv)
+    if args.list:
+        for mod, tests in OWNERS.items():
+            print(f"{mod:42s} {' '.join(tests)}")
+        return 0
+    try:
+        import mutmut  # noqa: F401
+    except ImportError:
+        print("mutation_scan: mutmut is not installed (pip install -e '.[mutation]')", file=sys.stderr)
+        return 2
+    modules = args.modules or list(OWNERS)
+    unknown = [m for m in modules if m not in OWNERS]
+    if unknown:
+        print(f"mutation_scan: no owner tests for {unknown} (see --list)", file=sys.stderr)
+        return 2
+    rows = []
+    for mod in modules:
+        log = pathlib.Path(args.log_dir) / (mod.replace("/", "_") + ".log") if args.log_dir else None
+        if log is not None:
+            log.parent.mkdir(parents=True, exist_ok=True)
+        r = scan(mod, args.max_children, log)
+        rows.append(r)
+        print(f"{mod}: " + (f"error {r['error']}" if "error" in r else
+                            f"{r['counts'].get('killed', 0)} of {r['mutants']} killed, score {100 * r['score']:.0f} %"
+                            f" ({r['seconds']:.0f} s)"), flush=True)
+    print()
+    print(table(rows))
+    if args.json:
+        pathlib.Path(args.json).write_text(json.dumps(rows, indent=1))
+    if args.survivors:
+        with open(args.survivors, "w") as fh:
+            for r in rows:
+                for name, m in sorted(r.get("verdicts", {}).items()):
+                    if m["status"] != "killed":
+                        fh.write(f"## {name}: {m['status']} {m.get('kind', '')}\n{m['diff']}\n\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
