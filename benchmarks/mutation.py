@@ -614,6 +614,17 @@ MUTANTS = [
     Mutant("the fly's NLP ignores its radius", "flycas/optimize.py",
            "rho=1.0 if radius is None else float(radius), aux=[target_power]", "rho=1.0, aux=[target_power]",
            ("tests/test_stability_design.py::test_pareto_front_points_are_converged_orbits_on_or_inside_their_radius",)),
+    # issue 32, fly-side gap classes
+    Mutant("fractional latency: sensing offset frac(L) for frac(-L)", "flycas/control/controller.py",
+           "offset = (-latency) % 1.0", "offset = latency % 1.0",
+           ("tests/test_control.py::test_fractional_latency_equals_the_delay_line_written_out_in_phase_0_beats",)),
+    Mutant("fractional latency: previous command's effect on the sensed state dropped", "flycas/control/closed_loop.py",
+           "M[Y(1), U] = G0", "M[Y(1), U] = 0.0 * G0",
+           ("tests/test_control.py::test_fractional_latency_equals_the_delay_line_written_out_in_phase_0_beats",)),
+    Mutant("closed-loop pause simulated at the default centre and width", "flycas/control/simulation.py",
+           "return input_values(a, b, law.actuation_phase, law.pause_phase, law.pause_half_width)",
+           "return input_values(a, b, law.actuation_phase)",
+           ("tests/test_control.py::test_pause_in_closed_loop_is_the_delay_line_with_a_pause",)),
 ]
 
 EQUIVALENT: dict[str, str] = {

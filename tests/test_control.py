@@ -184,6 +184,55 @@ def test_latency_L_equals_a_latency_0_controller_behind_L_delay_states(ascent, l
     assert np.max(np.abs(np.diff(pitch))) > 1e-4  # the pitch does move
 
 
+def test_fractional_latency_equals_the_delay_line_written_out_in_phase_0_beats(ascent):
+    """L = 1.25 with every gain nonzero: flycas's closed loop (beats from the actuation phase 0.25, sensing 0.75 into
+    them, the previous and current commands' effect on the sensed state G0, G1) against the delay line written
+    out in beats from the Poincare section, where a beat holds the end of one command's ramp and the start of the
+    next (tests/independent/delay_line.py).  The two maps are conjugate: their nonzero multipliers agree.  The
+    tolerance is the integer-latency test's: central differences of CVODES at rtol 1e-12 against the exact derivative
+    of flycas's RK4 beat map; the split beat's two integrations double the integration noise, so the differences
+    take steps 1e-4 (scaled), where noise and truncation are both near 1e-8 (the mismatch does not change from 160 to
+    640 RK4 steps per beat: it is not flycas's truncation)."""
+    gains = dict(gain_pitch=0.35, gain_pitch_rate=10.0, gain_pitch_integral=0.002, gain_velocity_x=-5.0)
+    c = Controller(latency_beats=1.25, **gains)
+    law = c.law()
+    assert (law.delay, law.sensing_offset, law.actuation_phase) == (2, 0.75, 0.25)
+    mu, _ = closed_loop_multipliers(orbit_linearisation(ascent, c, backend=VM), law)
+    nu = np.linalg.eigvals(DelayLineLoop(ascent, latency=1.25, **gains).jacobian(1e-4, 1e-4))
+    big_mu, big_nu = mu[np.abs(mu) > 1e-6], nu[np.abs(nu) > 1e-6]
+    assert len(big_mu) == len(big_nu) == 4 + 1 + 3  # the fly, the integral, c_(m-1), c_(m-2), c_(m-3)
+    print(f"L = 1.25: nonzero multipliers, flycas vs the phase-0 delay line: {_match(big_mu, big_nu):.2e} "
+          f"(max |mu| {np.max(np.abs(big_mu)):.4f}, open loop {ascent.max_abs_multiplier:.4f})")
+    assert abs(np.max(np.abs(big_mu)) - ascent.max_abs_multiplier) > 1e-2  # the gains do act
+    assert _match(big_mu, big_nu) <= 1e-7
+
+
+def test_pause_in_closed_loop_is_the_delay_line_with_a_pause(ascent):
+    """The pause actuator in the nonlinear closed loop (never simulated otherwise): simulate_closed_loop with a pause at
+    the back reversal (270 deg, half-width 40 deg: not the defaults) against the delay line's beat by beat, whose gains
+    are converted from ms/deg by 180/pi here.  Both integrate at rtol 1e-12: the trajectories then agree to 2e-10 rad
+    (at flycas's default rtol 1e-11 to 2e-9: the difference is the integrators' tolerance)."""
+    gains = dict(gain_pitch=0.02, gain_pitch_rate=0.5, gain_pitch_integral=1e-4, gain_velocity_x=-0.2)
+    shape = dict(pause_phase_deg=270.0, pause_width_deg=40.0)
+    c = Controller(actuator="pause", latency_beats=1, **gains, **shape)
+    loop = DelayLineLoop(ascent, latency=1, actuator="pause", **gains, **shape)
+    sim = simulate_closed_loop(ascent, c, beats=6, pitch_deg=0.5, samples_per_beat=1, rtol=1e-12, atol=1e-14,
+                               backend=VM)
+    assert sim.success
+    z = loop.start(math.radians(0.5))
+    pitch, commands = [z[2]], []
+    for _ in range(6):
+        z = loop.step(z)
+        pitch.append(z[2])
+        commands.append(z[-1])
+    print(f"pause, L = 1: nonlinear pitch per beat, flycas vs the delay line: "
+          f"{np.max(np.abs(sim.section[:, 2] - np.array(pitch))):.2e} rad; commands up to "
+          f"{np.max(np.abs(commands)):.3g} ms, differing by {np.max(np.abs(sim.commands - commands)):.2e} ms")
+    assert np.max(np.abs(commands)) > 1e-3  # the pause does act
+    assert np.max(np.abs(sim.commands - np.array(commands))) <= 1e-7 * np.max(np.abs(commands))
+    assert np.max(np.abs(sim.section[:, 2] - np.array(pitch))) <= 1e-9
+
+
 def _eigenvalue_conditions(M):
     """Eigenvalues of M and their condition numbers kappa_i = |x_i| |y_i| / |y_i^H x_i| (right x_i, left y_i)."""
     import scipy.linalg
