@@ -625,6 +625,23 @@ MUTANTS = [
            "return input_values(a, b, law.actuation_phase, law.pause_phase, law.pause_half_width)",
            "return input_values(a, b, law.actuation_phase)",
            ("tests/test_control.py::test_pause_in_closed_loop_is_the_delay_line_with_a_pause",)),
+    Mutant("mean positive joint power of |P| for max(P, 0)", "flycas/energetics.py",
+           "return mean_positive_part(joint), mean_positive_part(inertial)",
+           "return mean_positive_part(np.abs(joint)), mean_positive_part(inertial)",
+           ("tests/test_energetics.py::test_mean_positive_joint_power_is_the_trapezoid_rule_of_max_p_0_within_its_kink_bound",)),
+    Mutant("unit scale: wing-pitch damping 1e-6 for 1e-3 per uN mm ms/rad", "flycas/params.py",
+           '"uN mm ms/rad", 1e-3, 0.0', '"uN mm ms/rad", 1e-6, 0.0',
+           ("tests/test_params.py::test_every_unit_conversion_gives_the_literal_internal_value",)),
+    Mutant("measured kinematics: # period_ms read as a frequency", "flycas/measured_kinematics.py",
+           '("period_ms", lambda v: 1e3 / v)', '("period_ms", lambda v: v)',
+           ("tests/test_measured_kinematics.py::test_period_ms_header_sets_the_frequency_and_the_phases_of_unevenly_timed_samples",)),
+    Mutant("deviation phase subtracted (model)", "flycas/kinematics.py",
+           "ca.cos(P.deviation_harmonic_N * wt + P.deviation_phase)", "ca.cos(P.deviation_harmonic_N * wt - P.deviation_phase)",
+           ("tests/test_kinematics_families.py::test_deviation_with_a_nonzero_phase_is_eq_2_18",)),
+    Mutant("deviation phase subtracted (paper waveform samples)", "flycas/kinematics_families.py",
+           "np.cos(k.deviation_harmonic_N * x + k.deviation_phase),",
+           "np.cos(k.deviation_harmonic_N * x - k.deviation_phase),",
+           ("tests/test_kinematics_families.py::test_deviation_with_a_nonzero_phase_is_eq_2_18",)),
 ]
 
 EQUIVALENT: dict[str, str] = {

@@ -134,7 +134,8 @@ def hover_meshes():
         X = np.column_stack([np.asarray(long_to_full(poincare_to_long(s))).ravel() for s in S])
         P_joint = np.asarray(model.power_split.map(n)(X, o.params.period * tau.reshape(1, -1),
                                                       np.tile(o.params.to_vector().reshape(-1, 1), (1, n)))[0])
-        rows[(N, M)] = (o.energetics["mean_positive_joint_power_mW"], float(w @ np.maximum(P_joint.ravel(), 0.0)))
+        rows[(N, M)] = (o.energetics["mean_positive_joint_power_mW"], float(w @ np.maximum(P_joint.ravel(), 0.0)),
+                        tau, w, P_joint.ravel())
     return rows
 
 
@@ -142,12 +143,33 @@ def test_mean_positive_joint_power_converges_with_the_orbit(hover_meshes):
     """The new mean converges like the RK4 orbit (order 4: halving the step divides the error by 8 or more) to
     1e-10 mW at 20 x 8; the old sum over samples was off by 8e-6 mW there and by more than 1e-7 mW on every mesh
     (kinks at the zero crossings of P: second order at best, erratic)."""
-    ref_new, ref_old = hover_meshes[(40, 32)]
+    ref_new, ref_old = hover_meshes[(40, 32)][:2]
     err_new = [abs(hover_meshes[m][0] - ref_new) for m in ((20, 8), (20, 16), (20, 32))]
     err_old = [abs(hover_meshes[m][1] - ref_new) for m in ((20, 8), (20, 16), (20, 32))]
     assert err_new[0] <= 1e-10 and err_new[0] >= 8 * err_new[1] >= 64 * err_new[2], err_new
     assert err_old[0] > 1e-6 and min(err_old) > 1e-7, err_old
     assert abs(ref_old - ref_new) > 1e-9  # even the reference mesh's sum over samples is off
+
+
+def test_mean_positive_joint_power_is_the_trapezoid_rule_of_max_p_0_within_its_kink_bound(hover_meshes):
+    """The reported mean positive joint power against an independent quadrature of max(P_joint, 0): the trapezoid
+    rule over the 1280 uniform samples of the 40 x 32 hover orbit (P by the model's power split, not by
+    flycas.energetics).  On a periodic smooth integrand the rule is spectrally accurate; each zero crossing of P at
+    slope P' [mW per unit phase] costs at most |P'| h^2 / 8 (h = 1/1280: the rule against the exact integral of a hinge
+    over one cell), so the two agree within the sum of those bounds, doubled for the curvature inside the crossing
+    cells.  |P| or a mean of P would miss by tens of percent."""
+    new, old, tau, w, P = hover_meshes[(40, 32)]
+    n = len(P)
+    assert np.allclose(tau, np.arange(n) / n, atol=1e-13, rtol=0) and np.allclose(w, 1.0 / n, rtol=1e-12, atol=0)
+    trapezoid = float(np.mean(np.maximum(P, 0.0)))
+    crossing = np.flatnonzero(np.sign(P) != np.sign(np.roll(P, -1)))
+    slope = np.abs(np.roll(P, -1) - P)[crossing] * n  # |dP/dtau| across each crossing cell
+    bound = 2 * float(np.sum(slope)) / (8 * n * n)
+    print(f"mean max(P, 0): flycas {new:.10f} mW, trapezoid over {n} samples {trapezoid:.10f} mW, difference "
+          f"{abs(new - trapezoid):.2e} <= kink bound {bound:.2e} mW ({len(crossing)} zero crossings); mean P "
+          f"{float(np.mean(P)):.6f}, mean |P| {float(np.mean(np.abs(P))):.6f} mW")
+    assert len(crossing) >= 2 and bound < 1e-3 * trapezoid
+    assert abs(new - trapezoid) <= bound
 
 
 def test_positive_part_of_a_collocation_orbit_is_resampled_uniformly(nominal):

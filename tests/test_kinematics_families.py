@@ -150,3 +150,28 @@ def test_waveform_coefficients_are_sweepable_and_optimisable():
                         objective="max_vz", transcription=MESH, backend="vm", model=opts)
     assert r.success, r.message
     assert r.design["stroke_sin1"] == pytest.approx(b1 + 0.01, abs=1e-7)
+
+
+@pytest.mark.parametrize("N", [1, 2])
+def test_deviation_with_a_nonzero_phase_is_eq_2_18(N):
+    """theta(t) = theta_0 + theta_m cos(N 2 pi f t + delta_theta) (seed eq. 2.18, docs/MODEL.md) at a deviation phase
+    of 37 deg, evaluated here in NumPy from the user values (deg, Hz, t in ms), against the CasADi model's angle
+    (flycas.kinematics and the paper family) and the NumPy samples of the normalised waveform; and the Fourier series
+    of cos(N x + delta) is cos(delta) cos(N x) - sin(delta) sin(N x): exactly two coefficients."""
+    from flycas.kinematics_families import paper_waveform_samples
+
+    user = dict(deviation_amplitude_deg=12.0, deviation_mean_deg=-3.0, deviation_phase_deg=37.0,
+                deviation_harmonic_N=N, frequency_hz=210.0)
+    p = FlyParams().with_values(**user)
+    ts = np.linspace(0.0, 1e3 / 210.0, 11)[:-1] + 0.037  # ms, over one beat
+    want = np.radians(-3.0 + 12.0 * np.cos(N * 2 * math.pi * 210.0 * ts * 1e-3 + math.radians(37.0)))
+    t = ca.SX.sym("t")
+    eqs = ca.Function("theta", [t], [wing_angles(t, ParamView(ca.DM(p.to_vector())))[1]])
+    for got in (_angles(PaperKinematics(), p, ts)[:, 1], np.array([float(eqs(tk)) for tk in ts])):
+        assert np.allclose(got, want, rtol=0, atol=1e-14), np.max(np.abs(got - want))
+    row = paper_waveform_samples(p, 2 * math.pi * 210.0 * ts * 1e-3)[1]
+    assert np.allclose(math.radians(-3.0) + math.radians(12.0) * row, want, rtol=0, atol=1e-14)
+    series = np.array(paper_waveforms(p, (3, 2, 3)).deviation).reshape(-1, 2)  # (cos k x, sin k x) rows
+    exact = np.zeros_like(series)
+    exact[N - 1] = (math.cos(math.radians(37.0)), -math.sin(math.radians(37.0)))
+    assert np.allclose(series, exact, rtol=0, atol=1e-13), series

@@ -127,3 +127,33 @@ def test_fits_are_cached_by_content_not_by_name(tmp_path):
     assert kt.frequency_hz == pytest.approx(250.0, rel=1e-12)
     assert np.allclose(np.array(kt.waveforms.stroke) * kt.amplitudes_deg[0],
                        np.array(w.stroke) * 70.0, atol=1e-11)
+
+
+def test_period_ms_header_sets_the_frequency_and_the_phases_of_unevenly_timed_samples():
+    """``# period_ms = T`` with samples at uneven times t_ms: the frequency is 1000 / T Hz and each sample sits at
+    the phase t / T.  The angles are written from known trigonometric polynomials of x = 2 pi t / T (order <= 3,
+    fitted exactly by order 3 from 15 samples): the fitted means and amplitudes are the polynomials' own, and the
+    same samples given by their phases (or with ``# frequency_hz = 1000 / T``) give the same fit."""
+    T = 4.2  # ms
+    rng = np.random.default_rng(32)
+    x = 2 * math.pi * (np.arange(15) + rng.uniform(-0.3, 0.3, 15)) / 15
+    x[0] = 0.0
+    stroke, deviation, pitch = 10 + 60 * np.cos(x), 5 * np.sin(2 * x), 90 + 45 * np.sin(x - 0.3)
+
+    def table(times):
+        return "".join(",".join(repr(float(v)) for v in row) + "\n" for row in zip(times, stroke, deviation, pitch))
+
+    rows = table(T * x / (2 * math.pi))
+    mk = parse_measured_kinematics(f"# period_ms = {T}\nt_ms,stroke_deg,deviation_deg,wing_pitch_deg\n" + rows,
+                                   order=3)
+    assert mk.frequency_hz == pytest.approx(1e3 / T, rel=1e-15)
+    assert mk.means_deg == pytest.approx((10.0, 0.0, 90.0), abs=1e-10)
+    assert mk.amplitudes_deg == pytest.approx((60.0, 5.0, 45.0), rel=1e-10)
+    by_phase = parse_measured_kinematics("phase,stroke_deg,deviation_deg,wing_pitch_deg\n" + table(x / (2 * math.pi)),
+                                         order=3)
+    by_freq = parse_measured_kinematics(f"# frequency_hz = {1e3 / T!r}\nt_ms,stroke_deg,deviation_deg,"
+                                        "wing_pitch_deg\n" + rows, order=3)
+    assert by_freq.frequency_hz == pytest.approx(mk.frequency_hz, rel=1e-15)
+    for other in (by_phase, by_freq):
+        for angle in ("stroke", "deviation", "wing_pitch"):
+            assert np.allclose(getattr(mk.waveforms, angle), getattr(other.waveforms, angle), rtol=0, atol=1e-10)

@@ -97,3 +97,39 @@ def test_frozen():
     p = FlyParams()
     with pytest.raises(Exception):
         p.morphology.hinge_height = 3.0  # type: ignore[misc]
+
+
+# issue 32: every user-unit conversion of the unit table against the literal internal value
+_SI = {  # user unit -> (its value in SI, exponents of (kg, m, s)); angles in rad
+    "mm": (1e-3, (0, 1, 0)), "mg": (1e-6, (1, 0, 0)), "deg": (math.pi / 180, (0, 0, 0)), "1": (1.0, (0, 0, 0)),
+    "Hz": (1.0, (0, 0, -1)), "kg/m^3": (1.0, (1, -3, 0)), "m/s^2": (1.0, (0, 1, -2)), "Pa s": (1.0, (1, -1, -1)),
+    "mm^2": (1e-6, (0, 2, 0)), "uN mm/rad": (1e-9, (1, 2, -2)), "uN mm ms/rad": (1e-12, (1, 2, -1)),
+}
+
+
+def _internal_si(exponents):
+    """The SI value of the internal unit mg^a mm^b ms^c (docs/MODEL.md, "Units"; angles in rad)."""
+    a, b, c = exponents
+    return 1e-6 ** a * 1e-3 ** b * 1e-3 ** c
+
+
+def test_every_unit_conversion_gives_the_literal_internal_value():
+    """For every parameter of the unit table, a user value lands in the parameter vector (what the model computes
+    with) as value x (the user unit in SI) / (the internal unit mg^a mm^b ms^c in SI), the factor derived here from
+    the unit's name, not read from the table: 1 deg -> pi/180 rad, 1 Hz -> 1e-3 per ms, 1 kg/m^3 -> 1e-3 mg/mm^3,
+    1 m/s^2 -> 1e-3 mm/ms^2, 1 uN mm/rad -> 1e-3 mg mm^2/(ms^2 rad), ...  Zero defaults are replaced by a nonzero
+    value, so that a wrong scale cannot hide behind 0; the user value reads back unchanged."""
+    from flycas.params import SPECS
+
+    assert {sp.unit for sp in SPECS} <= set(_SI), {sp.unit for sp in SPECS} - set(_SI)
+    for sp in SPECS:
+        value = sp.default if sp.default != 0.0 else 0.5 * min(1.0, sp.hi)
+        p = FlyParams().with_values(**{sp.name: value})
+        si, dims = _SI[sp.unit]
+        expected = value * si / _internal_si(dims)
+        got = float(p.to_vector()[param_index(sp.name)])
+        assert got == pytest.approx(expected, rel=1e-14, abs=0.0), (sp.name, got, expected)
+        assert getattr(getattr(p, sp.group), sp.field) == got and p.get(sp.name) == pytest.approx(value, rel=1e-14)
+    # the literal values MODEL.md names
+    assert FlyParams().with_values(frequency_hz=1.0).kinematics.frequency == 1e-3
+    assert FlyParams().with_values(stroke_mean_deg=1.0).kinematics.stroke_mean == math.pi / 180
