@@ -392,8 +392,9 @@ def optimize_design(params: FlyParams | None = None, design: Sequence[str] = ("h
     message = f"{status}; {orbit.message}" if not success else f"{status}: optimum found"
     if converged and orbit.success and stable_nlp and sr > rho + ACTIVE_TOL:
         message += f"; max|mu| = {sr:.10g} exceeds rho = {rho:.10g}"
-    if "Infeasible" in status:
-        message += f" (no design within the bounds has max|mu| <= {rho:g})"
+    if "Infeasible" in status:  # without a stability constraint (rho None) it is the conditions that cannot be met
+        message += (f" (no design within the bounds has max|mu| <= {rho:g})" if stable_nlp else
+                    " (no design within the bounds meets the conditions)")
     at_bound = [n for n in design if min(abs(design_vals[n] - bnds[n][0]), abs(design_vals[n] - bnds[n][1]))
                 <= 1e-6 * max(1.0, abs(design_vals[n]))]
     if at_bound:

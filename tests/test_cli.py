@@ -316,3 +316,42 @@ def test_numbers_in_the_sweep_summary_are_for_the_file_written(capsys, tmp_path)
     assert len(d["boundary_crossings"]) == ds.sizes["crossing"]
     assert np.all(np.isfinite(ds["mean_vz"].values))
     assert os.path.exists(out)
+
+
+# --- issue 32: every JSON output path reports a failed solve with exit 1 ---------------------------------------------
+_COARSE = '[transcription]\nmethod = "shooting"\nintervals = 6\nsteps = 4\n'
+_FAILING = {  # the cheapest failure of each command, forced through its problem file
+    # Newton stopped after one iteration (residual 4e-4 from the default guess)
+    "orbit": ('kind = "orbit"\n' + _COARSE + '[solver]\nname = "newton"\nmax_iter = 1\n', ()),
+    # 5 m/s forward within 0.1 mm of the default hinge: IPOPT detects the infeasibility
+    "optimize": ('kind = "optimize"\n[optimize]\nobjective = "max_vz"\ndesign = ["hinge_height_mm"]\n'
+                 'bounds = { hinge_height_mm = [0.9, 1.1] }\nmean_vx = 5.0\n' + _COARSE, ()),
+    # 6 x 4 RK4 steps per beat: every orbit fails the independent periodicity check (1e-5 against 1e-7)
+    "sweep": ('kind = "sweep"\n[[sweep.axis]]\nname = "hinge_height_mm"\nvalues = [1.0, 1.2]\n' + _COARSE,
+              ("--out", "{tmp}/s.nc", "--quiet")),
+    "continue": ('kind = "continue"\n[continue]\nparameter = "hinge_height_mm"\nstop = 1.5\nmax_steps = 3\n' + _COARSE,
+                 ("--quiet",)),
+    # du/dt = 1 + u^2 + b has no real equilibrium
+    "continue equilibrium": ('kind = "equilibrium"\n[ode]\nstates = ["u"]\nrhs = ["1 + u^2 + b"]\n[params]\nb = 0.5\n'
+                             '[equilibrium]\nguess = { u = 1.0 }\n[continuation]\nparameter = "b"\nstop = 1.0\n',
+                             ("--quiet",)),
+}
+
+
+@pytest.mark.parametrize("case", list(_FAILING))
+def test_a_failed_solve_exits_1_on_every_json_path(case, capsys, tmp_path):
+    """orbit, optimize, sweep, continue (orbits and equilibria) with --json: a failed solve is a reported result
+    (exit 1, the brief's rule), one JSON object on stdout that says it failed -- never exit 0."""
+    text, extra = _FAILING[case]
+    path = tmp_path / "fail.toml"
+    path.write_text(text)
+    command = case.split()[0]
+    backend = () if case == "continue equilibrium" else ("--backend", "vm")
+    code, out, _ = run(capsys, command, str(path), "--json", *backend,
+                       *(a.replace("{tmp}", str(tmp_path)) for a in extra))
+    d = json.loads(out)
+    assert code == 1, (case, code, d.get("message"))
+    if case == "sweep":
+        assert d["points"] == 2 and d["failed"] == 2
+    else:
+        assert d["success"] is False and d["message"], d

@@ -322,3 +322,46 @@ def test_every_orbit_on_the_warm_sweep_path_is_within_newtons_tolerance():
     assert solver.stats["jacobian_previous"] >= 1  # the chord path was taken
     for o in seen:
         assert o.success and o.solution.tol == 1e-12 and o.solution.residual <= 1e-12, o.message
+
+
+def test_the_checkpoint_identity_is_every_field_of_the_spec(tmp_path):
+    """A checkpoint belongs to one sweep: changing any field of its spec -- a fixed parameter, the transcription, the
+    controller (added, or one gain changed), the backend, the model, the Floquet method, the continuation and
+    boundary settings -- not only an axis, makes it a different sweep, refused (before anything is computed); the
+    same spec rebuilt from its dictionary reads it."""
+    import dataclasses
+
+    from flycas.control import Controller
+    from flycas.model import ModelOptions
+    from flycas.orbit import Collocation, MultipleShooting
+    from flycas.params import FlyParams
+    from flycas.sweep import _header, _line, code_identity, sweep_backend
+
+    base = SweepSpec(axes=(("hinge_height_mm", (0.5, 1.0)),), locate_boundary=False,
+                     controller=Controller(gain_pitch=0.3))
+    ck = tmp_path / "s.nc.checkpoint.jsonl"
+    ck.write_text(_line(_header(base, code_identity(sweep_backend(base)))))
+    assert read_checkpoint(ck, SweepSpec.from_dict(base.to_dict())) == {}
+    changes = {
+        "fixed parameter": dict(params=FlyParams().with_values(wing_pitch_phase_deg=72.5)),
+        "transcription intervals": dict(transcription=MultipleShooting(24, 8)),
+        "transcription method": dict(transcription=Collocation()),
+        "controller gain": dict(controller=Controller(gain_pitch=0.31)),
+        "controller latency": dict(controller=Controller(gain_pitch=0.3, latency_beats=1.25)),
+        "no controller": dict(controller=None),
+        "backend": dict(backend="vm"),
+        "model": dict(model=ModelOptions(n_span=12)),
+        "floquet method": dict(floquet_method="product"),
+        "max halvings": dict(max_halvings=2),
+        "locate boundary": dict(locate_boundary=True),
+        "boundary xtol": dict(boundary_xtol=1e-6),
+    }
+    assert {f.name for f in dataclasses.fields(SweepSpec)} - {"axes"} == {
+        k for c in changes.values() for k in c}, "a field of SweepSpec is not tried"
+    for what, change in changes.items():
+        other = dataclasses.replace(base, **change)
+        with pytest.raises(CheckpointError, match="different sweep"):
+            read_checkpoint(ck, other)
+        if what == "fixed parameter":  # and run_sweep refuses to resume it
+            with pytest.raises(CheckpointError, match="different sweep"):
+                run_sweep(other, out=tmp_path / "s.nc", resume=True, progress=False)
