@@ -46,6 +46,13 @@ T_EQ = "tests/test_equilibria.py"
 
 T_EDGE = "tests/test_edges.py"
 T_DATA = "tests/test_results_data.py"
+# issue 32, fly-side gap classes
+T32_FRACTIONAL = "tests/test_control.py::test_fractional_latency_equals_the_delay_line_written_out_in_phase_0_beats"
+T32_DEVIATION = "tests/test_kinematics_families.py::test_deviation_with_a_nonzero_phase_is_eq_2_18"
+T32_JSON = "tests/test_cli.py::test_a_failed_solve_exits_1_on_every_json_path"
+T32_IDENTITY = "tests/test_sweep.py::test_the_checkpoint_identity_is_every_field_of_the_spec"
+T32_RANGES = "tests/test_problems.py::test_every_range_end_is_open_or_closed_as_documented"
+_DIGEST = "return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()"
 
 MUTANTS = [
     # --- reported quantities of an orbit ------------------------------------------------------------------
@@ -616,11 +623,9 @@ MUTANTS = [
            ("tests/test_stability_design.py::test_pareto_front_points_are_converged_orbits_on_or_inside_their_radius",)),
     # issue 32, fly-side gap classes
     Mutant("fractional latency: sensing offset frac(L) for frac(-L)", "flycas/control/controller.py",
-           "offset = (-latency) % 1.0", "offset = latency % 1.0",
-           ("tests/test_control.py::test_fractional_latency_equals_the_delay_line_written_out_in_phase_0_beats",)),
+           "offset = (-latency) % 1.0", "offset = latency % 1.0", (T32_FRACTIONAL,)),
     Mutant("fractional latency: previous command's effect on the sensed state dropped", "flycas/control/closed_loop.py",
-           "M[Y(1), U] = G0", "M[Y(1), U] = 0.0 * G0",
-           ("tests/test_control.py::test_fractional_latency_equals_the_delay_line_written_out_in_phase_0_beats",)),
+           "M[Y(1), U] = G0", "M[Y(1), U] = 0.0 * G0", (T32_FRACTIONAL,)),
     Mutant("closed-loop pause simulated at the default centre and width", "flycas/control/simulation.py",
            "return input_values(a, b, law.actuation_phase, law.pause_phase, law.pause_half_width)",
            "return input_values(a, b, law.actuation_phase)",
@@ -628,49 +633,55 @@ MUTANTS = [
     Mutant("mean positive joint power of |P| for max(P, 0)", "flycas/energetics.py",
            "return mean_positive_part(joint), mean_positive_part(inertial)",
            "return mean_positive_part(np.abs(joint)), mean_positive_part(inertial)",
-           ("tests/test_energetics.py::test_mean_positive_joint_power_is_the_trapezoid_rule_of_max_p_0_within_its_kink_bound",)),
+           ("tests/test_energetics.py::"
+            "test_mean_positive_joint_power_is_the_trapezoid_rule_of_max_p_0_within_its_kink_bound",)),
     Mutant("unit scale: wing-pitch damping 1e-6 for 1e-3 per uN mm ms/rad", "flycas/params.py",
            '"uN mm ms/rad", 1e-3, 0.0', '"uN mm ms/rad", 1e-6, 0.0',
            ("tests/test_params.py::test_every_unit_conversion_gives_the_literal_internal_value",)),
     Mutant("measured kinematics: # period_ms read as a frequency", "flycas/measured_kinematics.py",
            '("period_ms", lambda v: 1e3 / v)', '("period_ms", lambda v: v)',
-           ("tests/test_measured_kinematics.py::test_period_ms_header_sets_the_frequency_and_the_phases_of_unevenly_timed_samples",)),
+           ("tests/test_measured_kinematics.py::"
+            "test_period_ms_header_sets_the_frequency_and_the_phases_of_unevenly_timed_samples",)),
     Mutant("deviation phase subtracted (model)", "flycas/kinematics.py",
-           "ca.cos(P.deviation_harmonic_N * wt + P.deviation_phase)", "ca.cos(P.deviation_harmonic_N * wt - P.deviation_phase)",
-           ("tests/test_kinematics_families.py::test_deviation_with_a_nonzero_phase_is_eq_2_18",)),
+           "ca.cos(P.deviation_harmonic_N * wt + P.deviation_phase)",
+           "ca.cos(P.deviation_harmonic_N * wt - P.deviation_phase)", (T32_DEVIATION,)),
     Mutant("deviation phase subtracted (paper waveform samples)", "flycas/kinematics_families.py",
            "np.cos(k.deviation_harmonic_N * x + k.deviation_phase),",
-           "np.cos(k.deviation_harmonic_N * x - k.deviation_phase),",
-           ("tests/test_kinematics_families.py::test_deviation_with_a_nonzero_phase_is_eq_2_18",)),
+           "np.cos(k.deviation_harmonic_N * x - k.deviation_phase),", (T32_DEVIATION,)),
     Mutant("optimize --json exits 0 on a failed solve", "flycas/cli.py",
            "        _print_json(d)\n        return EXIT_OK if res.success else EXIT_FAILED\n",
-           "        _print_json(d)\n        return EXIT_OK\n", ("tests/test_cli.py::test_a_failed_solve_exits_1_on_every_json_path[optimize]",)),
+           "        _print_json(d)\n        return EXIT_OK\n", (f"{T32_JSON}[optimize]",)),
     Mutant("orbit exits 0 on a failed solve", "flycas/cli.py",
-           "    return EXIT_OK if orbit.success else EXIT_FAILED", "    return EXIT_OK", ("tests/test_cli.py::test_a_failed_solve_exits_1_on_every_json_path[orbit]",)),
+           "    return EXIT_OK if orbit.success else EXIT_FAILED", "    return EXIT_OK", (f"{T32_JSON}[orbit]",)),
     Mutant("sweep exits 0 with failed points", "flycas/cli.py",
-           "    return EXIT_OK if res.n_failed == 0 else EXIT_FAILED", "    return EXIT_OK", ("tests/test_cli.py::test_a_failed_solve_exits_1_on_every_json_path[sweep]",)),
+           "    return EXIT_OK if res.n_failed == 0 else EXIT_FAILED", "    return EXIT_OK", (f"{T32_JSON}[sweep]",)),
     Mutant("continue exits 0 on a failed branch", "flycas/cli.py",
            "changes))\n    return EXIT_OK if res.success else EXIT_FAILED", "changes))\n    return EXIT_OK",
-           ("tests/test_cli.py::test_a_failed_solve_exits_1_on_every_json_path[continue]",)),
+           (f"{T32_JSON}[continue]",)),
     Mutant("continue (equilibrium) exits 0 on a failed branch", "flycas/cli.py",
-           "    return EXIT_OK if study.success else EXIT_FAILED", "    return EXIT_OK", ("tests/test_cli.py::test_a_failed_solve_exits_1_on_every_json_path[continue equilibrium]",)),
+           "    return EXIT_OK if study.success else EXIT_FAILED", "    return EXIT_OK",
+           (f"{T32_JSON}[continue equilibrium]",)),
     Mutant("infeasible NLP without a radius formats rho = None (the bug issue 32 found)", "flycas/optimize.py",
            "        message += (f\" (no design within the bounds has max|mu| <= {rho:g})\" if stable_nlp else\n",
            "        message += (f\" (no design within the bounds has max|mu| <= {rho:g})\" if True else\n",
-           ("tests/test_cli.py::test_a_failed_solve_exits_1_on_every_json_path[optimize]",)),
-    Mutant("sweep checkpoint identity without the fixed parameters", "flycas/sweep.py", "return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()",
-           "return hashlib.sha256(json.dumps({k: v for k, v in self.to_dict().items() if k != \"params\"}, sort_keys=True).encode()).hexdigest()", ("tests/test_sweep.py::test_the_checkpoint_identity_is_every_field_of_the_spec",)),
-    Mutant("sweep checkpoint identity without the transcription", "flycas/sweep.py", "return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()",
-           "return hashlib.sha256(json.dumps({k: v for k, v in self.to_dict().items() if k != \"transcription\"}, sort_keys=True).encode()).hexdigest()", ("tests/test_sweep.py::test_the_checkpoint_identity_is_every_field_of_the_spec",)),
-    Mutant("sweep checkpoint identity without the controller", "flycas/sweep.py", "return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()",
-           "return hashlib.sha256(json.dumps({k: v for k, v in self.to_dict().items() if k != \"controller\"}, sort_keys=True).encode()).hexdigest()", ("tests/test_sweep.py::test_the_checkpoint_identity_is_every_field_of_the_spec",)),
+           (f"{T32_JSON}[optimize]",)),
+    Mutant("sweep checkpoint identity without the fixed parameters", "flycas/sweep.py", _DIGEST,
+           _DIGEST.replace("self.to_dict()", '{k: v for k, v in self.to_dict().items() if k != "params"}'),
+           (T32_IDENTITY,)),
+    Mutant("sweep checkpoint identity without the transcription", "flycas/sweep.py", _DIGEST,
+           _DIGEST.replace("self.to_dict()", '{k: v for k, v in self.to_dict().items() if k != "transcription"}'),
+           (T32_IDENTITY,)),
+    Mutant("sweep checkpoint identity without the controller", "flycas/sweep.py", _DIGEST,
+           _DIGEST.replace("self.to_dict()", '{k: v for k, v in self.to_dict().items() if k != "controller"}'),
+           (T32_IDENTITY,)),
     Mutant("problem-file open lower end accepted", "flycas/problems.py",
-           "ok = (v > lo if open_lo else v >= lo) and v <= hi", "ok = v >= lo and v <= hi", ("tests/test_problems.py::test_every_range_end_is_open_or_closed_as_documented", "tests/test_problems.py::test_open_range_ends_through_a_problem_file")),
+           "ok = (v > lo if open_lo else v >= lo) and v <= hi", "ok = v >= lo and v <= hi",
+           (T32_RANGES, "tests/test_problems.py::test_open_range_ends_through_a_problem_file")),
     Mutant("equilibrium-file open lower end accepted", "flycas/equilibrium_problems.py",
            "ok = math.isfinite(v) and (v > lo if open_lo else v >= lo) and v <= hi",
-           "ok = math.isfinite(v) and v >= lo and v <= hi", ("tests/test_problems.py::test_every_range_end_is_open_or_closed_as_documented",)),
+           "ok = math.isfinite(v) and v >= lo and v <= hi", (T32_RANGES,)),
     Mutant("parameter open lower end accepted", "flycas/params.py",
-           "bad_lo = v < self.lo or (self.lo_open and v == self.lo)", "bad_lo = v < self.lo", ("tests/test_problems.py::test_every_range_end_is_open_or_closed_as_documented",)),
+           "bad_lo = v < self.lo or (self.lo_open and v == self.lo)", "bad_lo = v < self.lo", (T32_RANGES,)),
 ]
 
 EQUIVALENT: dict[str, str] = {

@@ -50,7 +50,7 @@ def test_misspelt_key_through_the_cli_exit_2(tmp_path, text, bad, good):
     assert len(lines) == 1 and repr(bad) in lines[0] and repr(good) in lines[0], r.stderr
 
 
-# --- issue 32: both ends of every range of a problem-file key, the open ones just inside and just outside --------------
+# --- issue 32: both ends of every range of a problem-file key, the open ones just inside and just outside ----------
 def _range_keys():
     """(file kind, section, key, lo, hi, open_lo, open_hi) of every number key checked by a range -- the fly's and the
     equilibrium problem files' (flycas.schema.Key checks), and the parameter and controller tables' ParamSpecs --

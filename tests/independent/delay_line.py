@@ -57,12 +57,12 @@ class DelayLineLoop:
         g = simulation_rhs(opts, "longitudinal", backend)
         Sym = ca.SX if g.is_a("SXFunction") else ca.MX
         x, tau, p = Sym.sym("x", 6), Sym.sym("tau"), Sym.sym("p", g.size1_in(2))
-        opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+        cvodes = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
         dae = {"x": x, "t": tau, "p": p, "ode": g(x, tau, p)}
-        self.F = ca.integrator("independent_beat", "cvodes", dae, 0.0, [1.0], opts)
+        self.F = ca.integrator("independent_beat", "cvodes", dae, 0.0, [1.0], cvodes)
         if self.phi:  # the two parts of a phase-0 beat, of lengths phi and 1 - phi
-            self.F_end = ca.integrator("independent_ramp_end", "cvodes", dae, 0.0, [self.phi], opts)
-            self.F_start = ca.integrator("independent_ramp_start", "cvodes", dae, 0.0, [1.0 - self.phi], opts)
+            self.F_end = ca.integrator("independent_ramp_end", "cvodes", dae, 0.0, [self.phi], cvodes)
+            self.F_start = ca.integrator("independent_ramp_start", "cvodes", dae, 0.0, [1.0 - self.phi], cvodes)
 
     @property
     def n(self) -> int:
@@ -78,12 +78,12 @@ class DelayLineLoop:
         y1 = np.asarray(self.F(x0=y0, p=self._inputs(u_prev, u_cur, 0.0, 0.0))["xf"]).ravel()
         return np.array([y1[3], y1[4], y1[2], y1[5]])
 
-    def split_beat(self, s, a, b, c, start_at_phi=False):
-        """Beat from phase 0 (or from phi: ``start_at_phi``) to 1 of a fractional latency: until phi the ramp a -> b
-        ends (its time t = T .. (1 + phi) T, ramp fraction 1 - phi .. 1), then the ramp b -> c starts (t = phi T .. T)."""
+    def split_beat(self, s, a, b, c):
+        """One phase-0 beat of a fractional latency: until phi the ramp a -> b ends (the actuated model's time
+        t = T .. (1 + phi) T with tau_a = phi: ramp fraction 1 - phi .. 1), then the ramp b -> c starts
+        (t = phi T .. T)."""
         y = np.array([0.0, 0.0, s[2], s[0], s[1], s[3]])
-        if not start_at_phi:
-            y = np.asarray(self.F_end(x0=y, p=self._inputs(a, b, self.phi, self.T))["xf"]).ravel()
+        y = np.asarray(self.F_end(x0=y, p=self._inputs(a, b, self.phi, self.T))["xf"]).ravel()
         y = np.asarray(self.F_start(x0=y, p=self._inputs(b, c, self.phi, self.phi * self.T))["xf"]).ravel()
         return np.array([y[3], y[4], y[2], y[5]])
 
