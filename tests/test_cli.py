@@ -355,3 +355,20 @@ def test_a_failed_solve_exits_1_on_every_json_path(case, capsys, tmp_path):
         assert d["points"] == 2 and d["failed"] == 2
     else:
         assert d["success"] is False and d["message"], d
+
+
+def test_a_failed_free_flight_exits_1_with_json(capsys, monkeypatch):
+    """simulate --json: CVODES failing (forced: its integrator raises as CVODES does on a step-budget overrun) is a
+    reported result -- flycas.free_flight turns it into success = False with the message, the CLI exits 1."""
+    from flycas import free_flight
+
+    def failing(*args, **kwargs):
+        def F(**kw):
+            raise RuntimeError("Error in Function::call for 'flycas_free_flight' [IntegratorInternal] at .../cvodes: "
+                               "CV_TOO_MUCH_WORK (forced by the test)")
+        return F
+
+    monkeypatch.setattr(free_flight, "_integrator", failing)
+    code, out, _ = run(capsys, "simulate", "--beats", "2", "--json", "--backend", "vm")
+    d = json.loads(out)
+    assert code == 1 and d["success"] is False and "CV_TOO_MUCH_WORK" in d["message"], (code, d["message"])
