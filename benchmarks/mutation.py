@@ -46,6 +46,7 @@ T_EQ = "tests/test_equilibria.py"
 
 T_EDGE = "tests/test_edges.py"
 T_DATA = "tests/test_results_data.py"
+T_MEAS = "tests/test_measured_kinematics.py"
 # issue 32, fly-side gap classes
 T32_FRACTIONAL = "tests/test_control.py::test_fractional_latency_equals_the_delay_line_written_out_in_phase_0_beats"
 T32_DEVIATION = "tests/test_kinematics_families.py::test_deviation_with_a_nonzero_phase_is_eq_2_18"
@@ -685,6 +686,22 @@ MUTANTS = [
            "ok = math.isfinite(v) and v >= lo and v <= hi", (T32_RANGES,)),
     Mutant("parameter open lower end accepted", "flycas/params.py",
            "bad_lo = v < self.lo or (self.lo_open and v == self.lo)", "bad_lo = v < self.lo", (T32_RANGES,)),
+    # issue 32, survivors of benchmarks/mutation_scan.py (mutmut) on flycas/measured_kinematics.py
+    Mutant("measured frequency not carried into the parameters", "flycas/measured_kinematics.py",
+           "        if self.frequency_hz is not None:\n", "        if self.frequency_hz is None:\n",
+           (f"{T_MEAS}::test_params_carry_the_files_frequency_onto_the_given_base",)),
+    Mutant("measured kinematics onto the default fly, not the given base", "flycas/measured_kinematics.py",
+           "base = FlyParams() if base is None else base\n        values = {}",
+           "base = FlyParams()\n        values = {}",
+           (f"{T_MEAS}::test_params_carry_the_files_frequency_onto_the_given_base",)),
+    Mutant("order 0 refused", "flycas/measured_kinematics.py", "isinstance(order, bool) or order < 0)",
+           "isinstance(order, bool) or order <= 0)",
+           (f"{T_MEAS}::test_order_and_sample_count_checks_sit_at_their_documented_ends",)),
+    Mutant("three samples refused", "flycas/measured_kinematics.py", "or n_samples < 3:", "or n_samples < 4:",
+           (f"{T_MEAS}::test_order_and_sample_count_checks_sit_at_their_documented_ends",)),
+    Mutant("radians hint from |mean| - amplitude", "flycas/measured_kinematics.py",
+           "extent = max(abs(m) + a for m, a", "extent = max(abs(m) - a for m, a",
+           (f"{T_MEAS}::test_a_file_in_radians_is_told_apart_by_the_extent_of_its_angles",)),
 ]
 
 EQUIVALENT: dict[str, str] = {

@@ -76,11 +76,28 @@ source_paths = ["flycas"]
 only_mutate = ["{module}"]
 pytest_add_cli_args = ["-o", "addopts=", "-p", "no:xdist", "-q", "-x"]
 pytest_add_cli_args_test_selection = {tests}
-also_copy = ["docs", "problems", "README.md", "benchmarks", "notebooks"]
+also_copy = {also_copy}
+process_isolation = "forkserver"
+forkserver_warmup = "import"
+preload_modules_file = "mutmut_preload.txt"
 """
+
+PRELOAD = "numpy\nscipy.sparse\nscipy.sparse.linalg\nscipy.linalg\nscipy.optimize\nscipy.integrate\ncasadi\npytest\n"
+"""Imported by mutmut's fork server before it forks a mutant's run: third-party modules only.  Not flycas: a run
+forked from a process that has run flycas code inherits its in-memory caches (``functools.lru_cache`` of a fit, a
+discretisation), so a mutant of a cached function would never execute and would 'survive' -- mutmut's default
+(fork from the process that ran the stats) does exactly that."""
 
 _MESSAGE_LINE = re.compile(r"raise |FlycasError\(|warn\(|_notify\(|print\(|log\.\w+\(|message|reason|note")
 _STRING = re.compile(r"""(?:[rbuf]{0,2})("([^"\\]|\\.)*"|'([^'\\]|\\.)*')""")
+
+
+def _data_paths() -> list[str]:
+    """What mutmut must copy besides the package's Python files: the package's data directories (mutmut copies
+    only ``.py`` files of ``source_paths``) and the repository files the tests read."""
+    files = subprocess.run(["git", "ls-files", "flycas"], cwd=ROOT, check=True, capture_output=True, text=True)
+    data = sorted({"/".join(f.split("/")[:2]) for f in files.stdout.split() if not f.endswith(".py")})
+    return data + ["docs", "problems", "README.md", "benchmarks", "notebooks"]
 
 
 def _tracked_copy(dest: pathlib.Path) -> None:
@@ -133,7 +150,9 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None) -> dic
         work = pathlib.Path(tmp)
         _tracked_copy(work)
         with open(work / "pyproject.toml", "a") as fh:
-            fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module]))))
+            fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module])),
+                                          also_copy=json.dumps(_data_paths())))
+        (work / "mutmut_preload.txt").write_text(PRELOAD)
         env_cache = work / ".flycas-cache"
         env = {**__import__("os").environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
         r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)],

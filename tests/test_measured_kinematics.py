@@ -157,3 +157,65 @@ def test_period_ms_header_sets_the_frequency_and_the_phases_of_unevenly_timed_sa
     for other in (by_phase, by_freq):
         for angle in ("stroke", "deviation", "wing_pitch"):
             assert np.allclose(getattr(mk.waveforms, angle), getattr(other.waveforms, angle), rtol=0, atol=1e-10)
+
+
+def _angles_file(stroke, deviation, pitch, n=16, header=""):
+    """A phase table of n equispaced samples of the three angle functions of x = 2 pi phase [deg]."""
+    x = 2 * math.pi * np.arange(n) / n
+    rows = "".join(f"{k / n!r},{float(stroke(v))!r},{float(deviation(v))!r},{float(pitch(v))!r}\n"
+                   for k, v in enumerate(x))
+    return header + "phase,stroke_deg,deviation_deg,wing_pitch_deg\n" + rows
+
+
+def test_params_carry_the_files_frequency_onto_the_given_base():
+    """``MeasuredKinematics.params(base)``: the measured frequency replaces the base's when the file states one and
+    is the base's own otherwise; every parameter the file does not measure is the base's (a non-default body mass
+    survives); a measured angle outside the model's range is refused naming the file."""
+    base = FlyParams().with_values(body_mass_mg=1.25 * FlyParams().get("body_mass_mg"), frequency_hz=180.0)
+    stated = parse_measured_kinematics(_angles_file(lambda x: 60 * np.cos(x), lambda x: 0 * x,
+                                                    lambda x: 90 + 40 * np.sin(x), header="# frequency_hz = 215\n"),
+                                       source="stated.csv")
+    q = stated.params(base)
+    assert q.get("frequency_hz") == 215.0
+    assert q.get("body_mass_mg") == base.get("body_mass_mg")
+    assert q.get("stroke_amplitude_deg") == pytest.approx(60.0, rel=1e-12)
+    assert stated.params().get("body_mass_mg") == FlyParams().get("body_mass_mg")
+    bare = parse_measured_kinematics(_angles_file(lambda x: 60 * np.cos(x), lambda x: 0 * x,
+                                                  lambda x: 90 + 40 * np.sin(x)))
+    assert bare.frequency_hz is None and bare.params(base).get("frequency_hz") == 180.0
+    wild = parse_measured_kinematics(_angles_file(lambda x: 60 * np.cos(x), lambda x: 0 * x,
+                                                  lambda x: 90 + 400 * np.sin(x)), source="wild.csv")
+    with pytest.raises(FlycasError, match=r"wild\.csv: .*wing_pitch_amplitude_deg.*outside the model's parameter"):
+        wild.params()
+
+
+def test_order_and_sample_count_checks_sit_at_their_documented_ends(tmp_path):
+    """``order`` is an integer >= 0 (0 keeps the means only; True, -1 and 1.5 are refused naming the source), and
+    ``write_kinematics_file`` writes ``n_samples`` >= 3 rows (3 accepted, 2 and 3.0 refused), 64 by default."""
+    text = _angles_file(lambda x: 60 * np.cos(x), lambda x: 5 * np.sin(x), lambda x: 90 + 40 * np.sin(x))
+    zero = parse_measured_kinematics(text, order=0)
+    assert zero.orders == (0, 0, 0) and zero.means_deg == pytest.approx((0.0, 0.0, 90.0), abs=1e-12)
+    for bad in (-1, True, 1.5):
+        with pytest.raises(FlycasError, match=r"my\.csv: order = .*expected an integer >= 0"):
+            parse_measured_kinematics(text, source="my.csv", order=bad)
+    p = FlyParams()
+    assert len(write_kinematics_file(tmp_path / "three.csv", p, None, 3).read_text().splitlines()) == 3 + 3
+    assert len(write_kinematics_file(tmp_path / "default.csv", p).read_text().splitlines()) == 64 + 3
+    for bad in (2, 3.0):
+        with pytest.raises(FlycasError, match=r"n_samples = .*expected an integer >= 3"):
+            write_kinematics_file(tmp_path / "bad.csv", p, None, bad)
+
+
+def test_a_file_in_radians_is_told_apart_by_the_extent_of_its_angles():
+    """The radians hint warns when every angle stays within +-pi (|mean| + amplitude <= pi for each angle) while
+    the stroke moves, naming the file; a degree file whose pitch reaches 3.2 deg (mean 0.1, amplitude 3.1: beyond
+    pi, though |mean| - amplitude is not) does not warn."""
+    import warnings
+
+    with pytest.warns(UserWarning, match=r"rad\.csv: every angle lies within .*looks like radians"):
+        parse_measured_kinematics(_angles_file(lambda x: 1.2 * np.cos(x), lambda x: 0 * x,
+                                               lambda x: 1.57 + 0.8 * np.sin(x)), source="rad.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        parse_measured_kinematics(_angles_file(lambda x: 3.1 * np.cos(x), lambda x: 0 * x,
+                                               lambda x: 0.1 + 3.1 * np.sin(x)), source="deg.csv")
