@@ -68,6 +68,8 @@ def test_hopf_fold_located_at_minus_a_quarter(hopf_branch):
     ode, br = hopf_branch
     folds = [b for b in br.bifurcations if b.kind == "fold"]
     assert len(folds) == 1, [(b.kind, b.value) for b in br.bifurcations]
+    # the exact list, unfiltered: a spurious second kind reported at the fold must fail
+    assert [b.kind for b in br.bifurcations] == ["fold"], [(b.kind, b.value) for b in br.bifurcations]
     fold = folds[0]
     assert abs(fold.value - (-0.25)) <= 1e-8, fold.value + 0.25
     assert abs(_r2(fold.solution) - 0.5) <= 1e-8, _r2(fold.solution) - 0.5
@@ -231,6 +233,93 @@ def test_rossler_period_doubling_curve(rossler_branch):
     assert np.all(np.diff(c) > 0)  # the period doubling moves to larger c as b grows
 
 
+def test_rossler_period_doubling_and_branch_switching_on_multiple_shooting():
+    """The same period doubling and period-2 branch on multiple shooting (RK4): the located value converges to the
+    CVODES one at the fourth order (20 and 40 intervals of 8 steps), and the switched branch of the doubled
+    shooting problem (twice the intervals) obeys the laws of the collocation test: period 2T at the bifurcation,
+    halves that differ, the doubled orbit's multiplier (-1)^2 = +1 there, stable period-2 orbits beyond."""
+    from scipy.integrate import solve_ivp
+
+    from flycas.periodic import MultipleShooting
+
+    ode = rossler_ode()
+    sim = solve_ivp(lambda t, y: [-y[1] - y[2], y[0] + 0.2 * y[1], 0.2 + y[2] * (y[0] - 2.5)], (0, 300), [1, 1, 0],
+                    rtol=1e-10, atol=1e-12, dense_output=True)
+    T0 = 5.749
+    X = sim.sol(250 + np.arange(128) * T0 / 128).T
+    pds = {}
+    for n in (20, 40):
+        sol = solve_periodic(ode, {"a": 0.2, "b": 0.2, "c": 2.5}, guess=X, period=T0,
+                             transcription=MultipleShooting(n, 8), solver=Newton(), backend=BACKEND)
+        assert sol.success, sol.message
+        br = continuation(ode, sol, "c", stop=3.0, max_steps=100)
+        assert br.success and br.status == "stop", br.message
+        assert [b.kind for b in br.bifurcations] == ["period_doubling"], [(b.kind, b.value) for b in br.bifurcations]
+        pds[n] = br.bifurcations[0]
+        assert abs(pds[n].critical[0] + 1.0) <= 1e-8 and pds[n].critical[0].imag == 0
+    c_ref = rossler_pd_by_cvodes()
+    order = math.log2((pds[20].value - c_ref) / (pds[40].value - c_ref))
+    assert abs(order - 4.0) <= 0.2, (order, pds[20].value - c_ref, pds[40].value - c_ref)
+    pd = pds[40]
+    two = switch_period_doubling(ode, pd, stop=3.5, max_steps=30)
+    assert two.success and two.status == "stop", two.message
+    assert [b.kind for b in two.bifurcations] == []
+    tr2 = two.points[0].transcription
+    assert isinstance(tr2, MultipleShooting) and (tr2.intervals, tr2.steps) == (80, 8)  # the doubled mesh
+    c, T = two.values("c"), two.periods
+    assert np.all(c[1:] > pd.value)
+    fit = np.polyfit(c[:4] - pd.value, T[:4], 2)
+    assert abs(fit[-1] - 2 * pd.period) <= 1e-7, fit[-1] - 2 * pd.period
+    for p in two.points[1:]:
+        X2 = p.sample(200)
+        assert np.max(np.abs(X2[:100] - X2[100:])) > 1e-3
+        assert p.max_abs_multiplier < 1.0
+    assert abs(two.points[0].nontrivial_multipliers[0] - 1.0) <= 1e-3
+
+
+# --- a Neimark-Sacker curve on a small model ----------------------------------------------------------------------
+def torus_ode() -> PeriodicODE:
+    """A Stuart-Landau cycle of period 1 with a decoupled focus (lambda - nu^2) +- i 2 pi (1.3 + 0.1 nu): the focus's
+    multipliers e^{lambda - nu^2} e^{+-i 2 pi (1.3 + 0.1 nu)} cross the unit circle on the Neimark-Sacker curve
+    lambda = nu^2, with theta = 2 pi (0.3 + 0.1 nu) (mod 2 pi, in (0, pi) for nu in [0, 1])."""
+    x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 2)
+    lam, nu = p[0], p[1]
+    r2 = x[0] ** 2 + x[1] ** 2
+    w = 2 * math.pi
+    om = (1.3 + 0.1 * nu) * w
+    f = ca.vertcat((1 - r2) * x[0] - w * x[1], w * x[0] + (1 - r2) * x[1],
+                   (lam - nu ** 2) * x[2] - om * x[3], om * x[2] + (lam - nu ** 2) * x[3])
+    return PeriodicODE.autonomous(ca.Function("torus", [x, p], [f]), param_names=["lam", "nu"])
+
+
+def test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic():
+    """The Neimark-Sacker point at lambda = 0 (nu = 0) and its curve to nu = 1 on the eigen extension: lambda = nu^2
+    and theta = 2 pi (0.3 + 0.1 nu) on every point -- theta's value and sign (the twist of the eigenfunction's
+    boundary condition) against the analytic rotation.  Multiple shooting 20 x 8 (RK4): the rotation's phase error
+    over a period is about (h omega)^4 / 120 per step ~ 1e-7, the tolerance below."""
+    from flycas.periodic import MultipleShooting
+
+    ode = torus_ode()
+    t = 2 * np.pi * np.arange(64) / 64
+    sol = solve_periodic(ode, {"lam": -0.3, "nu": 0.0}, guess=np.c_[np.cos(t), np.sin(t), np.zeros((64, 2))],
+                         period=1.0, transcription=MultipleShooting(20, 8), solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    br = continuation(ode, sol, "lam", stop=0.3, max_steps=50)
+    assert br.success and br.status == "stop", br.message
+    assert [b.kind for b in br.bifurcations] == ["neimark_sacker"], [(b.kind, b.value) for b in br.bifurcations]
+    ns = br.bifurcations[0]
+    assert abs(ns.value) <= 1e-7 and abs(ns.theta - 2 * math.pi * 0.3) <= 1e-6, (ns.value, ns.theta)
+    curve = continue_bifurcation(ode, ns, "nu", stop=1.0, max_steps=40)
+    assert curve.success and curve.status == "stop" and curve.kind == "neimark_sacker", curve.message
+    nu, lam = curve.values("nu"), curve.values("lam")
+    assert len(curve) >= 5 and abs(nu[-1] - 1.0) <= 1e-12
+    assert np.max(np.abs(lam - nu ** 2)) <= 1e-7, np.max(np.abs(lam - nu ** 2))
+    assert np.max(np.abs(curve.theta - 2 * math.pi * (0.3 + 0.1 * nu))) <= 2e-6
+    for p in curve.points:
+        crit = p.nontrivial_multipliers[np.argmin(np.abs(np.abs(p.nontrivial_multipliers) - 1.0))]
+        assert abs(abs(crit) - 1.0) <= 1e-8 and abs(abs(np.angle(crit)) - curve.theta[0]) < 1.0
+
+
 # --- a forced ODE: the Duffing oscillator's hysteresis --------------------------------------------------------------
 def duffing_ode() -> PeriodicODE:
     """x'' + 0.1 x' + x + x^3 = gamma cos(omega t): forced, with the forcing period 2 pi / omega a parameter."""
@@ -268,6 +357,7 @@ def test_forced_duffing_folds_and_their_curve():
     assert br.success and br.status == "stop", br.message
     folds = [b for b in br.bifurcations if b.kind == "fold"]
     assert len(folds) == 2 and folds[0].value > folds[1].value, [(b.kind, b.value) for b in br.bifurcations]
+    assert [b.kind for b in br.bifurcations] == ["fold", "fold"], [(b.kind, b.value) for b in br.bifurcations]
     for b in folds:
         assert abs(b.critical[0] - 1.0) <= 1e-8
         ref = duffing_fold_by_cvodes(b.solution.x0, b.value)
@@ -302,6 +392,94 @@ def test_bad_input_raises_before_any_work(hopf_branch):
         continue_bifurcation(ode, fold, "mu")
     with pytest.raises(FlycasError, match="period doubling"):
         switch_period_doubling(ode, fold)
+
+
+# --- the options of continuation, each where it binds (issue 32) ----------------------------------------------------
+def _outer_r2(mu: float) -> float:
+    return (1 + math.sqrt(1 + 4 * mu)) / 2  # the stable cycle of the Hopf normal form (module docstring)
+
+
+@pytest.fixture(scope="module")
+def hopf_start():
+    ode = hopf_ode()
+    sol = solve_periodic(ode, {"mu": 0.5, "nu": 1.0}, guess=1.05 * circle(math.sqrt(_outer_r2(0.5))), period=1.1,
+                         transcription=Collocation(20, 4), solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    return ode, sol
+
+
+@pytest.mark.parametrize("bounds,direction,end", [((-0.2, 0.8), None, 0.8), ((0.2, 0.8), -1, 0.2)],
+                         ids=["upper", "lower"])
+def test_bounds_end_the_branch_at_the_bound(hopf_start, bounds, direction, end):
+    """Without ``stop`` the branch runs in ``direction`` until it reaches a bound, lands on it exactly (the orbit
+    there the analytic one) and says so -- long before ``max_steps``."""
+    ode, sol = hopf_start
+    br = continuation(ode, sol, "mu", max_steps=40, bounds=bounds, direction=direction)
+    assert br.success and br.status == "bounds", br.message
+    assert f"reached the bound mu = {end:.10g}" in br.message
+    assert br.end == {"parameter": "mu", "value": end, "status": "bounds"}
+    mu = br.values("mu")
+    assert len(br) < 41 and abs(mu[-1] - end) <= 1e-12, (len(br), mu[-1])
+    assert np.all(np.diff(mu) * (end - 0.5) > 0)  # heading for the bound from the first step on
+    assert abs(_r2(br.points[-1]) - _outer_r2(end)) <= 1e-8  # the landed point is an orbit, not a predictor
+    assert [b.kind for b in br.bifurcations] == []
+
+
+def test_steps_grow_by_grow_after_fast_steps_up_to_max_step(hopf_start):
+    """Step control where it binds: with every converged step counted as fast (``fast_iter`` large) the steps are
+    step * grow^k until they reach ``max_step``, then stay there (the last one lands on ``stop``); with the default
+    fast_iter the cap 0.1 is reached and never exceeded."""
+    ode, sol = hopf_start
+    opts = ContinuationOptions(step=0.05, grow=1.3, fast_iter=1000, max_step=0.2)
+    br = continuation(ode, sol, "mu", stop=3.0, max_steps=60, options=opts)
+    assert br.success and br.status == "stop" and br.rejected == 0, br.message
+    ds = np.diff(br.arclength)
+    want = np.minimum(opts.step * opts.grow ** np.arange(len(ds) - 1), opts.max_step)
+    assert np.all(np.abs(ds[:-1] - want) <= 1e-14 * want), (ds, want)
+    # the cap binds on several steps (differences of the cumulative arclength: round-off 1e-14)
+    assert np.sum(np.abs(ds - opts.max_step) <= 1e-14) >= 3 and ds[-1] <= want[-1]
+    capped = continuation(ode, sol, "mu", stop=3.0, max_steps=60, options=ContinuationOptions(max_step=0.1))
+    assert capped.success and capped.status == "stop", capped.message
+    assert abs(np.max(np.diff(capped.arclength)) - 0.1) <= 1e-14
+    assert [b.kind for b in br.bifurcations + capped.bifurcations] == []
+
+
+def test_rejected_steps_shrink_by_shrink_down_to_min_step(hopf_start):
+    """A tangent-angle limit no step of a curved branch can meet: every step is rejected, the step shrinks by
+    ``shrink`` down to ``min_step`` and the branch fails there, after 1 + ceil(log(step / min_step) / log(1 /
+    shrink)) rejections, with its one starting point."""
+    ode, sol = hopf_start
+    opts = ContinuationOptions(max_angle_deg=1e-5, shrink=0.25, min_step=1e-3)
+    br = continuation(ode, sol, "mu", max_steps=20, options=opts)
+    assert not br.success and br.status == "failed" and len(br) == 1
+    assert "the corrector failed at the minimum step 0.001" in br.message, br.message
+    assert br.rejected == 1 + math.ceil(math.log(opts.step / opts.min_step) / math.log(1 / opts.shrink)), br.rejected
+    ok = continuation(ode, sol, "mu", max_steps=3)  # the same start steps with the default angle limit
+    assert ok.success and len(ok) == 4
+
+
+def test_user_values_are_landed_on_exactly(hopf_start):
+    ode, sol = hopf_start
+    br = continuation(ode, sol, "mu", stop=0.9, max_steps=60, user_values=[0.6, 0.7])
+    assert br.success and br.status == "stop", br.message
+    assert [u["value"] for u in br.user_points] == [0.6, 0.7] and [b.kind for b in br.bifurcations] == []
+    mu = br.values("mu")
+    for u in br.user_points:
+        v, p = u["value"], u["solution"]
+        assert u["parameter"] == "mu" and u["theta"] is None
+        assert abs(p.params["mu"] - v) <= 1e-12 and mu[u["index"]] < v < mu[u["index"] + 1]
+        assert abs(_r2(p) - _outer_r2(v)) <= 1e-8 and p.residual <= 1e-11
+
+
+def test_detect_restricts_the_reported_kinds(hopf_branch):
+    """detect=('period_doubling',): the branch still turns at the fold and ends at the Hopf point, as without it,
+    but reports no fold."""
+    ode, full = hopf_branch
+    sol = full.points[0]
+    br = continuation(ode, sol, "mu", stop=-1.0, max_steps=200, options=ContinuationOptions(detect=("period_doubling",)))
+    assert br.success and br.status == "hopf", br.message
+    assert br.bifurcations == []
+    assert abs(np.min(br.values("mu")) + 0.25) <= 1e-3 and abs(br.end["value"]) <= 1e-8
 
 
 # --- the model fly ----------------------------------------------------------------------------------------------

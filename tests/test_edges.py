@@ -16,6 +16,8 @@ from scipy.integrate import solve_ivp
 
 from flycas.periodic import (Collocation, ContinuationOptions, Ipopt, MultipleShooting, Newton, PeriodicODE,
                              continuation, solve_periodic)
+from flycas.periodic import bifurcation as bf
+from flycas.periodic.events import NEAR_CIRCLE
 
 BACKEND = "vm"
 
@@ -426,6 +428,42 @@ def test_neimark_sacker_found_when_another_pair_turns_complex_in_the_same_step(t
     # the multiplier's modulus e^{lambda T}: at the transcription's own period T = 1 + O(h^p)
     assert abs(ns.value) <= (1e-8 if isinstance(tr, Collocation) else 5e-8), ns.value
     assert abs(ns.theta - (1.3 * 2 * math.pi - 2 * math.pi)) <= 1e-6
+
+
+def splitting_node() -> PeriodicODE:
+    """A Stuart-Landau cycle (period 1) with a decoupled linear node/focus -2 +- sqrt(lambda): its multipliers
+    e^{-2 +- sqrt(lambda)} are a complex pair for lambda < 0 that splits on the real axis at lambda = 0, at modulus
+    e^{-2} = 0.135, far inside the unit circle."""
+    x, p = ca.SX.sym("x", 4), ca.SX.sym("lam")
+    r2 = x[0] ** 2 + x[1] ** 2
+    w = 2 * math.pi
+    f = ca.vertcat((1 - r2) * x[0] - w * x[1], w * x[0] + (1 - r2) * x[1], -2 * x[2] + x[3], p * x[2] - 2 * x[3])
+    return PeriodicODE.autonomous(ca.Function("splitting", [x, p], [f]), param_names=["lam"])
+
+
+def test_a_pair_splitting_inside_the_unit_circle_is_no_neimark_sacker_point():
+    """The Neimark-Sacker product prod (|mu|^2 - 1) / (|mu|^2 + 1) over complex pairs loses its one (negative) factor
+    where the pair turns real, so it changes sign at lambda = 0 without any multiplier crossing the unit circle:
+    no bifurcation may be reported there, by the branch nor by the classic sign rule; the multipliers are the
+    analytic ones on both sides."""
+    ode = splitting_node()
+    sol = solve_periodic(ode, {"lam": -0.3}, guess=circle(1.0, extra=2), period=1.0, transcription=Collocation(20, 4),
+                         solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    br = continuation(ode, sol, "lam", stop=0.3, max_steps=50)
+    assert br.success and br.status == "stop", br.message
+    assert [b.kind for b in br.bifurcations] == [], [(b.kind, b.value) for b in br.bifurcations]
+    tests = [bf.indicators(p, None) for p in br.points]
+    ns = np.array([t["neimark_sacker"] for t in tests])
+    assert ns[0] < 0 < ns[-1]  # the product did change sign along the branch: the case is exercised
+    k = int(np.flatnonzero(ns > 0)[0])
+    assert not bf.sign_changed("neimark_sacker", tests[k - 1], tests[k])
+    for p in br.points:
+        lam = p.params["lam"]
+        mu = np.sort_complex(p.nontrivial_multipliers)
+        want = np.sort_complex(np.r_[np.exp(-2 + np.array([-1, 1]) * np.sqrt(complex(lam))), math.exp(-2)])
+        assert np.max(np.abs(mu - want)) <= 1e-8, (lam, mu, want)
+        assert p.max_abs_multiplier < 1 / NEAR_CIRCLE  # far from the circle: no ambiguous step either
 
 
 # --- events that cannot be located are kept -----------------------------------------------------------------------

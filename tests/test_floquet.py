@@ -92,3 +92,24 @@ def test_trivial_multiplier_identified_by_its_eigenvector():
     flow = V[:, 1]
     assert res.multipliers[trivial_index(res, flow)] == pytest.approx(1.0 - 2e-5, abs=1e-12)
     assert res.multipliers[trivial_index(res, V[:, 0])] == pytest.approx(1.0 + 1e-5, abs=1e-12)
+
+
+def test_trivial_multiplier_identified_whatever_the_eigenvectors_phase_and_scale():
+    """An eigenvector is defined up to a nonzero complex factor; LAPACK's choice (real, unit norm) is one of many.
+    With the columns multiplied by arbitrary complex factors -- the flow direction's by a phase e^{2.5 i} (negative
+    real part), the other one scaled up 100 times -- the trivial multiplier is still the one whose eigenvector is
+    the flow direction, in both configurations of the fold test above."""
+    import dataclasses
+
+    V = np.array([[1.0, 1.0], [0.0, 1.0]])
+    M = V @ np.diag([1.0 + 1e-5, 1.0 - 2e-5]) @ np.linalg.inv(V)
+    res = multipliers([M], "schur")
+    for k_triv, flow in ((1, V[:, 1]), (0, V[:, 0])):
+        want = 1.0 + 1e-5 if k_triv == 0 else 1.0 - 2e-5
+        i_triv = int(np.argmin(np.abs(res.multipliers - want)))
+        factors = np.where(np.arange(2) == i_triv, np.exp(2.5j), 100.0 * np.exp(-0.7j))
+        scrambled = dataclasses.replace(res, eigenvectors=res.eigenvectors * factors)
+        # still eigenvectors of M: the factors changed nothing but the representation
+        assert np.allclose(M @ scrambled.eigenvectors, scrambled.eigenvectors * res.multipliers, atol=1e-10)
+        assert trivial_index(scrambled, flow) == trivial_index(res, flow) == i_triv
+        assert trivial_index(scrambled, -3.0 * flow) == i_triv  # and whatever the flow direction's sign and size

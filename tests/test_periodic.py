@@ -209,6 +209,34 @@ def test_stuart_landau_analytic_orbit_and_multipliers(tr, solver):
     assert liouville_check(sol).relative_error <= 1e-6
 
 
+def test_liouville_checks_flag_a_one_percent_corruption_of_a_strongly_contracting_orbit():
+    """Stuart-Landau with mu = 10, omega = 2 pi, beta = 0: period 1, multipliers 1 and e^{-20} = 2.1e-9.  Both
+    Liouville checks (the CVODES one of diagnostics.py and the transcription's own quadrature) measure the product
+    of the multipliers *relatively*: multiplying the small multiplier by 1.01 -- an absolute change of 2e-11 --
+    must show as a relative error of 1e-2 (log 1.01 in the log form), while the true multipliers pass at 1e-6."""
+    import dataclasses
+
+    ode = stuart_landau()
+    sol = solve_periodic(ode, {"mu": 10.0, "omega": 2 * math.pi, "beta": 0.0}, guess=math.sqrt(10.0) * np.c_[
+        np.cos(2 * np.pi * np.arange(40) / 40), np.sin(2 * np.pi * np.arange(40) / 40)], period=1.0,
+        transcription=Collocation(40, 4), solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    small = math.exp(-20.0)
+    i = int(np.argmin(np.abs(sol.multipliers)))
+    assert abs(sol.multipliers[i] - small) <= 1e-6 * small  # the analytic multiplier e^{-2 mu T}
+    good = liouville_check(sol)
+    assert good.relative_error <= 1e-6 and sol.liouville()["error"] <= 1e-6, (good, sol.liouville())
+    mu = sol.multipliers.copy()
+    mu[i] *= 1.01
+    logs = None if sol.log_abs_multipliers is None else sol.log_abs_multipliers + np.where(
+        np.arange(len(mu)) == i, math.log(1.01), 0.0)
+    bad = dataclasses.replace(sol, multipliers=mu, log_abs_multipliers=logs)
+    assert abs(abs(np.prod(bad.multipliers) - np.prod(sol.multipliers)) - 0.01 * small) <= 1e-3 * 0.01 * small
+    # the corruption, relative: 1e-2 up to the true error of the product (<= 1e-6 above)
+    assert abs(liouville_check(bad).relative_error - 0.01) <= 2e-6, liouville_check(bad)
+    assert abs(bad.liouville()["error"] - math.log(1.01)) <= 2e-6, bad.liouville()
+
+
 # --- an unstable orbit of a chaotic system, from a simulated trajectory ------------------------------------------
 LORENZ = {"sigma": 10.0, "rho": 28.0, "beta": 8.0 / 3.0}
 
