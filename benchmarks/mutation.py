@@ -681,6 +681,10 @@ MUTANTS = [
     Mutant("eigen extension twisted the other way [i32e]", "flycas/periodic/system.py",
            "c, s = ca.cos(theta), ca.sin(theta)", "c, s = ca.cos(theta), -ca.sin(theta)",
            ("tests/test_continuation.py::test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic",)),
+    Mutant("homoclinic end at 1000 T_min whatever homoclinic_period_ratio [i32e]",
+           "flycas/periodic/orbit_continuation.py",
+           "if not sol.period > track.options.homoclinic_period_ratio * T_min:", "if not sol.period > 1e3 * T_min:",
+           ("tests/test_edges.py::test_homoclinic_period_ratio_ends_the_branch_where_the_period_first_exceeds_it",)),
 ]
 
 EQUIVALENT: dict[str, str] = {

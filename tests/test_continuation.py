@@ -201,6 +201,7 @@ def test_rossler_branch_switching_gives_the_period_two_branch(rossler_branch):
     pd = br.bifurcations[0]
     two = switch_period_doubling(ode, pd, stop=3.5, max_steps=30)
     assert two.success and two.status == "stop", two.message
+    assert [b.kind for b in two.bifurcations] == []  # the next period doubling is beyond c = 3.5
     c = two.values("c")
     T = two.periods
     assert np.all(c[1:] > pd.value)  # supercritical: the period-2 orbits exist beyond the bifurcation
@@ -240,7 +241,7 @@ def test_rossler_period_doubling_and_branch_switching_on_multiple_shooting():
     halves that differ, the doubled orbit's multiplier (-1)^2 = +1 there, stable period-2 orbits beyond."""
     from scipy.integrate import solve_ivp
 
-    from flycas.periodic import MultipleShooting
+    from flycas.periodic import MultipleShooting, discretisation
 
     ode = rossler_ode()
     sim = solve_ivp(lambda t, y: [-y[1] - y[2], y[0] + 0.2 * y[1], 0.2 + y[2] * (y[0] - 2.5)], (0, 300), [1, 1, 0],
@@ -264,8 +265,12 @@ def test_rossler_period_doubling_and_branch_switching_on_multiple_shooting():
     two = switch_period_doubling(ode, pd, stop=3.5, max_steps=30)
     assert two.success and two.status == "stop", two.message
     assert [b.kind for b in two.bifurcations] == []
+    # the premise of the switch: the period-1 orbit traversed twice solves the doubled shooting problem (each of
+    # its intervals is one of the period-1 problem's) -- to the acceptance tolerance of the period-1 orbit
     tr2 = two.points[0].transcription
-    assert isinstance(tr2, MultipleShooting) and (tr2.intervals, tr2.steps) == (80, 8)  # the doubled mesh
+    r2 = np.asarray(discretisation(ode, tr2, BACKEND).residual(np.tile(pd.solution.w, 2), pd.solution.param_vector,
+                                                                 2 * pd.period))
+    assert isinstance(tr2, MultipleShooting) and np.max(np.abs(r2)) <= 1e-11, np.max(np.abs(r2))
     c, T = two.values("c"), two.periods
     assert np.all(c[1:] > pd.value)
     fit = np.polyfit(c[:4] - pd.value, T[:4], 2)

@@ -117,7 +117,7 @@ def test_every_accepted_solution_is_within_the_requested_tolerance():
             assert sol.evaluations["start"] == ("guess" if k == 0 else "predictor")
             assert sol.evaluations["solver_jacobian"] == "previous"
     br = continuation(ode, sol, "mu", stop=2.0, max_steps=20, options=ContinuationOptions(newton_tol=1e-12))
-    assert br.success and all(p.residual <= 1e-12 for p in br.points)
+    assert br.success and all(p.residual <= 1e-12 for p in br.points) and br.bifurcations == []
 
 
 @pytest.mark.parametrize("offset,accepted", [(1e-7, True), (3e-2, False)], ids=["polished", "rejected"])
@@ -301,6 +301,27 @@ def test_branch_towards_a_homoclinic_orbit_ends_there_with_its_limit():
 
 
 # --- a canard explosion -----------------------------------------------------------------------------------------
+def test_homoclinic_period_ratio_ends_the_branch_where_the_period_first_exceeds_it():
+    """The same branch with homoclinic_period_ratio = 100: theta' = mu - sin(theta) slows to (mu - 1) / (mu + 1) of
+    its fastest speed at theta = pi / 2, below 1e-3 once mu - 1 < 2e-3, where T = 2 pi / sqrt(mu^2 - 1) is still
+    only ~18 T_min: the ratio binds -- the branch ends at its first point with T > 100 T_min (the default ratio
+    1000 ends it later), with the analytic period there."""
+    ode = snic()
+    mu0 = 1.5
+    sol = solve_periodic(ode, {"mu": mu0}, guess=circle(1.0, 128), period=2 * math.pi / math.sqrt(mu0 ** 2 - 1),
+                         transcription=Collocation(40, 4), solver=Newton(), backend=BACKEND)
+    opts = ContinuationOptions(max_step=1.0, homoclinic_period_ratio=100.0)
+    br = continuation(ode, sol, "mu", stop=0.5, max_steps=400, options=opts)
+    assert br.status == "homoclinic" and br.success, br.message
+    T, mu = br.periods, br.values("mu")
+    assert np.all(np.diff(T) > 0)
+    T_min = T[0]
+    assert T[-1] > 100.0 * T_min >= T[-2], (T[-2:], T_min)
+    assert abs(br.homoclinic["period"] - T[-1]) <= 1e-12 * T[-1]
+    assert abs(T[-1] - 2 * math.pi / math.sqrt(mu[-1] ** 2 - 1)) <= 1e-5 * T[-1]
+    assert br.homoclinic["slowest_speed"] < 1e-3 and br.bifurcations == []
+
+
 def fitzhugh_nagumo(eps=0.08, a=0.7, b=0.8) -> PeriodicODE:
     x, p = ca.SX.sym("x", 2), ca.SX.sym("I")
     f = ca.Function("fhn", [x, p], [ca.vertcat(x[0] - x[0] ** 3 / 3 - x[1] + p, eps * (x[0] + a - b * x[1]))])
@@ -350,6 +371,14 @@ def test_canard_explosion_planar_counts_and_liouville():
     assert amp[0] > 3.5 and min(amp) < 2.0  # through the explosion
     kinds = [b.kind for b in br.bifurcations]
     assert "period_doubling" not in kinds and "neimark_sacker" not in kinds, kinds
+    # the exact list: one fold of cycles inside the explosion (I within 1e-11 of 0.3241785225), where the stable
+    # cycles turn back into unstable ones: I is smallest there, and the one nontrivial multiplier passes +1
+    # (its value at the fold is not checked: a double multiplier 1 is a Jordan block, resolved only to the square
+    # root of the monodromy's error -- measured 1 + 1.1e-3 and 1 - 8.6e-4 on 150 and 300 intervals)
+    assert kinds == ["fold"], [(b.kind, b.value) for b in br.bifurcations]
+    fold = br.bifurcations[0]
+    assert fold.value <= np.min(br.values("I")) + 1e-12, fold.value
+    assert all(p.stable for p in br.points[: fold.index + 1]) and not br.points[fold.index + 1].stable
     for p in br.points:
         mu = p.nontrivial_multipliers
         assert len(mu) == 1 and mu[0].imag == 0 and mu[0].real > 0
