@@ -195,6 +195,7 @@ def hopf_branch():
 def test_engine_branch_diagram_splits_at_the_fold(hopf_branch):
     folds = [b for b in hopf_branch.bifurcations if b.kind == "fold"]
     assert len(folds) == 1 and abs(folds[0].value + 0.25) < 1e-8
+    assert [b.kind for b in hopf_branch.bifurcations] == ["fold"]  # unfiltered: nothing else at the fold either
     fig = diagrams.bifurcation_diagram(hopf_branch, y="amplitude:x")
     pieces = _pieces(fig)
     assert [g for g, _, _ in pieces] == ["branch-stable", "branch-unstable"]
