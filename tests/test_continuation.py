@@ -517,8 +517,7 @@ def test_fly_neimark_sacker_at_70deg_agrees_with_the_sweep(fly_continue_h, fig2d
     for key in ("params", "period", "max_abs_multiplier", "stable", "mean_vz"):
         assert key in d["points"][0]
     # the exact list, unfiltered (a spurious kind anywhere must fail): a branch point and a Neimark-Sacker point
-    # 0.002 mm apart at h ~ -0.35 mm (outside the sweep's range, not checked against it), then the stability
-    # boundary of fig 2d
+    # 0.002 mm apart at h ~ -0.35 mm (not checked against the sweep here), then the stability boundary of fig 2d
     assert [b["kind"] for b in d["bifurcations"]] == ["branch_point", "neimark_sacker", "neimark_sacker"], \
         [(b["kind"], b["value"]) for b in d["bifurcations"]]
     ns = [b for b in d["bifurcations"] if b["kind"] == "neimark_sacker" and b["changes_stability"]]
