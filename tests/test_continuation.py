@@ -463,6 +463,16 @@ def test_rejected_steps_shrink_by_shrink_down_to_min_step(hopf_start):
     assert ok.success and len(ok) == 4
 
 
+def test_max_newton_iter_limits_every_accepted_corrector(hopf_start):
+    """With the default limit (8) some correctors of this branch need 3 or 4 iterations; with max_newton_iter = 2
+    no accepted point needs more than 2, and steps are rejected for it (the limit binds)."""
+    ode, sol = hopf_start
+    free = continuation(ode, sol, "mu", max_steps=10, options=ContinuationOptions(fast_iter=1))
+    assert free.success and max(p.iterations for p in free.points[1:]) > 2
+    br = continuation(ode, sol, "mu", max_steps=10, options=ContinuationOptions(fast_iter=1, max_newton_iter=2))
+    assert br.success and br.rejected > 0 and max(p.iterations for p in br.points[1:]) <= 2, br.rejected
+
+
 def test_user_values_are_landed_on_exactly(hopf_start):
     ode, sol = hopf_start
     br = continuation(ode, sol, "mu", stop=0.9, max_steps=60, user_values=[0.6, 0.7])
