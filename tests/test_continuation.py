@@ -170,15 +170,20 @@ def rossler_pd_by_cvodes() -> float:
     return brentq(g, 2.8, 2.86, xtol=1e-13)
 
 
-@pytest.fixture(scope="module")
-def rossler_branch():
+def rossler_samples():
+    """Samples of the attracting period-1 orbit at c = 2.5 by SciPy (after the transient) and its period."""
     from scipy.integrate import solve_ivp
 
-    ode = rossler_ode()
     sim = solve_ivp(lambda t, y: [-y[1] - y[2], y[0] + 0.2 * y[1], 0.2 + y[2] * (y[0] - 2.5)], (0, 300), [1, 1, 0],
                     rtol=1e-10, atol=1e-12, dense_output=True)
     T0 = 5.749
-    X = sim.sol(250 + np.arange(128) * T0 / 128).T
+    return sim.sol(250 + np.arange(128) * T0 / 128).T, T0
+
+
+@pytest.fixture(scope="module")
+def rossler_branch():
+    ode = rossler_ode()
+    X, T0 = rossler_samples()
     sol = solve_periodic(ode, {"a": 0.2, "b": 0.2, "c": 2.5}, guess=X, period=T0,
                          transcription=Collocation(40, 4), solver=Newton(), backend=BACKEND)
     assert sol.success, sol.message
@@ -239,15 +244,10 @@ def test_rossler_period_doubling_and_branch_switching_on_multiple_shooting():
     CVODES one at the fourth order (20 and 40 intervals of 8 steps), and the switched branch of the doubled
     shooting problem (twice the intervals) obeys the laws of the collocation test: period 2T at the bifurcation,
     halves that differ, the doubled orbit's multiplier (-1)^2 = +1 there, stable period-2 orbits beyond."""
-    from scipy.integrate import solve_ivp
-
     from flycas.periodic import MultipleShooting, discretisation
 
     ode = rossler_ode()
-    sim = solve_ivp(lambda t, y: [-y[1] - y[2], y[0] + 0.2 * y[1], 0.2 + y[2] * (y[0] - 2.5)], (0, 300), [1, 1, 0],
-                    rtol=1e-10, atol=1e-12, dense_output=True)
-    T0 = 5.749
-    X = sim.sol(250 + np.arange(128) * T0 / 128).T
+    X, T0 = rossler_samples()
     pds = {}
     for n in (20, 40):
         sol = solve_periodic(ode, {"a": 0.2, "b": 0.2, "c": 2.5}, guess=X, period=T0,
