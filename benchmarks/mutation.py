@@ -685,6 +685,12 @@ MUTANTS = [
            "flycas/periodic/orbit_continuation.py",
            "if not sol.period > track.options.homoclinic_period_ratio * T_min:", "if not sol.period > 1e3 * T_min:",
            ("tests/test_edges.py::test_homoclinic_period_ratio_ends_the_branch_where_the_period_first_exceeds_it",)),
+    Mutant("deflation bases normalised by the first flow vector's length [i32e]", "flycas/periodic/floquet.py",
+           "U = V / np.linalg.norm(V, axis=1, keepdims=True)", "U = V / np.linalg.norm(V[0])",
+           ("tests/test_floquet.py::test_autonomous_multipliers_whatever_the_flow_vectors_scale",)),
+    Mutant("trivial eigenvector the flow vector as given [i32e]", "flycas/periodic/floquet.py",
+           "V[:, trivial] = flow[0] / np.linalg.norm(flow[0])", "V[:, trivial] = flow[0]",
+           ("tests/test_floquet.py::test_autonomous_multipliers_whatever_the_flow_vectors_scale",)),
 ]
 
 EQUIVALENT: dict[str, str] = {

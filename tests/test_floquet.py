@@ -113,3 +113,32 @@ def test_trivial_multiplier_identified_whatever_the_eigenvectors_phase_and_scale
         assert np.allclose(M @ scrambled.eigenvectors, scrambled.eigenvectors * res.multipliers, atol=1e-10)
         assert trivial_index(scrambled, flow) == trivial_index(res, flow) == i_triv
         assert trivial_index(scrambled, -3.0 * flow) == i_triv  # and whatever the flow direction's sign and size
+
+
+def test_autonomous_multipliers_whatever_the_flow_vectors_scale():
+    """Factors J_k that map flow vectors f_k exactly onto f_{k+1} (f_N = f_0): the monodromy maps f_0 onto itself,
+    so 1 is a multiplier with eigenvector f_0.  The flow may be given at any positive multiples: with every f_k
+    rescaled by an arbitrary factor in [0.01, 100] the multipliers, the trivial one's index and its (unit)
+    eigenvector are unchanged; the trivial multiplier is 1 to round-off and the others are the remaining
+    eigenvalues of the explicit product."""
+    from flycas.periodic.floquet import autonomous_multipliers
+
+    rng = np.random.default_rng(7)
+    n, N = 4, 12
+    f = rng.normal(size=(N, n))
+    J = []
+    for k in range(N):
+        B = 1.3 * np.eye(n) + 0.3 * rng.normal(size=(n, n))  # a complex pair outside the circle, 1 not the largest
+        fk, fn = f[k], f[(k + 1) % N]
+        J.append(B + np.outer(fn - B @ fk, fk) / (fk @ fk))  # B corrected along f_k: J_k f_k = f_{k+1}
+    ref = autonomous_multipliers(J, list(f))
+    scaled = autonomous_multipliers(J, list(f * rng.uniform(0.01, 100.0, size=(N, 1))))
+    assert abs(ref.multipliers[ref.trivial] - 1.0) <= 1e-10 and ref.trivial > 0, ref.multipliers
+    assert scaled.trivial == ref.trivial
+    assert np.max(np.abs(scaled.multipliers - ref.multipliers) / np.abs(ref.multipliers)) <= 1e-10
+    full = np.linalg.eigvals(monodromy(J))
+    for m in np.delete(ref.multipliers, ref.trivial):
+        assert np.min(np.abs(full - m)) <= 1e-8 * max(1.0, abs(m)), (m, full)
+    for r in (ref, scaled):
+        v = r.eigenvectors[:, r.trivial]
+        assert abs(np.linalg.norm(v) - 1.0) <= 1e-12 and abs(abs(v @ f[0]) / np.linalg.norm(f[0]) - 1.0) <= 1e-12
