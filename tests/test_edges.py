@@ -300,7 +300,6 @@ def test_branch_towards_a_homoclinic_orbit_ends_there_with_its_limit():
     assert np.max(np.abs(T - T_exact) / T_exact) <= 1e-5
 
 
-# --- a canard explosion -----------------------------------------------------------------------------------------
 def test_homoclinic_period_ratio_ends_the_branch_where_the_period_first_exceeds_it():
     """The same branch with homoclinic_period_ratio = 100: theta' = mu - sin(theta) slows to (mu - 1) / (mu + 1) of
     its fastest speed at theta = pi / 2, below 1e-3 once mu - 1 < 2e-3, where T = 2 pi / sqrt(mu^2 - 1) is still
@@ -322,6 +321,7 @@ def test_homoclinic_period_ratio_ends_the_branch_where_the_period_first_exceeds_
     assert br.homoclinic["slowest_speed"] < 1e-3 and br.bifurcations == []
 
 
+# --- a canard explosion -----------------------------------------------------------------------------------------
 def fitzhugh_nagumo(eps=0.08, a=0.7, b=0.8) -> PeriodicODE:
     x, p = ca.SX.sym("x", 2), ca.SX.sym("I")
     f = ca.Function("fhn", [x, p], [ca.vertcat(x[0] - x[0] ** 3 / 3 - x[1] + p, eps * (x[0] + a - b * x[1]))])
