@@ -300,8 +300,9 @@ def torus_ode() -> PeriodicODE:
 def test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic():
     """The Neimark-Sacker point at lambda = 0 (nu = 0) and its curve to nu = 1 on the eigen extension: lambda = nu^2
     and theta = 2 pi (0.3 + 0.1 nu) on every point -- theta's value and sign (the twist of the eigenfunction's
-    boundary condition) against the analytic rotation.  Multiple shooting 20 x 8 (RK4): the rotation's phase error
-    over a period is about (h omega)^4 / 120 per step ~ 1e-7, the tolerance below."""
+    boundary condition) against the analytic rotation.  Multiple shooting 20 x 8 (RK4, h = 1/160, h omega <= 0.055):
+    RK4's factor per step for the focus errs by (h omega)^5 / 120 in phase and (h omega)^6 / 144 in log modulus,
+    7e-7 in theta and 3e-8 in lambda over the 160 steps -- the tolerances below (2e-6, 1e-7)."""
     from flycas.periodic import MultipleShooting
 
     ode = torus_ode()
