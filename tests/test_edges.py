@@ -16,6 +16,8 @@ from scipy.integrate import solve_ivp
 
 from flycas.periodic import (Collocation, ContinuationOptions, Ipopt, MultipleShooting, Newton, PeriodicODE,
                              continuation, solve_periodic)
+from flycas.periodic import bifurcation as bf
+from flycas.periodic.events import NEAR_CIRCLE
 
 BACKEND = "vm"
 
@@ -115,7 +117,7 @@ def test_every_accepted_solution_is_within_the_requested_tolerance():
             assert sol.evaluations["start"] == ("guess" if k == 0 else "predictor")
             assert sol.evaluations["solver_jacobian"] == "previous"
     br = continuation(ode, sol, "mu", stop=2.0, max_steps=20, options=ContinuationOptions(newton_tol=1e-12))
-    assert br.success and all(p.residual <= 1e-12 for p in br.points)
+    assert br.success and all(p.residual <= 1e-12 for p in br.points) and br.bifurcations == []
 
 
 @pytest.mark.parametrize("offset,accepted", [(1e-7, True), (3e-2, False)], ids=["polished", "rejected"])
@@ -298,6 +300,27 @@ def test_branch_towards_a_homoclinic_orbit_ends_there_with_its_limit():
     assert np.max(np.abs(T - T_exact) / T_exact) <= 1e-5
 
 
+def test_homoclinic_period_ratio_ends_the_branch_where_the_period_first_exceeds_it():
+    """The same branch with homoclinic_period_ratio = 100: theta' = mu - sin(theta) slows to (mu - 1) / (mu + 1) of
+    its fastest speed at theta = pi / 2, below 1e-3 once mu - 1 < 2e-3, where T = 2 pi / sqrt(mu^2 - 1) is still
+    only ~18 T_min: the ratio binds -- the branch ends at its first point with T > 100 T_min (the default ratio
+    1000 ends it later), with the analytic period there."""
+    ode = snic()
+    mu0 = 1.5
+    sol = solve_periodic(ode, {"mu": mu0}, guess=circle(1.0, 128), period=2 * math.pi / math.sqrt(mu0 ** 2 - 1),
+                         transcription=Collocation(40, 4), solver=Newton(), backend=BACKEND)
+    opts = ContinuationOptions(max_step=1.0, homoclinic_period_ratio=100.0)
+    br = continuation(ode, sol, "mu", stop=0.5, max_steps=400, options=opts)
+    assert br.status == "homoclinic" and br.success, br.message
+    T, mu = br.periods, br.values("mu")
+    assert np.all(np.diff(T) > 0)
+    T_min = T[0]
+    assert T[-1] > 100.0 * T_min >= T[-2], (T[-2:], T_min)
+    assert abs(br.homoclinic["period"] - T[-1]) <= 1e-12 * T[-1]
+    assert abs(T[-1] - 2 * math.pi / math.sqrt(mu[-1] ** 2 - 1)) <= 1e-5 * T[-1]
+    assert br.homoclinic["slowest_speed"] < 1e-3 and br.bifurcations == []
+
+
 # --- a canard explosion -----------------------------------------------------------------------------------------
 def fitzhugh_nagumo(eps=0.08, a=0.7, b=0.8) -> PeriodicODE:
     x, p = ca.SX.sym("x", 2), ca.SX.sym("I")
@@ -348,6 +371,14 @@ def test_canard_explosion_planar_counts_and_liouville():
     assert amp[0] > 3.5 and min(amp) < 2.0  # through the explosion
     kinds = [b.kind for b in br.bifurcations]
     assert "period_doubling" not in kinds and "neimark_sacker" not in kinds, kinds
+    # the exact list: one fold of cycles inside the explosion (I within 1e-11 of 0.3241785225), where the stable
+    # cycles turn back into unstable ones: I is smallest there, and the one nontrivial multiplier passes +1
+    # (its value at the fold is not checked: a double multiplier 1 is a Jordan block, resolved only to the square
+    # root of the monodromy's error -- measured 1 + 1.1e-3 and 1 - 8.6e-4 on 150 and 300 intervals)
+    assert kinds == ["fold"], [(b.kind, b.value) for b in br.bifurcations]
+    fold = br.bifurcations[0]
+    assert fold.value <= np.min(br.values("I")) + 1e-12, fold.value
+    assert all(p.stable for p in br.points[: fold.index + 1]) and not br.points[fold.index + 1].stable
     for p in br.points:
         mu = p.nontrivial_multipliers
         assert len(mu) == 1 and mu[0].imag == 0 and mu[0].real > 0
@@ -426,6 +457,42 @@ def test_neimark_sacker_found_when_another_pair_turns_complex_in_the_same_step(t
     # the multiplier's modulus e^{lambda T}: at the transcription's own period T = 1 + O(h^p)
     assert abs(ns.value) <= (1e-8 if isinstance(tr, Collocation) else 5e-8), ns.value
     assert abs(ns.theta - (1.3 * 2 * math.pi - 2 * math.pi)) <= 1e-6
+
+
+def splitting_node() -> PeriodicODE:
+    """A Stuart-Landau cycle (period 1) with a decoupled linear node/focus -2 +- sqrt(lambda): its multipliers
+    e^{-2 +- sqrt(lambda)} are a complex pair for lambda < 0 that splits on the real axis at lambda = 0, at modulus
+    e^{-2} = 0.135, far inside the unit circle."""
+    x, p = ca.SX.sym("x", 4), ca.SX.sym("lam")
+    r2 = x[0] ** 2 + x[1] ** 2
+    w = 2 * math.pi
+    f = ca.vertcat((1 - r2) * x[0] - w * x[1], w * x[0] + (1 - r2) * x[1], -2 * x[2] + x[3], p * x[2] - 2 * x[3])
+    return PeriodicODE.autonomous(ca.Function("splitting", [x, p], [f]), param_names=["lam"])
+
+
+def test_a_pair_splitting_inside_the_unit_circle_is_no_neimark_sacker_point():
+    """The Neimark-Sacker product prod (|mu|^2 - 1) / (|mu|^2 + 1) over complex pairs loses its one (negative) factor
+    where the pair turns real, so it changes sign at lambda = 0 without any multiplier crossing the unit circle:
+    no bifurcation may be reported there, by the branch nor by the classic sign rule; the multipliers are the
+    analytic ones on both sides."""
+    ode = splitting_node()
+    sol = solve_periodic(ode, {"lam": -0.3}, guess=circle(1.0, extra=2), period=1.0, transcription=Collocation(20, 4),
+                         solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    br = continuation(ode, sol, "lam", stop=0.3, max_steps=50)
+    assert br.success and br.status == "stop", br.message
+    assert [b.kind for b in br.bifurcations] == [], [(b.kind, b.value) for b in br.bifurcations]
+    tests = [bf.indicators(p, None) for p in br.points]
+    ns = np.array([t["neimark_sacker"] for t in tests])
+    assert ns[0] < 0 < ns[-1]  # the product did change sign along the branch: the case is exercised
+    k = int(np.flatnonzero(ns > 0)[0])
+    assert not bf.sign_changed("neimark_sacker", tests[k - 1], tests[k])
+    for p in br.points:
+        lam = p.params["lam"]
+        mu = np.sort_complex(p.nontrivial_multipliers)
+        want = np.sort_complex(np.r_[np.exp(-2 + np.array([-1, 1]) * np.sqrt(complex(lam))), math.exp(-2)])
+        assert np.max(np.abs(mu - want)) <= 1e-8, (lam, mu, want)
+        assert p.max_abs_multiplier < 1 / NEAR_CIRCLE  # far from the circle: no ambiguous step either
 
 
 # --- events that cannot be located are kept -----------------------------------------------------------------------
