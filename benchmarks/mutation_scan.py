@@ -196,6 +196,17 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _write(rows: list[dict], json_path: str | None, survivors_path: str | None) -> None:
+    if json_path:
+        pathlib.Path(json_path).write_text(json.dumps(rows, indent=1))
+    if survivors_path:
+        with open(survivors_path, "w") as fh:
+            for r in rows:
+                for name, m in sorted(r.get("verdicts", {}).items()):
+                    if m["status"] != "killed":
+                        fh.write(f"## {name}: {m['status']} {m.get('kind', '')}\n{m['diff']}\n\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("modules", nargs="*", help="modules to scan (paths as in OWNERS; default: all)")
@@ -229,16 +240,9 @@ def main(argv=None) -> int:
         print(f"{mod}: " + (f"error {r['error']}" if "error" in r else
                             f"{r['counts'].get('killed', 0)} of {r['mutants']} killed, score {100 * r['score']:.0f} %"
                             f" ({r['seconds']:.0f} s)"), flush=True)
+        _write(rows, args.json, args.survivors)  # after every module: an interrupted scan keeps what it finished
     print()
     print(table(rows))
-    if args.json:
-        pathlib.Path(args.json).write_text(json.dumps(rows, indent=1))
-    if args.survivors:
-        with open(args.survivors, "w") as fh:
-            for r in rows:
-                for name, m in sorted(r.get("verdicts", {}).items()):
-                    if m["status"] != "killed":
-                        fh.write(f"## {name}: {m['status']} {m.get('kind', '')}\n{m['diff']}\n\n")
     return 0
 
 

@@ -29,3 +29,34 @@ def test_mutant_applies_once_and_names_existing_tests(m):
 
 def test_at_least_thirty_mutants():
     assert len(mutation.MUTANTS) >= 30
+
+
+_scan_spec = importlib.util.spec_from_file_location("flycas_mutation_scan", ROOT / "benchmarks" / "mutation_scan.py")
+mutation_scan = importlib.util.module_from_spec(_scan_spec)
+sys.modules[_scan_spec.name] = mutation_scan
+_scan_spec.loader.exec_module(mutation_scan)
+
+
+def test_scan_owner_map_names_existing_modules_and_tests():
+    """benchmarks/mutation_scan.py's module -> owner tests map stays true as files move (issue 32)."""
+    for module, tests in mutation_scan.OWNERS.items():
+        assert (ROOT / module).is_file(), module
+        assert tests and all((ROOT / t).is_file() for t in tests), (module, tests)
+
+
+def _diff(old, new):
+    return f"--- a\n+++ a\n@@ -1,3 +1,3 @@\n x = 1\n-{old}\n+{new}\n y = 2"
+
+
+@pytest.mark.parametrize("old, new, kind", [
+    ('raise FlycasError(f"n = {n!r}: expected >= 3")', 'raise FlycasError(f"XXn = {n!r}: expected >= 3XX")', "message"),
+    ('raise FlycasError(f"n = {n!r}: expected >= 3")', "raise FlycasError(None)", "code"),
+    ('key = "stroke_deg"', 'key = "STROKE_DEG"', "literal"),
+    ("if n < 3:", "if n <= 3:", "code"),
+    ('x = f(a, "b")', 'x = f(a, "c", d)', "code"),
+])
+def test_scan_tells_message_and_literal_survivors_from_code(old, new, kind):
+    """A survivor that changes only a string is tagged 'message' in an error or notice and 'literal' elsewhere;
+    any other change is 'code' (it counts against the score whatever its tag: the tag says where a test is
+    missing)."""
+    assert mutation_scan.classify(_diff(old, new)) == kind
