@@ -80,12 +80,15 @@ def crossings(mu_a, mu_b) -> list[Crossing]:
     """The matched multipliers that cross the unit circle between two points (module docstring); a complex pair
     counts once (its member in the upper half plane at a).  A pair that turns real or complex near the unit circle
     (:data:`NEAR_CIRCLE`) is reported as an 'ambiguous' crossing even if its modulus stays on one side."""
-    from scipy.optimize import linear_sum_assignment
-
     mu_a, mu_b = np.asarray(mu_a, dtype=complex), np.asarray(mu_b, dtype=complex)
     if len(mu_a) != len(mu_b) or not len(mu_a):
         return []
-    i, j = linear_sum_assignment(np.abs(mu_a[:, None] - mu_b[None, :]))
+    if len(mu_a) == 1:  # a planar orbit: nothing to match (and no 0.2 s import of scipy.optimize)
+        i, j = [0], [0]
+    else:
+        from scipy.optimize import linear_sum_assignment
+
+        i, j = linear_sum_assignment(np.abs(mu_a[:, None] - mu_b[None, :]))
     out = []
     for ia, jb in zip(i, j):
         ma, mb = mu_a[ia], mu_b[jb]
@@ -121,8 +124,8 @@ def bordered_determinant(lu) -> float:
 
 
 def _parity(perm) -> float:
-    perm = np.asarray(perm)
-    seen = np.zeros(len(perm), dtype=bool)
+    perm = np.asarray(perm).tolist()  # a list: its items are read one by one, far faster than a NumPy array's
+    seen = [False] * len(perm)
     cycles = 0
     for i in range(len(perm)):
         if not seen[i]:
