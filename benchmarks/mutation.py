@@ -702,6 +702,13 @@ MUTANTS = [
     Mutant("radians hint from |mean| - amplitude", "flycas/measured_kinematics.py",
            "extent = max(abs(m) + a for m, a", "extent = max(abs(m) - a for m, a",
            (f"{T_MEAS}::test_a_file_in_radians_is_told_apart_by_the_extent_of_its_angles",)),
+    # issue 32, survivors of the scan on flycas/kinematics_families.py (fourier_fit_error's rates untested)
+    Mutant("Fourier fit's acceleration error with the wrong sign of the exact waveform's", "flycas/kinematics_families.py",
+           "d2 = np.fft.irfft(F * (-(kk ** 2))", "d2 = np.fft.irfft(F * (kk ** 2)",
+           ("tests/test_kinematics_families.py::test_fit_error_rates_are_the_finite_differences_of_the_difference",)),
+    Mutant("Fourier fit's relative rate 1 where the waveform does not move", "flycas/kinematics_families.py",
+           'out["rate"][row] / peak if peak > 0 else 0.0', 'out["rate"][row] / peak if peak > 0 else 1.0',
+           ("tests/test_kinematics_families.py::test_fit_error_rates_are_the_finite_differences_of_the_difference",)),
     # issue 32, engine gap classes
     # (continuation options and stop conditions; bifurcation tests in unusual configurations; names end in "[i32e]")
     Mutant("continuation ignores the upper bound [i32e]", "flycas/periodic/orbit_continuation.py",

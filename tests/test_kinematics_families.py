@@ -175,3 +175,47 @@ def test_deviation_with_a_nonzero_phase_is_eq_2_18(N):
     exact = np.zeros_like(series)
     exact[N - 1] = (math.cos(math.radians(37.0)), -math.sin(math.radians(37.0)))
     assert np.allclose(series, exact, rtol=0, atol=1e-13), series
+
+
+@pytest.mark.parametrize("deviation_deg", [0.0, 8.0])
+def test_fit_error_rates_are_the_finite_differences_of_the_difference(deviation_deg):
+    """``fourier_fit_error``'s four outputs against an independent route: the series and the paper's normalised
+    waveforms evaluated pointwise at x and x +- h, +- 2h (h = 2 pi / 2^13, fourth-order central differences: their
+    truncation error (k h)^4 / 30 is below 1e-7 for harmonics k <= 50 and their rounding, 64 eps / (12 h^2), below
+    1e-8; at h = 2 pi / 2^16 the rounding alone reaches 1e-7 and shows), on the function's own grid.  With a zero deviation amplitude the deviation's relative rate is 0 by definition
+    (no rate to divide by); a non-zero amplitude with an order-0 deviation series gives relative rate 1 exactly."""
+    from flycas.kinematics_families import paper_waveform_samples
+
+    p = FlyParams().with_values(deviation_amplitude_deg=deviation_deg)
+    w = paper_waveforms(p, (6, 0, 11))
+    n_grid = 8192  # the default: the spectral derivatives' aliasing is then below 1e-7 relative
+    got = fourier_fit_error(p, w, n_grid=n_grid)
+    k = p.kinematics
+    amps = np.array([k.stroke_amplitude, k.deviation_amplitude, k.wing_pitch_amplitude])
+    x = 2 * math.pi * np.arange(n_grid) / n_grid
+    h = 2 * math.pi / 2 ** 13
+
+    def series(angle, xs):
+        c = np.asarray(getattr(w, angle), dtype=float)
+        return sum(c[2 * j] * np.cos((j + 1) * xs) + c[2 * j + 1] * np.sin((j + 1) * xs) for j in range(len(c) // 2)) \
+            + 0 * xs
+
+    def diff(xs):
+        exact = paper_waveform_samples(p, xs)
+        return np.array([series(a, xs) for a in ("stroke", "deviation", "wing_pitch")]) - exact
+
+    f = {s: diff(x + s * h) for s in (-2, -1, 0, 1, 2)}
+    e = {s: paper_waveform_samples(p, x + s * h) for s in (-2, -1, 1, 2)}
+    d1 = (-f[2] + 8 * f[1] - 8 * f[-1] + f[-2]) / (12 * h)
+    d2 = (-f[2] + 16 * f[1] - 30 * f[0] + 16 * f[-1] - f[-2]) / (12 * h * h)
+    peak = amps * k.omega * np.max(np.abs((-e[2] + 8 * e[1] - 8 * e[-1] + e[-2]) / (12 * h)), axis=1)
+    want = {"angle": amps * np.max(np.abs(f[0]), axis=1),
+            "rate": amps * k.omega * np.max(np.abs(d1), axis=1),
+            "acceleration": amps * k.omega ** 2 * np.max(np.abs(d2), axis=1)}
+    want["relative_rate"] = np.where(peak > 0, want["rate"] / np.where(peak > 0, peak, 1.0), 0.0)
+    for key in ("angle", "rate", "acceleration", "relative_rate"):
+        assert np.allclose(got[key], want[key], rtol=1e-6, atol=1e-15), (key, got[key], want[key])
+    if deviation_deg:
+        assert got["relative_rate"][1] == pytest.approx(1.0, rel=1e-12)
+    else:
+        assert got["relative_rate"][1] == 0.0
