@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import re
 import shutil
@@ -106,13 +107,13 @@ def _tracked_copy(dest: pathlib.Path) -> None:
         if not rel:
             continue
         src = ROOT / rel
-        if src.is_symlink() or not src.is_file():
-            if src.is_symlink():
-                (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-                (dest / rel).symlink_to(src.readlink())
-            continue
+        if not (src.is_symlink() or src.is_file()):
+            continue  # tracked but deleted in the working tree
         (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(src, dest / rel)
+        if src.is_symlink():  # docs/notebooks -> ../notebooks: kept a link, as mutmut copies the tree
+            (dest / rel).symlink_to(src.readlink())
+        else:
+            shutil.copy2(src, dest / rel)
 
 
 def classify(diff: str) -> str:
@@ -154,7 +155,7 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None) -> dic
                                           also_copy=json.dumps(_data_paths())))
         (work / "mutmut_preload.txt").write_text(PRELOAD)
         env_cache = work / ".flycas-cache"
-        env = {**__import__("os").environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
+        env = {**os.environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
         r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)],
                            cwd=work, env=env, capture_output=True, text=True)
         if log is not None:
