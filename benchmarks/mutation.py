@@ -702,6 +702,10 @@ MUTANTS = [
     Mutant("radians hint from |mean| - amplitude", "flycas/measured_kinematics.py",
            "extent = max(abs(m) + a for m, a", "extent = max(abs(m) - a for m, a",
            (f"{T_MEAS}::test_a_file_in_radians_is_told_apart_by_the_extent_of_its_angles",)),
+    # the permutation parity of the bordered determinant (rewritten on lists this session)
+    Mutant("bordered determinant's permutation parity always even", "flycas/periodic/events.py",
+           "return 1.0 if (len(perm) - cycles) % 2 == 0 else -1.0", "return 1.0",
+           ("tests/test_continuation.py::test_bordered_determinant_is_the_sign_and_geometric_mean_of_det",)),
     # issue 32, survivors of the scan on flycas/kinematics_families.py (fourier_fit_error's rates untested)
     Mutant("Fourier fit's acceleration error with the wrong sign of the exact waveform's", "flycas/kinematics_families.py",
            "d2 = np.fft.irfft(F * (-(kk ** 2))", "d2 = np.fft.irfft(F * (kk ** 2)",

@@ -675,3 +675,27 @@ def test_fig2d_draws_the_committed_continued_boundary(tmp_path):
     rc, _, err = _run_cli(["plot", str(ROOT / "docs" / "data" / "fig2d.nc"), "--figure", "2e", "--curve",
                            str(ROOT / "docs" / "data" / "stability_boundary.nc"), "--out", str(out)])
     assert rc == 2 and "figure 2d" in err
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 40])
+def test_bordered_determinant_is_the_sign_and_geometric_mean_of_det(n):
+    """The branch-point test function from SciPy's SuperLU factors (row and column permutations, U's diagonal) is
+    sign(det J) times |det J|^(1/n), against NumPy's slogdet of the same matrix; random matrices make SuperLU pivot,
+    so both permutations are non-trivial and an error in their parity flips the sign."""
+    from scipy.sparse import csc_matrix
+    from scipy.sparse.linalg import splu
+
+    from flycas.periodic.events import bordered_determinant
+
+    rng = np.random.default_rng(n)
+    signs = set()
+    for _ in range(12):
+        A = rng.standard_normal((n, n)) * (rng.random((n, n)) < 0.4) + np.diag(rng.uniform(0.1, 1.0, n))
+        A = A[rng.permutation(n)]
+        lu = splu(csc_matrix(A))
+        sign, logdet = np.linalg.slogdet(A)
+        d = bordered_determinant(lu)
+        assert np.sign(d) == sign
+        assert math.log(abs(d)) == pytest.approx(logdet / n, rel=1e-12, abs=1e-12)
+        signs.add(sign)
+    assert n == 1 or signs == {-1.0, 1.0}  # both signs occur: a parity that always says +1 cannot pass
