@@ -790,8 +790,21 @@ MUTANTS = [
     Mutant("trivial eigenvector the flow vector as given [i32e]", "flycas/periodic/floquet.py",
            "V[:, trivial] = flow[0] / np.linalg.norm(flow[0])", "V[:, trivial] = flow[0]",
            ("tests/test_floquet.py::test_autonomous_multipliers_whatever_the_flow_vectors_scale",)),
+    Mutant("a chain finished after Ctrl-C is saved", "flycas/sweep.py",
+           "    if stop is not None and stop.is_set():\n        # Ctrl-C reached", "    if False:\n        # Ctrl-C reached",
+           ("tests/test_sweep.py::test_an_interrupt_saves_the_finished_chains_only_and_resumes[swallowed]",)),
+    Mutant("a wrapped Ctrl-C in a sweep is an engine failure", "flycas/sweep.py",
+           "if not isinstance(err, KeyboardInterrupt) and not stop.is_set():",
+           "if not isinstance(err, KeyboardInterrupt):",
+           ("tests/test_sweep.py::test_an_interrupt_saves_the_finished_chains_only_and_resumes[wrapped]",)),
+    Mutant("every engine error in a sweep is an interrupt", "flycas/sweep.py",
+           "if not isinstance(err, KeyboardInterrupt) and not stop.is_set():",
+           "if False:",
+           ("tests/test_sweep.py::test_an_engine_error_without_a_stop_is_not_called_an_interrupt",)),
+    Mutant("a wrapped Ctrl-C is exit 1", "flycas/cli.py",
+           "        if _caused_by_interrupt(err):\n", "        if False:\n",
+           ("tests/test_cli.py::test_an_interrupt_wrapped_by_a_c_extension_is_exit_130",)),
 ]
-
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (
         "the deflated blocks decide nothing a test can see: a planar orbit's nontrivial multiplier is det M / "

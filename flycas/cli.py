@@ -27,6 +27,18 @@ __all__ = ["main", "parse_set", "build_parser"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
+
+def _caused_by_interrupt(err: BaseException) -> bool:
+    """Whether ``err`` was raised because of a Ctrl-C: a KeyboardInterrupt raised inside a C extension's callback
+    (CasADi's ``DM.__array__``, say) reaches Python as a SystemError from it, and a solver may wrap it again."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
 SCHEDULER_TIMEOUT_S = 10.0
 """How long `flycas sweep --scheduler ADDRESS` waits for the scheduler to answer (announced on stderr first)."""
 
@@ -1334,6 +1346,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"flycas: error: {known}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as err:  # the computation failed inside the numerical engine (CasADi, a solver, a file)
+        if _caused_by_interrupt(err):
+            print("flycas: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         if debug:
             traceback.print_exc()
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__

@@ -419,6 +419,10 @@ def _run_chain(spec_dict: dict, chain: Chain, stop: threading.Event | None = Non
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PlausibilityWarning)
         res = _chain_points(spec_dict, chain, stop, backend)
+    if stop is not None and stop.is_set():
+        # Ctrl-C reached an orbit solve whose solver swallowed it (IPOPT returns a failure) or which reported it as
+        # a failed point: the chain's last points may be interruptions, not results -- it is not saved
+        raise KeyboardInterrupt
     notes = []
     for w in caught:
         if issubclass(w.category, PlausibilityWarning):
@@ -868,7 +872,11 @@ def run_sweep(spec_: SweepSpec, out=None, executor: cf.Executor | None = None, w
             raise FlycasError("the sweep's worker processes could not start (they are started by 'spawn', which "
                               "imports the calling script again): in a script, call run_sweep under "
                               "`if __name__ == \"__main__\":`") from None
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Exception) as err:
+            if not isinstance(err, KeyboardInterrupt) and not stop.is_set():
+                raise
+            # a Ctrl-C raised inside a C extension's callback arrives wrapped (SystemError: "... returned a result
+            # with an exception set", from the KeyboardInterrupt): once a stop is requested it is the interrupt
             if ckpt is not None:
                 raise KeyboardInterrupt(f"interrupted: {len(done)} of {len(chains)} chains are saved in {ckpt}; "
                                         "rerun with --resume (Python: resume=True) to continue") from None

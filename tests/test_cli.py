@@ -372,3 +372,16 @@ def test_a_failed_free_flight_exits_1_with_json(capsys, monkeypatch):
     code, out, _ = run(capsys, "simulate", "--beats", "2", "--json", "--backend", "vm")
     d = json.loads(out)
     assert code == 1 and d["success"] is False and "CV_TOO_MUCH_WORK" in d["message"], (code, d["message"])
+
+
+def test_an_interrupt_wrapped_by_a_c_extension_is_exit_130(capsys, monkeypatch):
+    # a Ctrl-C raised inside CasADi's DM.__array__ reaches Python as a SystemError from the KeyboardInterrupt
+    def wrapped(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as err:
+            raise SystemError("<function DM.__array__> returned a result with an exception set") from err
+
+    monkeypatch.setattr(cli, "_cmd_params", wrapped)
+    code, _, err = run(capsys, "params")
+    assert code == 130 and "interrupted" in err and "computation failed" not in err

@@ -365,3 +365,60 @@ def test_the_checkpoint_identity_is_every_field_of_the_spec(tmp_path):
         if what == "fixed parameter":  # and run_sweep refuses to resume it
             with pytest.raises(CheckpointError, match="different sweep"):
                 run_sweep(other, out=tmp_path / "s.nc", resume=True, progress=False)
+
+
+# --- Ctrl-C in one process: what arrives is an interrupt, and only finished chains are saved --------------------
+TINY = SweepSpec(axes=(("stroke_amplitude_deg", (65.0, 75.0)), ("hinge_height_mm", (0.5, 1.0))),
+                 locate_boundary=False)
+
+
+def _interrupting(monkeypatch, at_chain: int, how: str):
+    """Make the serial sweep's chain ``at_chain`` meet a Ctrl-C: ``wrapped`` raises it as a C extension's callback
+    delivers it (SystemError from KeyboardInterrupt, after the handler set the stop); ``swallowed`` lets the chain
+    finish with the stop set, as when IPOPT catches the interrupt and returns a failed point."""
+    import flycas.sweep as sweep_mod
+
+    real = sweep_mod._chain_points
+
+    def chain_points(spec_dict, chain, stop, backend):
+        if chain.id != at_chain:
+            return real(spec_dict, chain, stop, backend)
+        if how == "wrapped":
+            stop.set()
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as err:
+                raise SystemError("<function DM.__array__> returned a result with an exception set") from err
+        res = real(spec_dict, chain, stop, backend)
+        stop.set()
+        return res
+
+    monkeypatch.setattr(sweep_mod, "_chain_points", chain_points)
+
+
+@pytest.mark.parametrize("how", ["wrapped", "swallowed"])
+def test_an_interrupt_saves_the_finished_chains_only_and_resumes(monkeypatch, tmp_path, how):
+    out = tmp_path / "s.nc"
+    ckpt = tmp_path / "s.nc.checkpoint.jsonl"
+    first = chains_of(TINY)[0].id
+    second = chains_of(TINY)[1].id
+    _interrupting(monkeypatch, second, how)
+    with pytest.raises(KeyboardInterrupt, match=r"1 of 2 chains are saved.*--resume"):
+        run_sweep(TINY, out=out, progress=False)
+    saved = read_checkpoint(ckpt, TINY)
+    assert list(saved) == [first], saved  # the interrupted chain is not among the results
+    monkeypatch.undo()
+    res = run_sweep(TINY, out=out, progress=False, resume=True)
+    assert res.n_failed == 0 and not ckpt.exists() and out.exists()
+
+
+def test_an_engine_error_without_a_stop_is_not_called_an_interrupt(monkeypatch, tmp_path):
+    import flycas.sweep as sweep_mod
+
+    def broken(spec_dict, chain, stop, backend):
+        raise SystemError("a genuine failure")
+
+    monkeypatch.setattr(sweep_mod, "_chain_points", broken)
+    with pytest.raises(BaseException) as err:  # BaseException: a KeyboardInterrupt here must fail, not end, the run
+        run_sweep(TINY, out=tmp_path / "s.nc", progress=False)
+    assert type(err.value) is SystemError and "genuine" in str(err.value), repr(err.value)
