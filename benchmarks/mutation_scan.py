@@ -14,9 +14,14 @@ files into a scratch directory, configures mutmut there (``[tool.mutmut]``: that
 each mutant against the owner tests that execute the mutated function (a fork of a process that has collected
 them once), so a scan of a module takes minutes, not hours.
 
+A module listed in :data:`SCOPES` is judged on the functions named there (the part of it issue 32 names: the
+unit handling of ``params.py``, the checkpoint identity of ``sweep.py``, the exit paths of ``cli.py``); ``--whole``
+scans all of it.
+
 The report per module: mutants, killed, survived, timeouts, mutants in code no owner test executes ("no tests"),
 and the score ``killed / (mutants - equivalent)`` where *equivalent* are the survivors listed in
-:data:`EQUIVALENT` with their reasons.  Every other survivor counts against the score.  Each survivor is printed
+:data:`EQUIVALENT` with their reasons.  Every other survivor counts against the score, those judged not worth a
+test with their reasons in :data:`UNTESTED`.  Each survivor is printed
 with its diff (``--survivors``) and tagged by what it changes:
 
 ``message``
@@ -33,6 +38,7 @@ The hand-written catalogue ``benchmarks/mutation.py`` stays: it holds the physic
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import os
 import pathlib
@@ -67,8 +73,31 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/schema.py": ("tests/test_problems.py", "tests/test_equilibrium_problems.py"),
 }
 
+SCOPES: dict[str, tuple[str, ...]] = {
+    # module: the part of it the scan judges by default (mutmut mutant-name patterns, fnmatch); issue 32 names the
+    # unit table of params.py, the checkpoint identity of sweep.py and the exit paths of cli.py, not the whole files.
+    # ``--whole`` scans every function.  (mutmut mutates functions only: the literal table SPECS itself is judged by
+    # tests/test_params.py's literal internal values and by benchmarks/mutation.py.)
+    "flycas/params.py": ("flycas.params.xǁParamSpecǁ*", "flycas.params.x__to_user__*", "flycas.params.x__s__*",
+                         "flycas.params.x__default__*", "flycas.params.xǁFlyParamsǁto_dict__*",
+                         "flycas.params.xǁFlyParamsǁfrom_dict__*", "flycas.params.xǁFlyParamsǁwith_values__*",
+                         "flycas.params.xǁFlyParamsǁget__*"),
+    "flycas/sweep.py": ("flycas.sweep.x_sources_digest__*", "flycas.sweep.x__source_digest__*",
+                        "flycas.sweep.x_code_identity__*", "flycas.sweep.x__describe_code__*",
+                        "flycas.sweep.xǁSweepSpecǁto_dict__*", "flycas.sweep.xǁSweepSpecǁfrom_dict__*",
+                        "flycas.sweep.xǁSweepSpecǁdigest__*", "flycas.sweep.x__line__*", "flycas.sweep.x__parse_line__*",
+                        "flycas.sweep.x__header__*", "flycas.sweep.x__code_changed__*",
+                        "flycas.sweep.x_read_checkpoint__*"),
+    "flycas/cli.py": ("flycas.cli.x_main__*", "flycas.cli.x__caused_by_interrupt__*", "flycas.cli.x__check_out__*",
+                      "flycas.cli.x__load_kind__*", "flycas.cli.x__one_line_warning__*"),
+}
+
 EQUIVALENT: dict[str, str] = {
-    # mutmut's mutant name: why no test can tell it from the original
+    # mutmut's mutant name: why no test can tell it from the original (it is left out of the score)
+}
+
+UNTESTED: dict[str, str] = {
+    # mutmut's mutant name: why it survives and is not worth a test (it still counts against the score)
 }
 
 MUTMUT_CONFIG = """
@@ -142,8 +171,10 @@ print(json.dumps(out))
 """
 
 
-def scan(module: str, max_children: int, log: pathlib.Path | None = None) -> dict:
-    """Run mutmut on ``module`` with its owner tests in a scratch copy; the per-mutant verdicts and the counts."""
+def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole: bool = False) -> dict:
+    """Run mutmut on ``module`` with its owner tests in a scratch copy; the per-mutant verdicts and the counts.
+    Only the functions of :data:`SCOPES` when the module has one, unless ``whole``."""
+    scope = () if whole else SCOPES.get(module, ())
     if module not in OWNERS:
         raise SystemExit(f"module {module!r} has no owner tests in OWNERS (benchmarks/mutation_scan.py)")
     t0 = time.perf_counter()
@@ -156,7 +187,7 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None) -> dic
         (work / "mutmut_preload.txt").write_text(PRELOAD)
         env_cache = work / ".flycas-cache"
         env = {**os.environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
-        r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)],
+        r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *scope],
                            cwd=work, env=env, capture_output=True, text=True)
         if log is not None:
             log.write_text(r.stdout[-20000:] + "\n" + r.stderr[-20000:])
@@ -167,16 +198,21 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None) -> dic
         rep = subprocess.run([sys.executable, "-c", _REPORT, str(meta), str(work / "mutants" / module)], cwd=work,
                              env=env, capture_output=True, text=True, check=True)
         mutants = json.loads(rep.stdout)
+    if scope:
+        mutants = {k: m for k, m in mutants.items() if any(fnmatch.fnmatchcase(k, pat) for pat in scope)}
     for name, m in mutants.items():
         if m["status"] == "survived":
             m["kind"] = "equivalent" if name in EQUIVALENT else classify(m["diff"])
+            if name in EQUIVALENT or name in UNTESTED:
+                m["reason"] = EQUIVALENT.get(name) or UNTESTED[name]
     counts: dict[str, int] = {}
     for m in mutants.values():
         key = m["status"] if m["status"] != "survived" else f"survived:{m['kind']}"
         counts[key] = counts.get(key, 0) + 1
     n_eq = counts.get("survived:equivalent", 0)
     score = counts.get("killed", 0) / max(len(mutants) - n_eq, 1)
-    return {"module": module, "tests": list(OWNERS[module]), "mutants": len(mutants), "counts": counts,
+    return {"module": module + (" (scoped)" if scope else ""), "tests": list(OWNERS[module]),
+            "mutants": len(mutants), "counts": counts,
             "score": score, "seconds": time.perf_counter() - t0, "verdicts": mutants}
 
 
@@ -205,7 +241,8 @@ def _write(rows: list[dict], json_path: str | None, survivors_path: str | None) 
             for r in rows:
                 for name, m in sorted(r.get("verdicts", {}).items()):
                     if m["status"] != "killed":
-                        fh.write(f"## {name}: {m['status']} {m.get('kind', '')}\n{m['diff']}\n\n")
+                        why = f"\nreason: {m['reason']}" if m.get("reason") else ""
+                        fh.write(f"## {name}: {m['status']} {m.get('kind', '')}{why}\n{m['diff']}\n\n")
 
 
 def main(argv=None) -> int:
@@ -216,6 +253,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write every verdict (with the survivors' diffs) to this file")
     ap.add_argument("--survivors", help="write the survivors' diffs, by kind, to this text file")
     ap.add_argument("--log-dir", help="keep mutmut's output per module in this directory")
+    ap.add_argument("--whole", action="store_true", help="every function of the modules, not their SCOPES")
     args = ap.parse_args(argv)
     if args.list:
         for mod, tests in OWNERS.items():
@@ -236,7 +274,7 @@ def main(argv=None) -> int:
         log = pathlib.Path(args.log_dir) / (mod.replace("/", "_") + ".log") if args.log_dir else None
         if log is not None:
             log.parent.mkdir(parents=True, exist_ok=True)
-        r = scan(mod, args.max_children, log)
+        r = scan(mod, args.max_children, log, whole=args.whole)
         rows.append(r)
         print(f"{mod}: " + (f"error {r['error']}" if "error" in r else
                             f"{r['counts'].get('killed', 0)} of {r['mutants']} killed, score {100 * r['score']:.0f} %"

@@ -44,6 +44,24 @@ def test_scan_owner_map_names_existing_modules_and_tests():
         assert tests and all((ROOT / t).is_file() for t in tests), (module, tests)
 
 
+def _dotted(module: str) -> str:
+    return module[: -len(".py")].replace("/", ".")
+
+
+def test_scan_scopes_and_verdicts_name_mutants_of_scanned_modules():
+    """Every SCOPES pattern, EQUIVALENT and UNTESTED entry names a mutant (mutmut's ``pkg.mod.x_func__mutmut_N``)
+    of a module in OWNERS, each verdict with a reason: a renamed module or a typo would otherwise make a scope
+    empty or a reason silently unused."""
+    dotted = {_dotted(m) for m in mutation_scan.OWNERS}
+    for module, patterns in mutation_scan.SCOPES.items():
+        assert module in mutation_scan.OWNERS, module
+        assert patterns and all(p.startswith(_dotted(module) + ".x") for p in patterns), (module, patterns)
+    assert not set(mutation_scan.EQUIVALENT) & set(mutation_scan.UNTESTED)
+    for name, reason in {**mutation_scan.EQUIVALENT, **mutation_scan.UNTESTED}.items():
+        assert name.rsplit(".", 1)[0] in dotted and "__mutmut_" in name, name
+        assert len(reason.split()) >= 3, (name, reason)
+
+
 def _diff(old, new):
     return f"--- a\n+++ a\n@@ -1,3 +1,3 @@\n x = 1\n-{old}\n+{new}\n y = 2"
 
