@@ -133,3 +133,98 @@ def test_every_unit_conversion_gives_the_literal_internal_value():
     # the literal values MODEL.md names
     assert FlyParams().with_values(frequency_hz=1.0).kinematics.frequency == 1e-3
     assert FlyParams().with_values(stroke_mean_deg=1.0).kinematics.stroke_mean == math.pi / 180
+
+
+# --- the unit handling of one parameter (ParamSpec): ranges, units, validation messages ------------------------
+def _spec(**kw):
+    from flycas.params import ParamSpec
+
+    base = dict(name="x_mm", group="morphology", field="x", unit="mm", scale=1.0, default=0.5)
+    return ParamSpec(**{**base, **kw})
+
+
+@pytest.mark.parametrize("kw, text", [
+    (dict(lo=0.0, hi=1.0), "[0, 1]"),
+    (dict(lo=0.0, hi=1.0, lo_open=True), "(0, 1]"),
+    (dict(lo=0.0, hi=1.0, hi_open=True), "[0, 1)"),
+    (dict(lo=0.0, hi=1.0, lo_open=True, hi_open=True), "(0, 1)"),
+    (dict(), "(-inf, inf)"),
+    (dict(lo=-2.5), "[-2.5, inf)"),
+    (dict(hi=1e-7), "(-inf, 1e-07]"),
+    (dict(integer_set=(1, 2)), "one of {1, 2}"),
+])
+def test_a_range_is_written_in_interval_notation(kw, text):
+    """Closed ends in brackets, open and infinite ends in parentheses, a finite set as a set: the notation every
+    message and ``flycas params`` print."""
+    assert _spec(**kw).range_text() == text
+
+
+def test_each_user_unit_names_its_internal_unit():
+    """The internal unit of each user unit, as docs/MODEL.md's unit table gives it (mm, mg, ms, rad); a unit
+    already internal is its own internal unit, and only a dimensionless parameter has no unit in messages."""
+    from flycas.params import SPECS
+
+    expected = {"deg": "rad", "Hz": "1/ms", "kg/m^3": "mg/mm^3", "m/s^2": "mm/ms^2", "uN mm/rad": "mg mm^2/(ms^2 rad)",
+                "uN mm ms/rad": "mg mm^2/(ms rad)", "mm": "mm", "mg": "mg", "1": "1", "mm^2": "mm^2", "Pa s": "Pa s"}
+    for sp in SPECS:
+        assert sp.internal_unit == expected[sp.unit], sp.name
+        assert sp.unit_text == ("" if sp.unit == "1" else " " + sp.unit)
+    # the unit's SI factor over the internal unit's is the table's scale (deg and Hz here; all of them above)
+    assert _spec(unit="deg").internal_unit == "rad" and _spec(unit="1").unit_text == ""
+
+
+def test_every_rejection_names_the_parameter_its_value_the_range_and_the_unit():
+    """The four ways a value is refused, each message with the place, the name, the value as given (all its
+    digits), the allowed range and the unit -- what a user needs to correct the input."""
+    sp = _spec(lo=0.0, hi=180.0, lo_open=True, unit="deg", scale=math.pi / 180)
+    cases = [("one", "cfg: x_mm = 'one': expected a number in (0, 180] deg"),
+             (True, "cfg: x_mm = True: expected a number in (0, 180] deg"),
+             (float("nan"), "cfg: x_mm = nan is not finite; allowed range (0, 180] deg"),
+             (180.0000018, "cfg: x_mm = 180.0000018 deg is outside the allowed range (0, 180] deg"),
+             (0.0, "cfg: x_mm = 0 deg is outside the allowed range (0, 180] deg"),
+             (-1e-300, "cfg: x_mm = -1e-300 deg is outside the allowed range (0, 180] deg")]
+    for value, message in cases:
+        with pytest.raises(ValueError) as err:
+            sp.check(value, where="cfg: ")
+        assert str(err.value) == message
+    assert sp.check(180.0) == 180.0 and sp.check(np.float32(1.5)) == 1.5 and sp.check(np.int64(3)) == 3.0
+    assert type(sp.check(np.int64(3))) is float
+    n = _spec(integer_set=(1, 2), unit="1")
+    assert n.check(2) == 2.0
+    with pytest.raises(ValueError) as err:
+        n.check(3, where="cfg: ")
+    assert str(err.value) == "cfg: x_mm = 3: must be one of {1, 2}"
+    # the closed end is accepted, the open one refused, at exactly the end value
+    assert _spec(lo=0.0, hi=1.0).check(0.0) == 0.0 and _spec(lo=0.0, hi=1.0).check(1.0) == 1.0
+    with pytest.raises(ValueError, match=r"outside the allowed range \[0, 1\)"):
+        _spec(lo=0.0, hi=1.0, hi_open=True).check(1.0)
+
+
+def test_where_prefixes_every_message_of_a_parameter_set():
+    """``from_dict(values, where)`` (a problem file's section) puts the place before the name in each message."""
+    for values, tail in [({"hinge_height_mm": 99.0}, "hinge_height_mm = 99 mm is outside"),
+                         ({"hinge_heigth_mm": 1.0}, "unknown parameter 'hinge_heigth_mm'; did you mean"),
+                         ({"stroke_cos1": "a"}, "stroke_cos1 = 'a': expected a number")]:
+        with pytest.raises(ValueError) as err:
+            FlyParams.from_dict(values, where="fly.toml [params]: ")
+        assert str(err.value).startswith("fly.toml [params]: " + tail), str(err.value)
+
+
+def test_user_values_read_back_exactly_and_integers_stay_integers():
+    """A user value with up to 12 decimals reads back as that decimal (70 deg as 70.0, not 69.99999999999999),
+    and any value's round trip user -> internal -> user -> internal is exact; the deviation harmonic is an int in
+    ``to_dict`` (JSON ``2``, not ``2.0``)."""
+    rng = np.random.default_rng(32)
+    for name in ("stroke_amplitude_deg", "wing_pitch_phase_deg", "frequency_hz", "hinge_height_mm"):
+        sp = next(s for s in __import__("flycas.params", fromlist=["SPECS"]).SPECS if s.name == name)
+        for v in np.round(rng.uniform(max(sp.lo, -50.0) + 1, min(sp.hi, 400.0) - 1, 20), 6):
+            p = FlyParams().with_values(**{name: float(v)})
+            assert p.get(name) == float(v) and p.to_dict()[name] == float(v), (name, v)
+        v = float(rng.uniform(10, 80)) + 1e-13  # beyond 12 decimals: not rounded, but exact through the scale
+        p = FlyParams().with_values(**{name: v})
+        assert FlyParams().with_values(**{name: p.get(name)}).to_vector().tolist() == p.to_vector().tolist()
+    d = FlyParams().with_values(deviation_harmonic_N=2).to_dict()
+    assert type(d["deviation_harmonic_N"]) is int and d["deviation_harmonic_N"] == 2
+    assert all(type(v) is float for k, v in d.items() if k != "deviation_harmonic_N")
+    w = FlyParams.from_dict({"stroke_sin2": 0.25})
+    assert w.get("stroke_sin2") == 0.25 and w.get("stroke_cos1") == 0.0 and w.waveform.orders == (2, 0, 0)
