@@ -76,10 +76,12 @@ OWNERS: dict[str, tuple[str, ...]] = {
 SCOPES: dict[str, tuple[str, ...]] = {
     # module: the part of it the scan judges by default (mutmut mutant-name patterns, fnmatch); issue 32 names the
     # unit table of params.py, the checkpoint identity of sweep.py and the exit paths of cli.py, not the whole files.
-    # ``--whole`` scans every function.  (mutmut mutates functions only: the literal table SPECS itself is judged by
-    # tests/test_params.py's literal internal values and by benchmarks/mutation.py.)
-    "flycas/params.py": ("flycas.params.xǁParamSpecǁ*", "flycas.params.x__to_user__*", "flycas.params.x__s__*",
-                         "flycas.params.x__default__*", "flycas.params.xǁFlyParamsǁto_dict__*",
+    # ``--whole`` scans every function.  mutmut mutates functions and switches a mutant on per test run, after the
+    # package is imported: the literal table SPECS, and ``_s`` and ``_default`` which build it and the dataclass
+    # defaults at import, are out of its reach -- they are judged by tests/test_params.py's literal internal values
+    # and by benchmarks/mutation.py.
+    "flycas/params.py": ("flycas.params.xǁParamSpecǁ*", "flycas.params.x__to_user__*",
+                         "flycas.params.xǁFlyParamsǁto_dict__*",
                          "flycas.params.xǁFlyParamsǁfrom_dict__*", "flycas.params.xǁFlyParamsǁwith_values__*",
                          "flycas.params.xǁFlyParamsǁget__*"),
     "flycas/sweep.py": ("flycas.sweep.x_sources_digest__*", "flycas.sweep.x__source_digest__*",
