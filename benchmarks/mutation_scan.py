@@ -96,6 +96,10 @@ SCOPES: dict[str, tuple[str, ...]] = {
 
 EQUIVALENT: dict[str, str] = {
     # mutmut's mutant name: why no test can tell it from the original (it is left out of the score)
+    # flycas/sweep.py
+    "flycas.sweep.x_sources_digest__mutmut_19": "another separator between a path and its bytes: the digest is "
+    "only ever compared with digests of the same function, and any unambiguous framing identifies the sources",
+    "flycas.sweep.x_sources_digest__mutmut_20": "another separator after a file's bytes (as __mutmut_19)",
 }
 
 UNTESTED: dict[str, str] = {

@@ -147,3 +147,40 @@ def test_the_sweep_backend_is_decided_by_the_grid(monkeypatch):
     small = SweepSpec(axes=(("hinge_height_mm", tuple(np.linspace(0, 2, S.COMPILE_FIRST_POINTS - 1))),))
     assert S.sweep_backend(big) == "c" and S.sweep_backend(small) == "vm"
     assert S.sweep_backend(SweepSpec(axes=small.axes, backend="c")) == "c"
+
+
+def test_the_refusal_names_both_codes_and_both_remedies(tmp_path):
+    """A checkpoint of other code is refused with a message a user can act on: what wrote it (or that it predates
+    code records), what runs now, why resuming is refused, and the two ways on -- the CLI's and Python's spelling
+    of 'recompute', or the old code."""
+    now = S.code_identity("vm")
+    for then, who in [(OTHER, "flycas 0.1.9 (sources 5eed5eed5eed, backend c)"),
+                      (None, "an unknown flycas version (a checkpoint from before flycas recorded its code)")]:
+        ckpt = tmp_path / "c.jsonl"
+        header = S._header(TINY, now)
+        if then is None:
+            del header["code"]
+        else:
+            header["code"] = then
+        ckpt.write_text(S._line(header))
+        with pytest.raises(CodeChangedError) as err:
+            S.read_checkpoint(ckpt, TINY, code=now)
+        assert str(err.value) == (
+            f"{ckpt}: the checkpoint was written by {who}, but this is flycas {flycas.__version__} (sources "
+            f"{now['code_sha256'][:12]}, backend vm): resuming would mix chains computed by two codes. Compute the "
+            "sweep again with this code (CLI: --resume --if-code-changed recompute; Python: run_sweep(..., "
+            "resume=True, on_code_change='recompute')), or resume with the code that wrote it")
+
+
+def test_a_stray_file_in_a_bytecode_cache_is_not_source(tmp_path):
+    """Only the package's own sources identify its code: a ``.py`` left in ``__pycache__`` (by a tool, not by
+    Python) does not change the digest, an edited source in a subpackage does."""
+    (tmp_path / "periodic").mkdir()
+    (tmp_path / "model.py").write_text("x = 1\n")
+    (tmp_path / "periodic" / "floquet.py").write_text("y = 2\n")
+    digest = S.sources_digest(tmp_path)
+    (tmp_path / "periodic" / "__pycache__").mkdir()
+    (tmp_path / "periodic" / "__pycache__" / "stale.py").write_text("z = 3\n")
+    assert S.sources_digest(tmp_path) == digest
+    (tmp_path / "periodic" / "floquet.py").write_text("y = 3\n")
+    assert S.sources_digest(tmp_path) != digest
