@@ -116,7 +116,12 @@ also_copy = {also_copy}
 process_isolation = "forkserver"
 forkserver_warmup = "import"
 preload_modules_file = "mutmut_preload.txt"
+timeout_constant = 20.0
 """
+# timeout_constant: mutmut stops a mutant's run after (estimated test time + timeout_constant) x 30 CPU seconds, the
+# estimate being the tests' own durations without their fixtures; with its default 1 s a survivor whose tests share
+# an expensive module fixture (a sweep, a branch) was stopped as a "timeout" before it could survive.  20 s lets
+# it finish and get its verdict.
 
 PRELOAD = "numpy\nscipy.sparse\nscipy.sparse.linalg\nscipy.linalg\nscipy.optimize\nscipy.integrate\ncasadi\npytest\n"
 """Imported by mutmut's fork server before it forks a mutant's run: third-party modules only.  Not flycas: a run
