@@ -803,7 +803,7 @@ MUTANTS = [
            ("tests/test_sweep.py::test_an_engine_error_without_a_stop_is_not_called_an_interrupt",)),
     Mutant("a wrapped Ctrl-C is exit 1", "flycas/cli.py",
            "        if _caused_by_interrupt(err):\n", "        if False:\n",
-           ("tests/test_cli.py::test_an_interrupt_wrapped_by_a_c_extension_is_exit_130",)),
+           ("tests/test_cli_exits.py::test_an_interrupt_wrapped_by_a_c_extension_is_exit_130",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (

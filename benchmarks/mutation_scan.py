@@ -69,7 +69,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),
     "flycas/params.py": ("tests/test_params.py",),
     "flycas/sweep.py": ("tests/test_sweep.py", "tests/test_sweep_code.py"),
-    "flycas/cli.py": ("tests/test_cli.py",),
+    "flycas/cli.py": ("tests/test_cli_exits.py",),  # the exit paths (SCOPES); the commands are test_cli.py's
     "flycas/schema.py": ("tests/test_problems.py", "tests/test_equilibrium_problems.py"),
 }
 

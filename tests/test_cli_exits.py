@@ -1,0 +1,146 @@
+"""The exit paths of ``flycas.cli.main``: for every way a command can end -- bad input, an interrupt, a missing
+package, a broken installation, an engine failure, a closed pipe, a warning -- the exit code and the one line a
+user reads (issue 32: these tests own ``main`` and its helpers in benchmarks/mutation_scan.py, fast enough for a
+scan: no orbit is solved here)."""
+
+import warnings
+
+import pytest
+
+from flycas import cli
+from flycas.errors import FlycasError, PlausibilityWarning
+
+
+def run(capsys, *args):
+    code = cli.main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _one_line(err):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_engine_failures_are_exit_1_not_bad_input(capsys, monkeypatch):
+    def broken(args):
+        raise ValueError("a singular matrix deep inside")
+
+    monkeypatch.setattr(cli, "_cmd_params", broken)
+    code, _, err = run(capsys, "params")
+    assert code == 1 and "computation failed" in err and "--debug" in err
+    monkeypatch.setattr(cli, "_cmd_params", lambda args: (_ for _ in ()).throw(FlycasError("bad thing = 3")))
+    code, _, err = run(capsys, "params")
+    assert code == 2 and "bad thing = 3" in err
+
+
+def test_an_interrupt_wrapped_by_a_c_extension_is_exit_130(capsys, monkeypatch):
+    # a Ctrl-C raised inside CasADi's DM.__array__ reaches Python as a SystemError from the KeyboardInterrupt
+    def wrapped(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as err:
+            raise SystemError("<function DM.__array__> returned a result with an exception set") from err
+
+    monkeypatch.setattr(cli, "_cmd_params", wrapped)
+    code, _, err = run(capsys, "params")
+    assert code == 130 and "interrupted" in err and "computation failed" not in err
+
+
+def _raising(monkeypatch, exc):
+    def cmd(args):
+        raise exc
+
+    monkeypatch.setattr(cli, "_cmd_params", cmd)
+
+
+@pytest.mark.parametrize("exc, code, line", [
+    (FlycasError("hinge_height_mm = 99 mm is outside\nsecond line"), 2, "flycas: error: hinge_height_mm = 99 mm is outside"),
+    (FlycasError("flycas sweep: already prefixed"), 2, "flycas sweep: already prefixed"),
+    (FlycasError(""), 2, "flycas: error: FlycasError"),
+    (KeyboardInterrupt("interrupted: 3 of 5 chains are saved"), 130, "flycas: interrupted: 3 of 5 chains are saved"),
+    (KeyboardInterrupt(), 130, "flycas: interrupted"),
+    (ImportError("No module named 'distributed'", name="distributed"), 2,
+     "flycas: error: flycas params needs the Python package distributed, which is not installed: "
+     "pip install 'flycas[dask]'"),
+    (ImportError("No module named 'flycas.aero'", name="flycas.aero"), 1,
+     "flycas: error: No module named 'flycas.aero' -- flycas is not installed completely; reinstall it "
+     "(pip install flycas)"),
+    (RuntimeError(""), 1, "flycas: error: the computation failed (RuntimeError: RuntimeError); this is not a problem "
+     "with your input as far as flycas can tell -- rerun with --debug for the traceback"),
+])
+def test_each_exit_path_prints_one_line_and_its_code(capsys, monkeypatch, exc, code, line):
+    """Bad input exits 2 with the first line of its message (prefixed once); an interrupt 130 with what was saved;
+    a missing optional package 2 with the pip command, a missing core module 1; an engine failure 1 -- each as
+    exactly one line on stderr, and nothing on stdout."""
+    _raising(monkeypatch, exc)
+    got, out, err = run(capsys, "params")
+    assert (got, _one_line(err), out) == (code, line, "")
+
+
+def test_an_engine_message_is_cut_to_300_characters(capsys, monkeypatch):
+    _raising(monkeypatch, RuntimeError("x" * 1000 + "\nsecond"))
+    code, _, err = run(capsys, "params")
+    assert code == 1 and "(RuntimeError: " + "x" * 300 + ")" in _one_line(err)
+
+
+def test_a_closed_pipe_is_a_quiet_success(capsys, monkeypatch):
+    """``flycas params | head -1``: the reader closing the pipe is not an error."""
+    _raising(monkeypatch, BrokenPipeError())
+    assert run(capsys, "params") == (0, "", "")
+
+
+@pytest.mark.parametrize("exc", [FlycasError("bad value"), RuntimeError("deep inside")])
+def test_debug_prints_the_traceback_of_every_error(capsys, monkeypatch, exc):
+    _raising(monkeypatch, exc)
+    _, _, quiet = run(capsys, "params")
+    _, _, loud = run(capsys, "params", "--debug")
+    assert "Traceback" not in quiet and "Traceback (most recent call last)" in loud and "in cmd" in loud
+
+
+def test_no_subcommand_prints_the_help_and_exits_2(capsys):
+    code, out, err = run(capsys)
+    assert code == 2 and out == "" and err.startswith("usage: flycas") and "simulate" in err
+
+
+def test_warnings_are_one_line_and_plausibility_only_with_debug(capsys, monkeypatch):
+    """A warning inside a command is one ``flycas: warning:`` line (no source line); a PlausibilityWarning is part
+    of the report that prints it and shows as a warning only with --debug."""
+    def cmd(args):
+        warnings.warn("a thing to know", UserWarning)
+        warnings.warn("beyond the model", PlausibilityWarning)
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_params", cmd)
+    code, _, err = run(capsys, "params")
+    assert code == 0 and err == "flycas: warning: a thing to know\n"
+    code, _, err = run(capsys, "params", "--debug")
+    assert code == 0 and err == "flycas: warning: a thing to know\nflycas: warning: beyond the model\n"
+
+
+@pytest.mark.parametrize("path, needle", [
+    ("out.txt", "expected a file name ending in .nc"),
+    ("no_such_dir/out.nc", "does not exist"),
+])
+def test_an_output_path_is_checked_before_any_computation(tmp_path, path, needle):
+    with pytest.raises(FlycasError, match=needle):
+        cli._check_out(str(tmp_path / path), (".nc",))
+    existing = tmp_path / "done.nc"
+    existing.write_text("x")
+    cli._check_out(str(existing), (".nc",))  # force (the default) allows an overwrite
+    cli._check_out(str(tmp_path / "OUT.NC"), (".nc",))  # the suffix in any case
+    cli._check_out(None, (".nc",))
+    with pytest.raises(FlycasError, match="exists; choose another name, or pass --force"):
+        cli._check_out(str(existing), (".nc",), force=False)
+
+
+@pytest.mark.parametrize("command, problem, needle", [
+    ("orbit", "fig2d", "kind = 'sweep'; `flycas orbit` needs kind = 'orbit' (use `flycas sweep` for this file)"),
+    ("optimize", "hover", "kind = 'orbit'; `flycas optimize` needs kind = 'optimize' (use `flycas orbit` for this file)"),
+    ("orbit", "brusselator", "kind = 'equilibrium'; `flycas orbit` needs kind = 'orbit' (use `flycas continue` for "
+                             "this file)"),
+])
+def test_a_problem_of_another_kind_names_the_command_that_runs_it(capsys, command, problem, needle):
+    code, _, err = run(capsys, command, problem)
+    assert code == 2 and _one_line(err).endswith(f"{problem}.toml: {needle}")
