@@ -246,8 +246,7 @@ def _load_kind(path, kind: str, command: str):
 
     prob = load_problem(path)
     if prob.kind != kind:
-        cmd = {"orbit": "orbit", "optimize": "optimize", "sweep": "sweep",
-               "equilibrium": "continue"}.get(prob.kind, prob.kind)
+        cmd = "continue" if prob.kind == "equilibrium" else prob.kind  # each other kind is its command's name
         raise FlycasError(f"{prob.source}: kind = {prob.kind!r}; `flycas {command}` needs kind = {kind!r} "
                           f"(use `flycas {cmd}` for this file)")
     return prob

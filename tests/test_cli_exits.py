@@ -140,7 +140,45 @@ def test_an_output_path_is_checked_before_any_computation(tmp_path, path, needle
     ("optimize", "hover", "kind = 'orbit'; `flycas optimize` needs kind = 'optimize' (use `flycas orbit` for this file)"),
     ("orbit", "brusselator", "kind = 'equilibrium'; `flycas orbit` needs kind = 'orbit' (use `flycas continue` for "
                              "this file)"),
+    ("orbit", "continue_h", "kind = 'continue'; `flycas orbit` needs kind = 'orbit' (use `flycas continue` for this "
+                            "file)"),
 ])
 def test_a_problem_of_another_kind_names_the_command_that_runs_it(capsys, command, problem, needle):
     code, _, err = run(capsys, command, problem)
     assert code == 2 and _one_line(err).endswith(f"{problem}.toml: {needle}")
+
+
+def test_every_allowed_output_suffix_is_named():
+    with pytest.raises(FlycasError, match=r"expected a file name ending in \.nc or \.json$"):
+        cli._check_out("out.txt", (".nc", ".json"))
+
+
+def test_a_warning_goes_where_the_warnings_module_sends_it():
+    """``showwarning``'s contract: ``file`` None means stderr, a given file is written to."""
+    import io
+
+    buf = io.StringIO()
+    cli._one_line_warning("to a file", UserWarning, "x.py", 1, file=buf)
+    assert buf.getvalue() == "flycas: warning: to a file\n"
+
+
+def test_the_interrupt_search_ends_on_a_cycle_of_causes():
+    """Exceptions whose causes form a cycle (``raise a from b`` after ``raise b from a``) are searched once each:
+    the answer is False, not an endless loop (run in a thread, so that a loop fails the test instead of hanging)."""
+    import threading
+
+    a, b = RuntimeError("a"), ValueError("b")
+    a.__cause__, b.__cause__ = b, a
+    k = KeyboardInterrupt()
+    c = RuntimeError("c")
+    c.__cause__, k.__context__ = a, c
+    answers = []
+    t = threading.Thread(target=lambda: answers.extend([cli._caused_by_interrupt(a), cli._caused_by_interrupt(c)]),
+                         daemon=True)
+    t.start()
+    t.join(10.0)
+    assert not t.is_alive() and answers == [False, False]
+    wrapped = SystemError("x")
+    wrapped.__cause__ = RuntimeError("y")
+    wrapped.__cause__.__context__ = k
+    assert cli._caused_by_interrupt(wrapped)
