@@ -182,3 +182,14 @@ def test_the_interrupt_search_ends_on_a_cycle_of_causes():
     wrapped.__cause__ = RuntimeError("y")
     wrapped.__cause__.__context__ = k
     assert cli._caused_by_interrupt(wrapped)
+
+
+def test_without_arguments_main_reads_the_command_line(capsys, monkeypatch):
+    """``flycas.cli.main()`` (the console script) parses ``sys.argv[1:]``."""
+    import json
+    import sys
+
+    monkeypatch.setattr(sys, "argv", ["flycas", "params", "--json"])
+    code = cli.main()
+    out = capsys.readouterr().out
+    assert code == 0 and "hinge_height_mm" in json.loads(out)
