@@ -804,6 +804,16 @@ MUTANTS = [
     Mutant("a wrapped Ctrl-C is exit 1", "flycas/cli.py",
            "        if _caused_by_interrupt(err):\n", "        if False:\n",
            ("tests/test_cli.py::test_an_interrupt_wrapped_by_a_c_extension_is_exit_130",)),
+    # issue 32, gaps of flycas/measured_kinematics.py the mutmut scan found (the owner tests that close them)
+    Mutant("measured t_ms phases not counted from the first sample [scanmk]", "flycas/measured_kinematics.py",
+           "phase = (tcol - tcol[0]) * freq * 1e-3", "phase = tcol * freq * 1e-3",
+           (f"{T_MEAS}::test_a_beat_may_start_at_any_phase_or_time",)),
+    Mutant("a blank line ends the measured table (the rows after it lost) [scanmk]", "flycas/measured_kinematics.py",
+           "        if not line:\n            continue\n", "        if not line:\n            break\n",
+           (f"{T_MEAS}::test_table_layout_errors_name_the_line_and_the_columns",)),
+    Mutant("stated-error decay ratio not clamped to 0.9 [scanmk]", "flycas/measured_kinematics.py",
+           "r = min(math.exp(slope), TAIL_RATIO_MAX)", "r = math.exp(slope)",
+           (f"{T_MEAS}::test_stated_error_is_the_geometric_tail_of_the_upper_half_of_the_spectrum",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (
