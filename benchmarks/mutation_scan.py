@@ -94,10 +94,114 @@ SCOPES: dict[str, tuple[str, ...]] = {
 
 EQUIVALENT: dict[str, str] = {
     # mutmut's mutant name: why no test can tell it from the original (it is left out of the score)
+    # flycas/measured_kinematics.py
+    "flycas.measured_kinematics.x__extrema__mutmut_4":
+        "n == 0 returning (1, 0): the amplitude 0.5 (0 - 1) < 0 is below CONSTANT_AMPLITUDE, so _fit takes the "
+        "constant branch (order 0, amplitude 0, empty series) exactly as for (0, 0)",
+    "flycas.measured_kinematics.x__extrema__mutmut_48":
+        "a 9th Newton step: Newton starts within one seed-grid cell (pi / (32 n)) of the stationary point and has "
+        "converged to round-off in 8 steps, where f is stationary",
+    "flycas.measured_kinematics.x__extrema__mutmut_83":
+        "the step guard never binds (below): a first Newton step is at most one seed-grid cell, 0.051 / n measured on"
+        " 6000 random, square-wave and flat-spectrum series of orders 1-69, against pi / (4 n) = 0.785 / n",
+    "flycas.measured_kinematics.x__extrema__mutmut_84":
+        "the step guard pi / (4 n) made pi (4 n), looser: it never binds (a first Newton step is at most one "
+        "seed-grid cell, <= 0.051 / n on 6000 random series of orders 1-69), so neither does the looser one",
+    "flycas.measured_kinematics.x__extrema__mutmut_85":
+        "the step guard pi / (4 n) made pi n / 4 (no tighter for n >= 1): it never binds (a first Newton step is at "
+        "most one seed-grid cell, <= 0.051 / n on 6000 random series)",
+    "flycas.measured_kinematics.x__extrema__mutmut_86":
+        "the step guard pi / (4 n) made pi / (5 n) = 0.63 / n: a Newton step is at most one seed-grid cell, <= 0.051 "
+        "/ n (6000 random, square-wave and flat-spectrum series of orders 1-69), so it never binds",
+    "flycas.measured_kinematics.x__extrema__mutmut_87":
+        "the guard's break made a return: the guard never binds (a Newton step is at most one seed-grid cell, <= "
+        "0.051 / n on 6000 random series, against pi / (4 n)), so the return is never reached",
+    "flycas.measured_kinematics.x__radians_hint__mutmut_17":
+        "warnings.warn(msg, None) warns with the default category, UserWarning",
+    "flycas.measured_kinematics.x__radians_hint__mutmut_20":
+        "warnings.warn(msg, stacklevel=3) warns with the default category, UserWarning",
+    "flycas.measured_kinematics.x__read_table__mutmut_73":
+        "np.array(rows, dtype=None): every cell went through float(), so NumPy infers float64 anyway",
+    "flycas.measured_kinematics.x__read_table__mutmut_75":
+        "np.array(rows): every cell went through float(), so NumPy infers float64 anyway",
+    "flycas.measured_kinematics.x__read_table__mutmut_193":
+        "len(phase) >= 1 for > 1: the branch is reached only when phase[-1] - phase[0] >= 1, which needs at least 2 "
+        "samples",
+    "flycas.measured_kinematics.x__tail_estimate__mutmut_76":
+        "400 tail terms instead of 399: the added term is <= (n + 400)^2 0.9^399 / (n + 1)^2 < 3e-14 of the sum (r is"
+        " clamped to <= 0.9), below the sum's round-off",
+    "flycas.measured_kinematics.x__tail_estimate__mutmut_94":
+        "a 4th tail term in the tuple: _fit reads only the first three (angle, rate, acceleration)",
+    "flycas.measured_kinematics.x_parse_measured_kinematics__mutmut_33":
+        "the message of a ValueError MeasuredKinematics(...) cannot raise: a frozen dataclass without validation, "
+        "every field built by _fit (whose own errors are FlycasError raised outside this try)",
 }
 
 UNTESTED: dict[str, str] = {
     # mutmut's mutant name: why it survives and is not worth a test (it still counts against the score)
+    # flycas/measured_kinematics.py
+    "flycas.measured_kinematics.x__extrema__mutmut_18":
+        "a seed grid closed at 2 pi (spacing 1/M larger): Newton refines the same extremum unless two maxima agree to"
+        " within that shift's grid error; the noisy-stroke test catches a 16x coarser grid (mutmut_30)",
+    "flycas.measured_kinematics.x__extrema__mutmut_22":
+        "a seed grid closed at 2 pi (spacing 1/M larger): Newton refines the same extremum unless two maxima agree to"
+        " within that shift's grid error; the noisy-stroke test catches a 16x coarser grid (mutmut_30)",
+    "flycas.measured_kinematics.x__extrema__mutmut_33":
+        "a seed grid closed at 2 pi (spacing 1/M larger): Newton refines the same extremum unless two maxima agree to"
+        " within that shift's grid error; the noisy-stroke test catches a 16x coarser grid (mutmut_30)",
+    "flycas.measured_kinematics.x__extrema__mutmut_25":
+        "a seed grid over 1.5 periods (cells 1.5x wider): Newton refines the same extremum unless two maxima agree to"
+        " within the grid's error; the noisy-stroke test catches a 16x coarser grid (mutmut_30)",
+    "flycas.measured_kinematics.x__extrema__mutmut_31":
+        "a finer seed grid (65 n points): it can only find the global extremum more reliably; no test can ask for a "
+        "worse one",
+    "flycas.measured_kinematics.x__extrema__mutmut_32":
+        "a finer seed grid (257 points at low order): it can only find the global extremum more reliably",
+    "flycas.measured_kinematics.x__radians_hint__mutmut_11":
+        "the hint's stroke threshold at its own boundary: a fitted amplitude of exactly 0.05 deg (to the last bit) --"
+        " a heuristic's edge",
+    "flycas.measured_kinematics.x__radians_hint__mutmut_13":
+        "the hint's extent test at its own boundary: |mean| + amplitude equal to pi + 1e-9 to the last bit (the "
+        "half-turn test sits on pi itself)",
+    "flycas.measured_kinematics.x__radians_hint__mutmut_22":
+        "pure wording: the remedy 'multiply by 180/pi' and the columns are asserted, the mutant only wraps the text "
+        "in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_21":
+        "a setting line with two '=' (rpartition): refused either way, as 'not a number' or as an unknown setting; "
+        "only the quoted text differs",
+    "flycas.measured_kinematics.x__read_table__mutmut_191":
+        "the repeated-endpoint tolerance at its own boundary: a span of exactly 1 + 1e-9 to the last bit",
+    "flycas.measured_kinematics.x__read_table__mutmut_194":
+        "a two-row table at phases 0 and 1: refused either way (one sample left after the endpoint vs a span of one "
+        "beat); only the message differs",
+    "flycas.measured_kinematics.x__tail_estimate__mutmut_29":
+        "the spectrum's noise threshold at its own boundary: a harmonic of exactly 1e-13 times the largest",
+    "flycas.measured_kinematics.x__tail_estimate__mutmut_37":
+        "the noise threshold made absolute below 1 deg: differs only for harmonics under 1e-13 deg, far beneath any "
+        "measurement and the round-off floor",
+    "flycas.measured_kinematics.x__read_table__mutmut_139":
+        "pure wording: the asserted 't_ms must increase strictly' is kept, only wrapped in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_155":
+        "pure wording: the remedy (# period_ms, # frequency_hz) is asserted; the mutant only wraps text in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_157":
+        "pure wording: the remedy (# period_ms, # frequency_hz) is asserted; the mutant only wraps text in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_175":
+        "pure wording: the asserted 'phases must increase strictly' is kept, only wrapped in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_205":
+        "pure wording: the asserted range 'phases in [0, 1)' is kept, only wrapped in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_40":
+        "pure wording: the expected columns of the 'no data' message are asserted; the mutant only wraps text in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_42":
+        "pure wording: the expected columns of the 'no data' message are asserted; the mutant only wraps text in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_70":
+        "pure wording: 'XXXX' appended to a columns message without an unknown column (the expected columns are "
+        "asserted)",
+    "flycas.measured_kinematics.x__read_table__mutmut_80":
+        "pure wording: the asserted 'non-finite value' is kept, only wrapped in XX",
+    "flycas.measured_kinematics.x__read_table__mutmut_98":
+        "pure wording: the asserted 'frequency_hz or period_ms, not both' is kept, only wrapped in XX",
+    "flycas.measured_kinematics.x_write_kinematics_file__mutmut_57":
+        "the wording of the file's first comment line (upper case): comments are skipped when the file is read",
 }
 
 MUTMUT_CONFIG = """
