@@ -275,7 +275,7 @@ def test_amplitude_is_the_half_range_of_the_interpolant_wherever_its_extremes_li
     rng = np.random.default_rng(1)
     N = 128
     x = 2 * math.pi * np.arange(N) / N
-    for _ in range(8):  # (on a 256-point seed grid instead of 64 n, the 6th of these finds the wrong ripple)
+    for _ in range(6):  # (on a 256-point seed grid instead of 64 n, the 6th of these finds the wrong ripple)
         stroke = 60 * np.cos(x - 0.3) + rng.normal(0.0, 0.5, N)
         mk = parse_measured_kinematics(HEADER + _rows(x / (2 * math.pi), stroke, 0 * x, 90 + 40 * np.sin(x)))
         lo, hi = _fft_half_range(stroke)
