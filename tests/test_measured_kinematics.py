@@ -2,6 +2,7 @@
 paper's hover from a file sampled from the paper's waveform, validation, and caching by content."""
 
 import math
+import os
 import pathlib
 
 import numpy as np
@@ -495,12 +496,14 @@ def test_time_and_phase_columns_must_increase_and_times_be_equispaced_without_a_
 def test_radians_hint_for_small_strokes_and_a_full_half_turn_points_at_the_caller():
     """The radians hint also catches a small stroke in radians (0.6 rad = 34 deg) and a wing pitch spanning
     exactly [0, pi] (a half turn, the extreme a radians file reaches: |mean| + amplitude = pi to round-off); the
-    warning is attributed to the caller's line (this file), not to flycas, and states the remedy."""
+    warning is attributed to the caller's line (this file), not to flycas (asserted outside a mutmut scan, whose
+    trampolines add stack frames), and states the remedy."""
     for stroke, pitch in ((lambda x: 0.6 * np.cos(x), lambda x: 1.57 + 0.8 * np.sin(x)),
                           (lambda x: 1.0 * np.cos(x), lambda x: math.pi / 2 + math.pi / 2 * np.sin(x))):
         with pytest.warns(UserWarning, match=r"looks like radians.*multiply by 180/pi") as record:
             parse_measured_kinematics(_angles_file(stroke, lambda x: 0 * x, pitch), source="rad.csv")
-        assert [pathlib.Path(w.filename).name for w in record] == [pathlib.Path(__file__).name]
+        if not os.environ.get("MUTANT_UNDER_TEST"):  # mutmut's trampolines add stack frames: outside a scan only
+            assert [pathlib.Path(w.filename).name for w in record] == [pathlib.Path(__file__).name]
 
 
 def test_the_default_source_names_the_text_in_messages():
