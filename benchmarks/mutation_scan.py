@@ -200,6 +200,12 @@ UNTESTED: dict[str, str] = {
         "pure wording: the asserted 'non-finite value' is kept, only wrapped in XX",
     "flycas.measured_kinematics.x__read_table__mutmut_98":
         "pure wording: the asserted 'frequency_hz or period_ms, not both' is kept, only wrapped in XX",
+    "flycas.measured_kinematics.x__radians_hint__mutmut_21":
+        "the warning's stacklevel (the caller's line it is attributed to): asserted by the owner test outside a "
+        "scan only, since mutmut's trampolines add stack frames",
+    "flycas.measured_kinematics.x__radians_hint__mutmut_24":
+        "the warning's stacklevel (the caller's line it is attributed to): asserted by the owner test outside a "
+        "scan only, since mutmut's trampolines add stack frames",
     "flycas.measured_kinematics.x_write_kinematics_file__mutmut_57":
         "the wording of the file's first comment line (upper case): comments are skipped when the file is read",
 }

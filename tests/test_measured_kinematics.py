@@ -502,7 +502,7 @@ def test_radians_hint_for_small_strokes_and_a_full_half_turn_points_at_the_calle
                           (lambda x: 1.0 * np.cos(x), lambda x: math.pi / 2 + math.pi / 2 * np.sin(x))):
         with pytest.warns(UserWarning, match=r"looks like radians.*multiply by 180/pi") as record:
             parse_measured_kinematics(_angles_file(stroke, lambda x: 0 * x, pitch), source="rad.csv")
-        if not os.environ.get("MUTANT_UNDER_TEST"):  # mutmut's trampolines add stack frames: outside a scan only
+        if "MUTANT_UNDER_TEST" not in os.environ:  # mutmut's trampolines add stack frames: outside a scan only
             assert [pathlib.Path(w.filename).name for w in record] == [pathlib.Path(__file__).name]
 
 
