@@ -306,8 +306,10 @@ def test_three_samples_determine_a_first_order_sinusoid_and_two_are_refused():
 
 def test_order_zero_states_zero_amplitudes_and_empty_series():
     """``order = 0`` keeps only the means: every amplitude is 0 and every series empty (the constant family)."""
-    text = _angles_file(lambda x: 60 * np.cos(x), lambda x: 5 * np.sin(x), lambda x: 90 + 40 * np.sin(x))
+    # a table of its own: fits are memoised on the text, and one another test fits at order 0 would be a cache hit
+    text = _angles_file(lambda x: 55 * np.cos(x), lambda x: 7 * np.sin(x), lambda x: 85 + 45 * np.sin(x))
     zero = parse_measured_kinematics(text, order=0)
+    assert zero.means_deg == pytest.approx((0.0, 0.0, 85.0), abs=1e-12)
     assert zero.amplitudes_deg == (0.0, 0.0, 0.0)
     assert zero.waveforms.stroke == zero.waveforms.deviation == zero.waveforms.wing_pitch == ()
 
@@ -345,7 +347,8 @@ def test_stated_error_is_the_geometric_tail_of_the_upper_half_of_the_spectrum(n)
         c_n = C * r ** n
         r_used = min(r, 0.9)
         for key, p in (("interpolation_deg", 0), ("rate_deg_ms", 1), ("acceleration_deg_ms2", 2)):
-            assert mk.errors[key][j] == pytest.approx(_geometric_tail(c_n, r_used, n, p) * w ** p, rel=1e-9), (key, j)
+            assert mk.errors[key][j] == pytest.approx(_geometric_tail(c_n, r_used, n, p) * w ** p,
+                                                      rel=1e-9, abs=0), (key, j)
 
 
 def test_exactly_represented_series_state_the_documented_round_off_floor():
@@ -359,7 +362,7 @@ def test_exactly_represented_series_state_the_documented_round_off_floor():
         mk = parse_measured_kinematics("# frequency_hz = 250\n" + HEADER + _rows(x / (2 * math.pi), *columns))
         for j, col in enumerate(columns):
             floor = 10 * eps * N * float(np.max(np.abs(col)))
-            assert mk.errors["interpolation_deg"][j] == pytest.approx(floor, rel=1e-12)
+            assert mk.errors["interpolation_deg"][j] == pytest.approx(floor, rel=1e-12, abs=0)  # ~1e-15 deg
 
 
 # --- the beat: where it starts, its repeated endpoint, more than one beat ---
