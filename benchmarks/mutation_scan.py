@@ -100,6 +100,14 @@ EQUIVALENT: dict[str, str] = {
     "flycas.sweep.x_sources_digest__mutmut_19": "another separator between a path and its bytes: the digest is "
     "only ever compared with digests of the same function, and any unambiguous framing identifies the sources",
     "flycas.sweep.x_sources_digest__mutmut_20": "another separator after a file's bytes (as __mutmut_19)",
+    # flycas/params.py
+    "flycas.params.x__to_user__mutmut_4": "rounding also for scale 1.0 (skipped only for a scale of 2.0, which no "
+    "parameter has): a rounded scale-1 value is kept only when it equals the value, so the result is the same",
+    "flycas.params.xǁFlyParamsǁfrom_dict__mutmut_21": "Waveforms.zeros((0, 0, 0)) also without coefficients: it is "
+    "the default Waveforms() (empty series), so FlyParams(waveform=Waveforms.zeros(orders)) == FlyParams()",
+    # flycas/cli.py
+    "flycas.cli.x_main__mutmut_19": "getattr(args, 'command') without a default: the subparsers' dest='command' is "
+    "always set (None without a subcommand), so the default is never used",
     # flycas/measured_kinematics.py
     "flycas.measured_kinematics.x__extrema__mutmut_4":
         "n == 0 returning (1, 0): the amplitude 0.5 (0 - 1) < 0 is below CONSTANT_AMPLITUDE, so _fit takes the "
@@ -145,6 +153,10 @@ EQUIVALENT: dict[str, str] = {
 
 UNTESTED: dict[str, str] = {
     # mutmut's mutant name: why it survives and is not worth a test (it still counts against the score)
+    # flycas/params.py
+    "flycas.params.x__to_user__mutmut_11": "rounding to 13 decimals instead of 12: the same for every value whose "
+    "conversion error is below 5e-14 (all user values below ~400 in degrees or Hz); only a value with a 13th "
+    "decimal beyond that would tell, and the exactness check returns the unrounded value then anyway",
     # flycas/measured_kinematics.py
     "flycas.measured_kinematics.x__extrema__mutmut_18":
         "a seed grid closed at 2 pi (spacing 1/M larger): Newton refines the same extremum unless two maxima agree to"

@@ -228,3 +228,13 @@ def test_user_values_read_back_exactly_and_integers_stay_integers():
     assert all(type(v) is float for k, v in d.items() if k != "deviation_harmonic_N")
     w = FlyParams.from_dict({"stroke_sin2": 0.25})
     assert w.get("stroke_sin2") == 0.25 and w.get("stroke_cos1") == 0.0 and w.waveform.orders == (2, 0, 0)
+    assert {k: v for k, v in w.to_dict().items() if k.startswith("stroke_") and k[-1].isdigit()} == {
+        "stroke_cos1": 0.0, "stroke_sin1": 0.0, "stroke_cos2": 0.0, "stroke_sin2": 0.25}
+
+
+def test_a_message_without_a_place_starts_with_the_name():
+    for build in (lambda: FlyParams().with_values(stroke_shape_K=1.5),
+                  lambda: FlyParams.from_dict({"stroke_shape_K": 1.5})):
+        with pytest.raises(ValueError) as err:
+            build()
+        assert str(err.value).startswith("stroke_shape_K = 1.5 is outside"), str(err.value)
