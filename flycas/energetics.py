@@ -251,7 +251,10 @@ def mean_positive_part(values) -> float:
         if not rising:
             continue
         end = roots[(i + 1) % len(roots)]
-        if end <= r:
+        # the roots do not decrease from bracket to bracket, and two coincide where p <= 0 touches zero on a grid
+        # point (a rising root at the right end of its bracket, the falling one at the left end of the next: an arc
+        # of length 0); only the last root's arc wraps past tau = 1 (`end <= r` took a whole period there)
+        if i == len(roots) - 1:
             end += 1.0
         total += c0 * (end - r) + antiderivative(end) - antiderivative(r)
     return float(total)

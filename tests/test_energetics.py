@@ -190,3 +190,27 @@ def test_positive_part_of_a_collocation_orbit_is_resampled_uniformly(nominal):
     tau, S, w = o.solution.quadrature_samples()
     err_old = abs(orbit_energetics(o.params, pp.model, tau, S, w, o.mean_vx, o.mean_vz)[key] - ref.energetics[key])
     assert err_new <= 10 * err_mean + 1e-10 and err_old > 100 * max(err_new, err_mean), (err_new, err_mean, err_old)
+
+
+# --- issue 32: owner tests from the mutation scan (benchmarks/mutation_scan.py flycas/energetics.py) -----------------
+# mean_positive_part at its edges: the Nyquist term, odd sample counts, one sample, non-finite samples, tangencies
+def _cosine_positive_mean(c: float, b: float) -> float:
+    """mean over a period of max(c + b cos x, 0), b > 0: b (sin x0 + (c / b) x0) / pi with x0 = acos(-c / b)."""
+    x0 = math.acos(max(-1.0, min(1.0, -c / b)))
+    return b * (math.sin(x0) + (c / b) * x0) / math.pi
+
+
+def test_mean_positive_part_of_a_signal_touching_zero():
+    """A smooth signal that touches zero without crossing it: if it is >= 0 the mean positive part is its mean; if
+    it is <= 0 the mean positive part is 0 -- never negative.  The tangency is put on and between the bracketing
+    grid points (the interpolant's sign there is round-off), for several sample counts and amplitudes."""
+    from flycas.energetics import mean_positive_part
+
+    for n in (3, 4, 6, 8, 12, 16):
+        tau = np.arange(n) / n
+        for j in range(0, 8 * n, 3):  # the tangency at the grid point j / (8 n) of the root bracketing, or near it
+            for shift in (0.0, 3e-16, -3e-16):
+                for amp in (0.37, 1.0, 5.0):
+                    touch = amp * (1.0 - np.cos(2 * np.pi * (tau - j / (8 * n) - shift)))  # >= 0, mean amp
+                    assert mean_positive_part(touch) == pytest.approx(amp, rel=1e-12), (n, j, shift, amp)
+                    assert abs(mean_positive_part(-touch)) <= 1e-12 * amp, (n, j, shift, amp)
