@@ -214,3 +214,224 @@ def test_mean_positive_part_of_a_signal_touching_zero():
                     touch = amp * (1.0 - np.cos(2 * np.pi * (tau - j / (8 * n) - shift)))  # >= 0, mean amp
                     assert mean_positive_part(touch) == pytest.approx(amp, rel=1e-12), (n, j, shift, amp)
                     assert abs(mean_positive_part(-touch)) <= 1e-12 * amp, (n, j, shift, amp)
+
+
+def test_mean_positive_part_keeps_the_nyquist_cosine_and_the_top_harmonic_of_odd_counts():
+    """The interpolant's terms at the edge of the spectrum: for even n the Nyquist term is c_{n/2} cos(pi n tau)
+    (counted once), for odd n the top harmonic (n - 1)/2 counts twice like any other; 0.3 + cos(2 pi k tau) sampled
+    at the Nyquist (n = 2, 4) or the top (n = 9) frequency has the positive mean of 0.3 + cos x exactly."""
+    from flycas.energetics import mean_positive_part
+
+    exact = _cosine_positive_mean(0.3, 1.0)
+    for n, k in ((2, 1), (4, 2), (9, 4), (5, 2)):
+        v = 0.3 + np.cos(2 * np.pi * k * np.arange(n) / n)
+        assert mean_positive_part(v) == pytest.approx(exact, abs=1e-14), (n, k)
+
+
+def test_mean_positive_part_of_one_sample_and_of_non_finite_samples():
+    """One sample is a constant interpolant (its positive part); no samples, or a NaN or an infinite sample, give
+    NaN rather than a number."""
+    from flycas.energetics import mean_positive_part
+
+    assert mean_positive_part([0.3]) == 0.3 and mean_positive_part([-2.0]) == 0.0
+    for bad in ([], [1.0, float("nan"), 2.0], [1.0, float("inf"), 2.0], [-1.0, -float("inf"), 0.5]):
+        assert math.isnan(mean_positive_part(bad)), bad
+
+
+# is_uniform: the periodic trapezoid rule, to round-off
+def test_is_uniform_recognises_the_periodic_trapezoid_rule_to_round_off():
+    """Phases k/n in order with weights 1/n (n >= 2), as written by any arithmetic (round-off accepted), are the
+    trapezoid rule mean_positive_part assumes; a grid shifted, stretched, reordered, or off by 1e-10 in phase or
+    relative weight (far above round-off, and above the orbit's own error in the positive parts), or unequal
+    weights, are not."""
+    from flycas.energetics import is_uniform
+
+    assert is_uniform([0.0, 0.5], [0.5, 0.5])
+    for n in (2, 7, 128):
+        tau, w = np.arange(n) / n, np.full(n, 1.0 / n)
+        assert is_uniform(tau, w) and is_uniform(np.linspace(0.0, 1.0, n, endpoint=False), w / w.sum())
+        assert is_uniform(list(tau), list(w))
+        off = np.zeros(n)
+        off[-1] = 1e-10
+        assert not is_uniform(tau + 0.5 / n, w) and not is_uniform(tau * (1 - 1e-3), w)
+        assert not is_uniform(tau + off, w) and not is_uniform(np.roll(tau, 1), w)
+        assert not is_uniform(tau, w * (1 + off)) and not is_uniform(tau, w * (1 - off))
+        g = 1.0 + 0.5 * np.cos(2 * np.pi * tau + 0.3)
+        assert not is_uniform(tau, g / g.sum())
+
+
+# orbit_energetics: the documented keys, speed and cost of transport, body aerodynamics, the positive parts
+def test_energetics_keys_are_exactly_the_documented_ones(nominal):
+    """The dict has exactly the keys ENERGETICS_KEYS (plus PITCH_ENERGETICS_KEYS when the wing pitch is a state),
+    all floats on a forward-descending orbit."""
+    from flycas.energetics import ENERGETICS_KEYS, PITCH_ENERGETICS_KEYS, orbit_energetics
+
+    assert list(nominal.energetics) == list(ENERGETICS_KEYS)
+    assert all(isinstance(v, float) for v in nominal.energetics.values())
+    opts, prm, tau, S, w = _driven_samples()
+    e = orbit_energetics(prm, opts, tau, S, w, 0.1, -0.2)
+    assert list(e) == list(ENERGETICS_KEYS) + list(PITCH_ENERGETICS_KEYS)
+    assert abs(e["energy_balance_residual_mW"]) <= 1e-12 * e["mean_positive_joint_power_mW"]
+
+
+def test_speed_and_cost_of_transport_from_the_mean_velocity(nominal):
+    """The mean speed is |(mean_vx, mean_vz)| (a 3-4-5 triangle: 0.05 m/s), the cost of transport mean joint power /
+    (weight x speed), the climb power weight x mean_vz; below HOVER_SPEED the cost of transport is undefined."""
+    from flycas.energetics import HOVER_SPEED, orbit_energetics
+
+    prm = nominal.params
+    weight = prm.total_mass * prm.aerodynamics.gravity  # mN
+    tau, S, w = nominal.solution.quadrature_samples()
+    e = orbit_energetics(prm, ModelOptions(n_span=12), tau, S, w, 0.03, -0.04)
+    assert e["mean_speed_m_s"] == pytest.approx(0.05, rel=1e-15)
+    assert e["climb_power_mW"] == pytest.approx(-0.04 * weight, rel=1e-15)
+    assert e["cost_of_transport"] == pytest.approx(e["mean_joint_power_mW"] / (0.05 * weight), rel=1e-14)
+    assert e["mean_joint_power_mW"] == pytest.approx(nominal.energetics["mean_joint_power_mW"], rel=1e-15)
+    for vx, vz, defined in ((0.5 * HOVER_SPEED, 0.0, False), (0.0, -0.5 * HOVER_SPEED, False),
+                            (2 * HOVER_SPEED, 0.0, True), (0.0, 2 * HOVER_SPEED, True)):
+        cot = orbit_energetics(prm, ModelOptions(n_span=12), tau, S, w, vx, vz)["cost_of_transport"]
+        assert (cot is not None) == defined, (vx, vz)
+
+
+def test_body_aerodynamic_power_is_dissipated_and_closes_the_balance(nominal):
+    """With body drag the body delivers power to the air (mean P_body > 0, the power split's body row at the same
+    samples), and the work-energy balance still closes at every sample: the residual is round-off."""
+    from flycas.body_aero import BodyAero
+    from flycas.energetics import orbit_energetics
+
+    opts = ModelOptions(n_span=12, body=BodyAero(drag=True))
+    prm = nominal.params.with_values(body_drag_coefficient=1.5)
+    tau, S, w = nominal.solution.quadrature_samples()
+    model = FlyModel.build(opts)
+    n = len(tau)
+    X = np.column_stack([np.asarray(long_to_full(poincare_to_long(s))).ravel() for s in S])
+    rows = np.vstack([np.asarray(r).ravel() for r in model.power_split.map(n)(
+        X, prm.period * tau.reshape(1, -1), np.tile(prm.to_vector().reshape(-1, 1), (1, n)))])
+    e = orbit_energetics(prm, opts, tau, S, w, nominal.mean_vx, nominal.mean_vz)
+    body = float(w @ rows[4])
+    assert body > 1e-8 and np.all(rows[4] >= -1e-15)
+    assert e["mean_body_aero_power_mW"] == pytest.approx(body, rel=1e-12)
+    assert e["mean_aero_power_mW"] == pytest.approx(float(w @ rows[1]), rel=1e-12)
+    assert abs(e["energy_balance_residual_mW"]) <= 1e-12 * e["mean_positive_joint_power_mW"]
+
+
+def test_positive_parts_of_samples_out_of_uniform_order(nominal):
+    """Samples not at the uniform phases in order (here the uniform ones rolled by one) give the positive parts from
+    ``uniform`` when it is given -- an array, or a callable called only then -- identical to the ordered samples';
+    without it, the weighted sums of max(P, 0) over the samples (joint and inertial, from the power split).  The
+    smooth means do not depend on the order."""
+    from flycas.energetics import orbit_energetics
+
+    opts, prm = ModelOptions(n_span=12), nominal.params
+    tau, S, w = nominal.solution.quadrature_samples()
+    vx, vz = nominal.mean_vx, nominal.mean_vz
+
+    def never():
+        raise AssertionError("uniform samples: `uniform` must not be called")
+
+    ordered = orbit_energetics(prm, opts, tau, S, w, vx, vz, uniform=never)
+    assert ordered == nominal.energetics
+    rt, rS, rw = np.roll(tau, 1), np.roll(S, 1, axis=0), np.roll(w, 1)
+    calls = []
+    for uniform in (S, lambda: calls.append(1) or S):
+        e = orbit_energetics(prm, opts, rt, rS, rw, vx, vz, uniform=uniform)
+        assert e == pytest.approx(ordered, rel=1e-13, abs=1e-18)
+    assert calls == [1]
+    model = FlyModel.build(opts)
+    n = len(tau)
+    X = np.column_stack([np.asarray(long_to_full(poincare_to_long(s))).ravel() for s in S])
+    P = np.vstack([np.asarray(r).ravel() for r in model.power_split.map(n)(
+        X, prm.period * tau.reshape(1, -1), np.tile(prm.to_vector().reshape(-1, 1), (1, n)))])
+    e = orbit_energetics(prm, opts, rt, rS, rw, vx, vz)
+    assert e["mean_positive_joint_power_mW"] == pytest.approx(float(w @ np.maximum(P[0], 0.0)), rel=1e-13)
+    assert e["mean_positive_inertial_power_mW"] == pytest.approx(float(w @ np.maximum(P[2], 0.0)), rel=1e-13)
+    # the sums over the samples miss the kinks (module docstring): far from the interpolant's exact positive parts
+    assert abs(e["mean_positive_joint_power_mW"] - ordered["mean_positive_joint_power_mW"]) > 1e-9
+    assert abs(e["mean_positive_inertial_power_mW"] - ordered["mean_positive_inertial_power_mW"]) > 1e-9
+    assert e["mean_joint_power_mW"] == pytest.approx(ordered["mean_joint_power_mW"], rel=1e-13)
+
+
+def test_mean_pitch_is_the_weighted_mean_of_theta_in_degrees():
+    """mean_pitch_deg: the quadrature-weighted mean of the Poincare state's third entry theta_b, in degrees."""
+    from flycas.energetics import mean_pitch_deg
+
+    S = np.array([[0.1, -0.2, 0.1, 0.7], [0.0, 0.3, 0.2, -0.9], [0.2, 0.1, 0.4, 0.5]])
+    assert mean_pitch_deg(S, [0.5, 0.25, 0.25]) == pytest.approx(math.degrees(0.2), rel=1e-15)
+    assert mean_pitch_deg(S.tolist(), (0.0, 0.0, 1.0)) == pytest.approx(math.degrees(0.4), rel=1e-15)
+
+
+# pitch_energetics: the pitch-axis power by origin, the damper, the springs
+def _driven_samples():
+    """A driven, damped wing-pitch hinge (k = 6 uN mm/rad, c = 0.5 uN mm ms/rad) at 7 random Poincare states
+    (v_x, v_z, theta_b, w_y, psi, psi_dot) and phases, with random weights summing to 1."""
+    opts = ModelOptions(n_span=8, wing_pitch="driven")
+    prm = FlyParams().with_values(wing_pitch_stiffness_uNmm_rad=6.0, wing_pitch_damping_uNmm_ms_rad=0.5)
+    rng = np.random.default_rng(3)
+    n = 7
+    tau = np.sort(rng.uniform(0, 1, n))
+    w = rng.uniform(0.5, 1.5, n)
+    S = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n),
+                         rng.uniform(-0.05, 0.05, n), rng.uniform(1.0, 2.2, n), rng.uniform(-0.1, 0.1, n)])
+    return opts, prm, tau, S, w / w.sum()
+
+
+def test_pitch_energetics_of_a_driven_damped_hinge():
+    """Each mean against the hinge's couples at the same samples (FlyModel.pitch_torques, both wings): the pitch-axis
+    power sum Q psi_dot and its parts by origin, the damper's c (psi_dot - psi_ref_dot)^2 and the springs'
+    d/dt k (psi - psi_ref)^2 / 2 (k, c at their literal internal values 6e-3 mg mm^2/ms^2/rad and 5e-4
+    mg mm^2/ms/rad), the largest spring energy; the actuator pays P_pitch + P_spring + P_damping, the stroke
+    actuators the joint power minus the pitch-axis power."""
+    from flycas.energetics import pitch_energetics
+
+    opts, prm, tau, S, w = _driven_samples()
+    k, c = 6e-3, 5e-4  # 1 uN mm = 1e-9 N m = 1e-3 mg mm^2/ms^2
+    model = FlyModel.build(opts)
+    pv = prm.to_vector()
+    rows = []
+    for ti, s in zip(tau, S):
+        x, t = long_to_full(poincare_to_long(s)), prm.period * ti
+        Q, Qi, Qa, Qm, Qg, psi, psid, ref, refd = (np.asarray(v).ravel() for v in model.pitch_torques(x, t, pv))
+        rows.append((Q @ psid, Qi @ psid, Qa @ psid, Qm @ psid, Qg @ psid, c * np.sum((psid - refd) ** 2),
+                     k * np.sum((psi - ref) * (psid - refd)), 0.5 * k * np.sum((psi - ref) ** 2),
+                     float(model.power_split(x, t, pv)[0])))
+    pitch, inertial, aero, added, gravity, damping, spring, V, joint = np.array(rows).T
+    e = pitch_energetics(prm, opts, tau, S, w)
+    for key, value in (("mean_pitch_power_mW", w @ pitch), ("mean_pitch_inertial_power_mW", w @ inertial),
+                       ("mean_pitch_aero_power_mW", w @ aero), ("mean_pitch_added_mass_power_mW", w @ added),
+                       ("mean_pitch_gravity_power_mW", w @ gravity), ("mean_pitch_damping_power_mW", w @ damping),
+                       ("mean_spring_power_mW", w @ spring), ("max_spring_energy_uJ", V.max()),
+                       ("mean_positive_pitch_power_mW", w @ np.maximum(pitch, 0.0)),
+                       ("mean_stroke_power_mW", w @ (joint - pitch))):
+        assert e[key] == pytest.approx(float(value), rel=1e-10, abs=1e-14 * float(np.max(np.abs(joint)))), key
+    assert e["mean_pitch_actuator_power_mW"] == pytest.approx(
+        e["mean_pitch_power_mW"] + e["mean_spring_power_mW"] + e["mean_pitch_damping_power_mW"], rel=1e-12)
+    assert min(abs(e[key]) for key in e) > 1e-8  # every entry is exercised (none vanishes here)
+    assert 0 < e["mean_positive_pitch_power_mW"] < float(w @ np.abs(pitch))
+
+
+def test_pitch_energetics_of_the_prescribed_joint(nominal):
+    """The prescribed joint (Bergou et al.'s question on a paper orbit): the pitch actuator delivers the pitch-axis
+    power itself, no spring or damper; the stroke and pitch powers add up to the mean joint power, the parts by
+    origin to the pitch-axis power."""
+    from flycas.energetics import orbit_pitch_energetics
+
+    e = orbit_pitch_energetics(nominal)
+    assert e["mean_pitch_actuator_power_mW"] == e["mean_pitch_power_mW"] != 0.0
+    assert e["mean_spring_power_mW"] == e["mean_pitch_damping_power_mW"] == e["max_spring_energy_uJ"] == 0.0
+    assert e["mean_stroke_power_mW"] + e["mean_pitch_power_mW"] == pytest.approx(
+        nominal.energetics["mean_joint_power_mW"], rel=1e-12)
+    parts = e["mean_pitch_inertial_power_mW"] + e["mean_pitch_aero_power_mW"] + e["mean_pitch_gravity_power_mW"]
+    assert parts == pytest.approx(e["mean_pitch_power_mW"], rel=1e-12)
+    assert e["mean_pitch_gravity_power_mW"] != 0.0 and e["mean_pitch_added_mass_power_mW"] != 0.0
+
+
+def test_orbit_pitch_energetics_of_a_loaded_orbit_says_what_is_missing(nominal, tmp_path):
+    """An orbit loaded from a file carries no solution: a FlycasError that names the function, says the solution is
+    needed and why it is missing."""
+    from flycas.energetics import orbit_pitch_energetics
+    from flycas.errors import FlycasError
+
+    nominal.save(tmp_path / "o.json")
+    with pytest.raises(FlycasError, match=r"^orbit_pitch_energetics needs the orbit's solution") as err:
+        orbit_pitch_energetics(PeriodicOrbit.load(tmp_path / "o.json"))
+    assert "loaded from a file" in str(err.value)
