@@ -804,6 +804,18 @@ MUTANTS = [
     Mutant("a wrapped Ctrl-C is exit 1", "flycas/cli.py",
            "        if _caused_by_interrupt(err):\n", "        if False:\n",
            ("tests/test_cli.py::test_an_interrupt_wrapped_by_a_c_extension_is_exit_130",)),
+    # --- issue 32, the mutation scan of flycas/energetics.py ----------------------------------------------------
+    Mutant("positive part's arc wraps wherever it ends before it starts (a tangency takes a period) [scanen]",
+           "flycas/energetics.py", "        if i == len(roots) - 1:\n            end += 1.0",
+           "        if end <= r:\n            end += 1.0",
+           ("tests/test_energetics.py::test_mean_positive_part_of_a_signal_touching_zero",)),
+    Mutant("interpolant's Nyquist term counted twice [scanen]", "flycas/energetics.py",
+           "    if n % 2 == 0:\n        a[-1] = c[-1]", "    if n % 2 == 0:\n        a[-1] = 2.0 * c[-1]",
+           ("tests/test_energetics.py::test_mean_positive_part_keeps_the_nyquist_cosine_and_the_top_harmonic_of_odd_counts",)),
+    Mutant("pitch damper's dissipation and springs' energy rate swapped [scanen]", "flycas/energetics.py",
+           "pitch, inertial, aero, added, gravity, stroke, actuator, damping, spring, V = vals",
+           "pitch, inertial, aero, added, gravity, stroke, actuator, spring, damping, V = vals",
+           ("tests/test_energetics.py::test_pitch_energetics_of_a_driven_damped_hinge",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (
