@@ -94,10 +94,51 @@ SCOPES: dict[str, tuple[str, ...]] = {
 
 EQUIVALENT: dict[str, str] = {
     # mutmut's mutant name: why no test can tell it from the original (it is left out of the score)
+    # flycas/energetics.py
+    **dict.fromkeys([f"flycas.energetics.x_{f}__mutmut_{i}" for f, ii in (
+        ("orbit_energetics", (3, 5, 7, 9, 11, 13)), ("pitch_energetics", (3, 5, 7, 9, 11, 13)),
+        ("is_uniform", (3, 5, 7, 9)), ("mean_pitch_deg", (4, 6, 8, 10)), ("mean_positive_part", (3, 5)),
+        ("_positive_means", (21, 23))) for i in ii],
+        "np.asarray without dtype=float: the samples are real arrays, and every consumer (the CasADi call, @, "
+        "np.allclose, np.fft) converts integers to float64 itself"),
+    **dict.fromkeys(["flycas.energetics.x_orbit_energetics__mutmut_32",
+                     "flycas.energetics.x_pitch_energetics__mutmut_31",
+                     "flycas.energetics.x__positive_means__mutmut_38"],
+                    "reshape(-1) for reshape(1, -1): CasADi transposes a 1-D phase vector to the mapped function's "
+                    "1 x n input itself"),
+    **dict.fromkeys([f"flycas.energetics.x_{f}__mutmut_{i}" for f, ii in (
+        ("orbit_energetics", (36, 46)), ("pitch_energetics", (35, 45)), ("_positive_means", (43, 61))) for i in ii],
+        "reshape with -2 for -1: numpy reads any negative dimension as the inferred one, the same shape"),
+    "flycas.energetics.x_orbit_energetics__mutmut_60": (
+        "_positive_means(None, ...): its first parameter f is never used (it maps its own power function)"),
+    "flycas.energetics.x_mean_positive_part__mutmut_15": "float('NAN') is NaN: Python parses it case-insensitively",
+    **dict.fromkeys([f"flycas.energetics.x_mean_positive_part__mutmut_{i}" for i in (47, 49, 50)],
+                    "the spectrum's allocated length: np.fft.irfft(x, m) crops or zero-pads x to m // 2 + 1 "
+                    "entries, and the n // 2 + 1 coefficients fit in every variant"),
+    "flycas.energetics.x_mean_positive_part__mutmut_86": (
+        "grid >= 0 for grid > 0: differs only where a grid value is exactly 0, and the root taken is then that "
+        "grid point either way (an end of the adjacent bracket)"),
+    "flycas.energetics.x_mean_positive_part__mutmut_113": (
+        "(flo == 0 and fhi == 0) or same-sign: with one end exactly 0 and opposite signs brentq returns that end "
+        "(scipy returns a bracket end where f is exactly 0), the root the round-off branch takes"),
+    **dict.fromkeys([f"flycas.energetics.x_mean_positive_part__mutmut_{i}" for i in (118, 121)],
+                    ">= for > in the sign comparison: reached only when flo != 0 and fhi != 0 (the first two "
+                    "clauses short-circuit), where they agree"),
 }
 
 UNTESTED: dict[str, str] = {
     # mutmut's mutant name: why it survives and is not worth a test (it still counts against the score)
+    # flycas/energetics.py
+    "flycas.energetics.x_orbit_energetics__mutmut_117": (
+        "speed >= HOVER_SPEED: differs only at a mean speed of exactly 1e-9 m/s (the threshold's closedness)"),
+    "flycas.energetics.x_mean_positive_part__mutmut_41": (
+        "bracketing grid 9 n for 8 n: either grid misses some root pairs closer than its spacing (on random 16- "
+        "and 64-sample signals each is the more accurate once); a resolution choice, not a contract"),
+    **dict.fromkeys([f"flycas.energetics.x_mean_positive_part__mutmut_{i}" for i in (115, 117)],
+                    "flo == 1.0 or fhi == 1.0 for == 0.0: differs only when the interpolant is exactly 1.0 at a "
+                    "bracket end beside a sign change"),
+    "flycas.energetics.x_mean_positive_part__mutmut_127": (
+        "< for <= between |flo| and |fhi| in the round-off branch: differs only when they are exactly equal"),
 }
 
 MUTMUT_CONFIG = """

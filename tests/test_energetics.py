@@ -263,7 +263,7 @@ def test_is_uniform_recognises_the_periodic_trapezoid_rule_to_round_off():
 # orbit_energetics: the documented keys, speed and cost of transport, body aerodynamics, the positive parts
 def test_energetics_keys_are_exactly_the_documented_ones(nominal):
     """The dict has exactly the keys ENERGETICS_KEYS (plus PITCH_ENERGETICS_KEYS when the wing pitch is a state),
-    all floats on a forward-descending orbit."""
+    all floats on the (descending) nominal orbit."""
     from flycas.energetics import ENERGETICS_KEYS, PITCH_ENERGETICS_KEYS, orbit_energetics
 
     assert list(nominal.energetics) == list(ENERGETICS_KEYS)
