@@ -124,6 +124,14 @@ EQUIVALENT: dict[str, str] = {
     **dict.fromkeys([f"flycas.energetics.x_mean_positive_part__mutmut_{i}" for i in (118, 121)],
                     ">= for > in the sign comparison: reached only when flo != 0 and fhi != 0 (the first two "
                     "clauses short-circuit), where they agree"),
+    **dict.fromkeys([f"flycas.energetics.x_mean_positive_part__mutmut_{i}" for i in (61, 63)],
+                    "irfft(spectrum) without its length: the default 2 (len - 1) = 2 (m // 2) is m, m = 8 n even"),
+    "flycas.energetics.x_mean_positive_part__mutmut_137": (
+        "brentq's default xtol 2e-12 for 1e-15: the arc integral is stationary at a root (p = 0 there), so a root "
+        "off by 2e-12 moves it by ~ |p'| 4e-24, below round-off"),
+    "flycas.energetics.x_mean_positive_part__mutmut_153": (
+        "roots[i - 1] for roots[i + 1]: each rising root then integrates the negative arc before it (the first or "
+        "the last one adding the mean), and c_0 + sum |negative arcs| = sum positive arcs: the same integral"),
 }
 
 UNTESTED: dict[str, str] = {

@@ -108,7 +108,7 @@ def test_mean_positive_part_of_trigonometric_polynomials_is_exact():
         v = np.cos(2 * np.pi * tau) + c
         assert mean_positive_part(v) == pytest.approx(exact, abs=1e-14), c
         assert abs(np.mean(np.maximum(v, 0.0)) - exact) > 1e-3
-    # a degree-5 polynomial with six roots, shifted by a quarter sample (roots anywhere between samples), from 12
+    # a degree-5 polynomial with two roots (anywhere between samples), from 12 samples
     f = lambda t: np.cos(2 * np.pi * t) + 0.3 + 0.2 * np.sin(6 * np.pi * t) - 0.05 * np.cos(10 * np.pi * t + 1)  # noqa: E731
     fine = (np.arange(2_000_000) + 0.5) / 2_000_000  # the midpoint rule on a kinked integrand: O(1e-12) here
     assert mean_positive_part(f(np.arange(12) / 12)) == pytest.approx(np.mean(np.maximum(f(fine), 0.0)), abs=1e-11)
@@ -214,6 +214,19 @@ def test_mean_positive_part_of_a_signal_touching_zero():
                     touch = amp * (1.0 - np.cos(2 * np.pi * (tau - j / (8 * n) - shift)))  # >= 0, mean amp
                     assert mean_positive_part(touch) == pytest.approx(amp, rel=1e-12), (n, j, shift, amp)
                     assert abs(mean_positive_part(-touch)) <= 1e-12 * amp, (n, j, shift, amp)
+
+
+def test_mean_positive_part_of_a_signal_with_six_roots():
+    """Three positive arcs (six roots, counted on the reference grid; the arcs pair each rising root with the next
+    falling one, the last across tau = 1) of a degree-3 trigonometric polynomial, from 7, 8 and 10 samples:
+    against the midpoint rule on 2e6 points (its error on the kinks ~ 6 |p'| h^2 / 8 < 1e-11)."""
+    from flycas.energetics import mean_positive_part
+
+    f = lambda t: np.cos(6 * np.pi * t + 0.4) + 0.25 + 0.3 * np.sin(2 * np.pi * t)  # noqa: E731
+    fine = f((np.arange(2_000_000) + 0.5) / 2_000_000)
+    assert np.count_nonzero(np.sign(fine) != np.sign(np.roll(fine, -1))) == 6
+    for n in (7, 8, 10):
+        assert mean_positive_part(f(np.arange(n) / n)) == pytest.approx(np.mean(np.maximum(fine, 0.0)), abs=1e-11), n
 
 
 def test_mean_positive_part_keeps_the_nyquist_cosine_and_the_top_harmonic_of_odd_counts():
