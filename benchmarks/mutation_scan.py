@@ -111,6 +111,8 @@ EQUIVALENT: dict[str, str] = {
         "reshape with -2 for -1: numpy reads any negative dimension as the inferred one, the same shape"),
     "flycas.energetics.x_orbit_energetics__mutmut_60": (
         "_positive_means(None, ...): its first parameter f is never used (it maps its own power function)"),
+    "flycas.energetics.x_orbit_energetics__mutmut_64": (
+        "_positive_means(..., S=None, ...): its parameter S is never used (the resampled states come from uniform)"),
     "flycas.energetics.x_mean_positive_part__mutmut_15": "float('NAN') is NaN: Python parses it case-insensitively",
     **dict.fromkeys([f"flycas.energetics.x_mean_positive_part__mutmut_{i}" for i in (47, 49, 50)],
                     "the spectrum's allocated length: np.fft.irfft(x, m) crops or zero-pads x to m // 2 + 1 "

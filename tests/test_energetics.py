@@ -275,15 +275,16 @@ def test_is_uniform_recognises_the_periodic_trapezoid_rule_to_round_off():
 
 # orbit_energetics: the documented keys, speed and cost of transport, body aerodynamics, the positive parts
 def test_energetics_keys_are_exactly_the_documented_ones(nominal):
-    """The dict has exactly the keys ENERGETICS_KEYS (plus PITCH_ENERGETICS_KEYS when the wing pitch is a state),
-    all floats on the (descending) nominal orbit."""
-    from flycas.energetics import ENERGETICS_KEYS, PITCH_ENERGETICS_KEYS, orbit_energetics
+    """The dict has exactly the keys ENERGETICS_KEYS (plus PITCH_ENERGETICS_KEYS, pitch_energetics' values, when the
+    wing pitch is a state), all floats on the (descending) nominal orbit."""
+    from flycas.energetics import ENERGETICS_KEYS, PITCH_ENERGETICS_KEYS, orbit_energetics, pitch_energetics
 
     assert list(nominal.energetics) == list(ENERGETICS_KEYS)
     assert all(isinstance(v, float) for v in nominal.energetics.values())
     opts, prm, tau, S, w = _driven_samples()
     e = orbit_energetics(prm, opts, tau, S, w, 0.1, -0.2)
     assert list(e) == list(ENERGETICS_KEYS) + list(PITCH_ENERGETICS_KEYS)
+    assert {k: e[k] for k in PITCH_ENERGETICS_KEYS} == pitch_energetics(prm, opts, tau, S, w)
     assert abs(e["energy_balance_residual_mW"]) <= 1e-12 * e["mean_positive_joint_power_mW"]
 
 
