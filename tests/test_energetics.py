@@ -255,8 +255,7 @@ def test_mean_positive_part_of_one_sample_and_of_non_finite_samples():
 def test_is_uniform_recognises_the_periodic_trapezoid_rule_to_round_off():
     """Phases k/n in order with weights 1/n (n >= 2), as written by any arithmetic (round-off accepted), are the
     trapezoid rule mean_positive_part assumes; a grid shifted, stretched, reordered, or off by 1e-10 in phase or
-    relative weight (far above round-off, and above the orbit's own error in the positive parts), or unequal
-    weights, are not."""
+    relative weight (far above round-off), or unequal weights, are not."""
     from flycas.energetics import is_uniform
 
     assert is_uniform([0.0, 0.5], [0.5, 0.5])
