@@ -804,6 +804,17 @@ MUTANTS = [
     Mutant("a wrapped Ctrl-C is exit 1", "flycas/cli.py",
            "        if _caused_by_interrupt(err):\n", "        if False:\n",
            ("tests/test_cli.py::test_an_interrupt_wrapped_by_a_c_extension_is_exit_130",)),
+    # issue 32, flycas/kinematics_families.py (the scan's gaps closed by owner tests)
+    Mutant("the Nyquist harmonic allowed in the paper waveforms' FFT [scankf]", "flycas/kinematics_families.py",
+           "if n > n_fft // 2 - 1:", "if n > n_fft // 2:",
+           ("tests/test_kinematics_families.py::test_paper_waveforms_refuse_the_nyquist_harmonic_and_name_the_n_fft_that_works",)),
+    Mutant("fit error's spectral rate on an odd grid drops a sample [scankf]", "flycas/kinematics_families.py",
+           "d1 = np.fft.irfft(F * (1j * kk), n=n_grid, axis=1)", "d1 = np.fft.irfft(F * (1j * kk), axis=1)",
+           ("tests/test_kinematics_families.py::test_fit_error_rates_are_the_finite_differences_of_the_difference[8.0-8191]",)),
+    Mutant("family objects of other modules (flycas.control) rejected [scankf]", "flycas/kinematics_families.py",
+           'if all(hasattr(spec, a) for a in ("angles", "orders", "coefficient_names", "family")):',
+           'if False:',
+           ("tests/test_kinematics_families.py::test_kinematics_from_builds_the_family_from_a_name_a_dict_or_an_object",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (

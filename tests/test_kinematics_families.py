@@ -177,18 +177,19 @@ def test_deviation_with_a_nonzero_phase_is_eq_2_18(N):
     assert np.allclose(series, exact, rtol=0, atol=1e-13), series
 
 
-@pytest.mark.parametrize("deviation_deg", [0.0, 8.0])
-def test_fit_error_rates_are_the_finite_differences_of_the_difference(deviation_deg):
+@pytest.mark.parametrize("deviation_deg, n_grid", [(0.0, 8192), (8.0, 8192), (8.0, 8191)])
+def test_fit_error_rates_are_the_finite_differences_of_the_difference(deviation_deg, n_grid):
     """``fourier_fit_error``'s four outputs against an independent route: the series and the paper's normalised
     waveforms evaluated pointwise at x and x +- h, +- 2h (h = 2 pi / 2^13, fourth-order central differences: their
     truncation error (k h)^4 / 30 is below 1e-7 for harmonics k <= 50 and their rounding, 64 eps / (12 h^2), below
     1e-8; at h = 2 pi / 2^16 the rounding alone reaches 1e-7 and shows), on the function's own grid.  With a zero deviation amplitude the deviation's relative rate is 0 by definition
-    (no rate to divide by); a non-zero amplitude with an order-0 deviation series gives relative rate 1 exactly."""
+    (no rate to divide by); a non-zero amplitude with an order-0 deviation series gives relative rate 1 exactly.  An odd
+    grid (8191) gives the same: the spectral derivatives keep all n_grid samples (no Nyquist term to drop)."""
     from flycas.kinematics_families import paper_waveform_samples
 
     p = FlyParams().with_values(deviation_amplitude_deg=deviation_deg)
     w = paper_waveforms(p, (6, 0, 11))
-    n_grid = 8192  # the default: the spectral derivatives' aliasing is then below 1e-7 relative
+    # n_grid = 8192 is the default: the spectral derivatives' aliasing is then below 1e-7 relative
     got = fourier_fit_error(p, w, n_grid=n_grid)
     k = p.kinematics
     amps = np.array([k.stroke_amplitude, k.deviation_amplitude, k.wing_pitch_amplitude])
@@ -219,3 +220,154 @@ def test_fit_error_rates_are_the_finite_differences_of_the_difference(deviation_
         assert got["relative_rate"][1] == pytest.approx(1.0, rel=1e-12)
     else:
         assert got["relative_rate"][1] == 0.0
+
+
+# --- how a family is named: kinematics_from's contract -----------------------------------------------------------
+def test_kinematics_from_builds_the_family_from_a_name_a_dict_or_an_object():
+    """None, 'paper' and a dict without 'family' are the paper family; a dict written by ``asdict`` rebuilds its
+    family, a Fourier dict without orders has FourierKinematics' default orders (1, 0, 1); a family object of
+    another module (flycas.control's actuated kinematics) passes through as itself."""
+    from dataclasses import asdict
+
+    from flycas.control.actuators import ActuatedKinematics
+
+    for spec in (None, "paper", {}, {"family": "paper"}, asdict(PaperKinematics())):
+        assert kinematics_from(spec) == PaperKinematics(), spec
+    fam = FourierKinematics((3, 0, 2))
+    assert kinematics_from(asdict(fam)) == fam and kinematics_from(fam) is fam
+    assert kinematics_from({"family": "fourier"}) == FourierKinematics() and FourierKinematics().orders == (1, 0, 1)
+    actuated = ActuatedKinematics(base=FourierKinematics((2, 0, 1)), actuator="stroke_amplitude")
+    assert kinematics_from(actuated) is actuated
+
+
+def test_kinematics_from_rejects_what_it_cannot_read_and_names_it():
+    """An unknown family name, options given to the paper family, or a value that is neither a name, a dict nor a
+    family object (one missing any of angles / orders / coefficient_names / family) is a FlycasError naming it and
+    what is expected."""
+    with pytest.raises(FlycasError) as e:
+        kinematics_from({"family": "bogus"})
+    assert "'bogus'" in str(e.value) and "paper, fourier" in str(e.value)
+    with pytest.raises(FlycasError) as e:
+        kinematics_from({"family": "paper", "orders": (1, 0, 1)})
+    assert "takes no options" in str(e.value) and "['orders']" in str(e.value)
+
+    class Partial:  # a family object without coefficient_names
+        family, orders = "mine", (0, 0, 0)
+
+        def angles(self, t, P):
+            return wing_angles(t, P)
+
+    for spec in (3.5, "fourier", Partial()):
+        with pytest.raises(FlycasError) as e:
+            kinematics_from(spec)
+        assert str(e.value).startswith(f"kinematics = {spec!r}:") and "expected 'paper'" in str(e.value)
+
+
+# --- FourierKinematics' orders ------------------------------------------------------------------------------------
+def test_fourier_orders_are_three_integers_in_0_to_1000():
+    """The documented range [0, 1000] is closed at both ends; anything else (wrong count, floats, bools, a string,
+    bytes that iterate as integers, a negative or too high order) is a FlycasError that quotes the value, the range
+    and what each of the three orders is."""
+    assert FourierKinematics((1000, 0, 0)).orders == (1000, 0, 0)
+    for bad in ((1001, 0, 0), (0, 0, -1), (1, 0), (1, 0, 1, 0), (1.0, 0, 1), (True, 0, 1), "101", b"\x01\x00\x01"):
+        with pytest.raises(FlycasError) as e:
+            FourierKinematics(bad)
+        msg = str(e.value)
+        assert f"orders = {bad!r}" in msg and "[0, 1000]" in msg and "(stroke, deviation, wing pitch)" in msg, msg
+
+
+def test_fourier_orders_are_stored_as_a_tuple_of_python_ints():
+    """Orders given as a list or NumPy integers are stored as a tuple of ints: the family equals and hashes like
+    the one built from the tuple (model options are cache keys) and serialises to JSON (problem files, checkpoints)."""
+    import json
+    from dataclasses import asdict
+
+    fam = FourierKinematics([3, np.int64(0), np.int32(1)])
+    assert type(fam.orders) is tuple and all(type(n) is int for n in fam.orders)
+    assert fam == FourierKinematics((3, 0, 1)) and hash(fam) == hash(FourierKinematics((3, 0, 1)))
+    assert json.loads(json.dumps(asdict(fam))) == {"orders": [3, 0, 1], "family": "fourier"}
+
+
+# --- evaluating a family --------------------------------------------------------------------------------------------
+def test_fourier_family_evaluates_at_numeric_times_and_order_zero_is_the_mean():
+    """angles(t, P) at numeric times (t = 0 included) with numeric parameters equals the symbolic graph evaluated
+    there; an angle of order 0 is its mean at every time (no NaN at t = 0)."""
+    p = FlyParams().with_values(deviation_mean_deg=4.0, deviation_amplitude_deg=9.0).with_waveforms(
+        stroke=(0.1, 0.9, 0.0, -0.05), wing_pitch=(0.2, 0.7, 0.03, 0.0, -0.01, 0.02))
+    fam = FourierKinematics((2, 0, 3))
+    ts = (0.0, 0.7, 3.1)
+    P = ParamView(ca.DM(p.to_vector()))
+    got = np.array([[float(v) for v in fam.angles(tk, P)] for tk in ts])
+    assert np.allclose(got, _angles(fam, p, ts), rtol=0, atol=1e-15)
+    assert np.all(got[:, 1] == p.kinematics.deviation_mean)
+
+
+def test_waveform_samples_are_double_precision_whatever_the_phases_dtype():
+    """Phases given as float32 (or integers) are evaluated in double precision: the samples equal those at the same
+    phases as float64, bit for bit, not a float32 evaluation (errors ~1e-7)."""
+    from flycas.kinematics_families import paper_waveform_samples
+
+    p = FlyParams().with_values(deviation_amplitude_deg=5.0, deviation_phase_deg=20.0)
+    x32 = np.linspace(0.0, 2 * math.pi, 37, dtype=np.float32)
+    want = paper_waveform_samples(p, x32.astype(np.float64))
+    got = paper_waveform_samples(p, x32)
+    assert got.dtype == np.float64 and np.array_equal(got, want)
+    assert np.array_equal(paper_waveform_samples(p, [0, 1, 2]), paper_waveform_samples(p, np.array([0.0, 1.0, 2.0])))
+
+
+# --- the FFT of the paper's waveforms: the order limit ------------------------------------------------------------
+def test_paper_waveforms_on_a_coarse_fft_obey_the_aliasing_law():
+    """With n_fft = N = 64 samples, harmonics up to N/2 - 1 = 31 are allowed, and each is the true coefficient plus
+    its aliases: cos_k(N) = a_k + a_{N-k} + a_{N+k}, sin_k(N) = b_k - b_{N-k} + b_{N+k} (cos((N-k) x_j) = cos(k x_j),
+    sin((N-k) x_j) = -sin(k x_j) at x_j = 2 pi j / N), the true ones from the default 8192 samples; the next aliases
+    (2N - k >= 97) are below 1e-25 for the model fly (decay ~exp(-0.6 k)), so only rounding (1e-15) is left."""
+    p = FlyParams()
+    N, n = 64, 31
+    coarse = paper_waveforms(p, (n, 0, n), n_fft=N)
+    fine = paper_waveforms(p, (N + n, 0, N + n))
+    for angle in ("stroke", "wing_pitch"):
+        a, b = np.array(getattr(fine, angle)).reshape(-1, 2).T  # a[k - 1] = a_k
+        k = np.arange(1, n + 1)
+        want = np.column_stack([a[k - 1] + a[N - k - 1] + a[N + k - 1], b[k - 1] - b[N - k - 1] + b[N + k - 1]])
+        got = np.array(getattr(coarse, angle)).reshape(-1, 2)
+        assert np.max(np.abs(got - want)) <= 1e-15, (angle, np.max(np.abs(got - want)))
+    # the law is not met trivially: the pitch's aliases (tanh's harmonics decay slowest) are far above rounding
+    assert np.max(np.abs(np.array(coarse.wing_pitch) - np.array(fine.wing_pitch[:2 * n]))) > 1e-10
+
+
+def test_paper_waveforms_refuse_the_nyquist_harmonic_and_name_the_n_fft_that_works():
+    """Order N/2 on N samples (the Nyquist harmonic: its sine is lost) is a FlycasError naming the order, the series
+    and a bound on n_fft that is the remedy: one above it works, one below it does not."""
+    import re
+
+    p = FlyParams()
+    for orders, angle in (((32, 0, 0), "stroke"), ((0, 0, 32), "wing_pitch")):
+        with pytest.raises(FlycasError) as e:
+            paper_waveforms(p, orders, n_fft=64)
+        m = re.search(rf"order 32 of the {angle} series needs n_fft > (\d+)$", str(e.value))
+        assert m, str(e.value)
+        bound = int(m.group(1))
+        paper_waveforms(p, orders, n_fft=bound + 1)
+        with pytest.raises(FlycasError):
+            paper_waveforms(p, orders, n_fft=bound - 1)
+
+
+# --- check_compatible's message ---------------------------------------------------------------------------------
+def test_incompatible_parameters_message_names_both_orders_and_the_remedy():
+    """check_compatible is silent on matching orders; otherwise its message starts with the caller's context
+    (none by default), names the family's orders and the parameters' orders, and the functions that build
+    matching parameters."""
+    import re
+
+    fam = FourierKinematics((2, 0, 2))
+    w = paper_waveforms(FlyParams(), fam.orders)
+    assert check_compatible(fam, FlyParams().with_waveforms(stroke=w.stroke, wing_pitch=w.wing_pitch)) is None
+    for where in ("", "sweep point 3: "):
+        with pytest.raises(FlycasError) as e:
+            # the default context is no prefix at all
+            check_compatible(fam, FlyParams(), where) if where else check_compatible(fam, FlyParams())
+        msg = str(e.value)
+        assert msg.startswith(f"{where}the fourier kinematics family reads waveform series of orders (2, 0, 2)"), msg
+        assert "the parameters carry (0, 0, 0)" in msg
+        assert re.search(r"\bFlyParams\.with_waveforms\b", msg) and \
+            re.search(r"\bflycas\.kinematics_families\.paper_waveforms\b", msg), msg
