@@ -94,6 +94,38 @@ SCOPES: dict[str, tuple[str, ...]] = {
 
 EQUIVALENT: dict[str, str] = {
     # mutmut's mutant name: why no test can tell it from the original (it is left out of the score)
+    # flycas/kinematics_families.py
+    "flycas.kinematics_families.x_fourier_fit_error__mutmut_21":
+        "rfft(exact) without axis=1: NumPy's default axis=-1 is axis 1 of the (3, n_grid) samples",
+    "flycas.kinematics_families.x_fourier_fit_error__mutmut_32":
+        "irfft(..., n=n_grid) without axis=1: the default axis=-1 is axis 1 of the (3, n_grid // 2 + 1) spectrum",
+    "flycas.kinematics_families.x_fourier_fit_error__mutmut_43":
+        "irfft(..., n=n_grid) without axis=1: the default axis=-1 is axis 1 of the (3, n_grid // 2 + 1) spectrum",
+    "flycas.kinematics_families.x_paper_waveforms__mutmut_16":
+        "rfft(samples) without axis=1: the default axis=-1 is axis 1 of the (3, n_fft) samples",
+    "flycas.kinematics_families.x_fourier_fit_error__mutmut_78":
+        "reshape(-2, 2) for reshape(-1, 2): NumPy (2.x) infers a negative dimension whatever its value, the shape is "
+        "the same (n, 2)",
+    "flycas.kinematics_families.x_fourier_fit_error__mutmut_95":
+        "'if len(c) or True' for an empty series: c has shape (0, 2), so c[:, 0] @ cs + c[:, 1] @ sn is an (n_grid,) "
+        "array of zeros, the value of 0 * x",
+    "flycas.kinematics_families.x_fourier_fit_error__mutmut_103":
+        "'if len(c) or True' for an empty series: the products over the empty harmonic axis are (n_grid,) zeros, the "
+        "value of 0 * x",
+    "flycas.kinematics_families.x_fourier_fit_error__mutmut_115":
+        "'if len(c) or True' for an empty series: the products over the empty harmonic axis are (n_grid,) zeros, the "
+        "value of 0 * x",
+    "flycas.kinematics_families.x_paper_waveforms__mutmut_30":
+        "n > n_fft / 2 - 1 for n > n_fft // 2 - 1: n is an int (FourierKinematics checks it), and for n_fft = 2m + 1 "
+        "both read n >= m",
+    "flycas.kinematics_families.x_paper_waveforms__mutmut_1":
+        "default n_fft 8193 for 8192: the order limit n_fft // 2 - 1 is 4095 for both, and harmonic k's coefficients "
+        "differ by rounding (1e-16) and by its aliases n_fft - k >= 4097 (the model fly's decay ~exp(-0.6 k): nil)",
+    "flycas.kinematics_families.xǁFourierKinematicsǁangles__mutmut_27":
+        "'if n or True' for order 0: fourier_series of no coefficients is 0, so mean + amp * 0 = mean, as mean + 0 * wt "
+        "(CasADi folds both products to 0: same value and sparsity)",
+    "flycas.kinematics_families.xǁFourierKinematicsǁangles__mutmut_34":
+        "mean - 0 * wt for mean + 0 * wt: CasADi folds 0 * wt to 0 (same value and sparsity, numeric or symbolic t)",
 }
 
 UNTESTED: dict[str, str] = {
