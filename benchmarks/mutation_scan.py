@@ -130,6 +130,10 @@ EQUIVALENT: dict[str, str] = {
 
 UNTESTED: dict[str, str] = {
     # mutmut's mutant name: why it survives and is not worth a test (it still counts against the score)
+    # flycas/kinematics_families.py
+    "flycas.kinematics_families.xǁFourierKinematicsǁ__post_init____mutmut_19":
+        "'XX' around '(stroke, deviation, wing pitch)': the test asserts that the message says what each order is; "
+        "its exact ends are wording",
 }
 
 MUTMUT_CONFIG = """
