@@ -171,7 +171,7 @@ def paper_waveforms(params: FlyParams, orders, n_fft: int = 8192) -> Waveforms:
     series = {}
     for row, (angle, n) in enumerate(zip(WAVEFORM_ANGLES, orders)):
         if n > n_fft // 2 - 1:
-            raise FlycasError(f"order {n} of the {angle} series needs n_fft > {2 * n + 2}")
+            raise FlycasError(f"order {n} of the {angle} series needs n_fft >= {2 * n + 2}")
         c = []
         for k in range(1, n + 1):
             c += [2 * F[row, k].real, -2 * F[row, k].imag]
