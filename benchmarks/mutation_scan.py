@@ -105,6 +105,10 @@ EQUIVALENT: dict[str, str] = {
     "parameter has): a rounded scale-1 value is kept only when it equals the value, so the result is the same",
     "flycas.params.xǁFlyParamsǁfrom_dict__mutmut_21": "Waveforms.zeros((0, 0, 0)) also without coefficients: it is "
     "the default Waveforms() (empty series), so FlyParams(waveform=Waveforms.zeros(orders)) == FlyParams()",
+    "flycas.params.xǁFlyParamsǁwith_values__mutmut_33": "dataclasses.replace(group) with no changes also for an "
+    "unchanged group: an equal frozen copy (validated again), so the FlyParams compare equal",
+    "flycas.params.xǁFlyParamsǁwith_values__mutmut_47": "waveform.replaced({}) also without coefficients: it returns "
+    "an equal Waveforms (no series changed)",
     # flycas/cli.py
     "flycas.cli.x_main__mutmut_19": "getattr(args, 'command') without a default: the subparsers' dest='command' is "
     "always set (None without a subcommand), so the default is never used",

@@ -196,8 +196,9 @@ def test_every_rejection_names_the_parameter_its_value_the_range_and_the_unit():
     assert str(err.value) == "cfg: x_mm = 3: must be one of {1, 2}"
     # the closed end is accepted, the open one refused, at exactly the end value
     assert _spec(lo=0.0, hi=1.0).check(0.0) == 0.0 and _spec(lo=0.0, hi=1.0).check(1.0) == 1.0
-    with pytest.raises(ValueError, match=r"outside the allowed range \[0, 1\)"):
+    with pytest.raises(ValueError) as err:
         _spec(lo=0.0, hi=1.0, hi_open=True).check(1.0)
+    assert str(err.value) == "x_mm = 1 mm is outside the allowed range [0, 1) mm"  # no place given: none printed
 
 
 def test_where_prefixes_every_message_of_a_parameter_set():
@@ -238,3 +239,15 @@ def test_a_message_without_a_place_starts_with_the_name():
         with pytest.raises(ValueError) as err:
             build()
         assert str(err.value).startswith("stroke_shape_K = 1.5 is outside"), str(err.value)
+
+
+def test_coefficients_and_named_parameters_mix_in_one_call():
+    """A waveform coefficient does not end the list: the parameters named after it are set too; a coefficient
+    beyond the series' order is refused with the place and the remedy."""
+    p = FlyParams.from_dict({"stroke_cos1": 0.0})
+    q = p.with_values(stroke_cos1=0.2, hinge_height_mm=2.0, stroke_sin1=-0.1)
+    assert (q.get("stroke_cos1"), q.get("hinge_height_mm"), q.get("stroke_sin1")) == (0.2, 2.0, -0.1)
+    with pytest.raises(ValueError) as err:
+        FlyParams().with_values(_where="f.toml: ", stroke_cos1=0.1)
+    assert str(err.value).startswith("f.toml: stroke_cos1: the stroke series has order 0") and \
+        "FlyParams.with_waveforms" in str(err.value)
