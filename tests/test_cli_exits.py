@@ -45,7 +45,7 @@ def test_an_interrupt_wrapped_by_a_c_extension_is_exit_130(capsys, monkeypatch):
 
     monkeypatch.setattr(cli, "_cmd_params", wrapped)
     code, _, err = run(capsys, "params")
-    assert code == 130 and "interrupted" in err and "computation failed" not in err
+    assert code == 130 and _one_line(err) == "flycas: interrupted"
 
 
 def _raising(monkeypatch, exc):
@@ -193,3 +193,16 @@ def test_without_arguments_main_reads_the_command_line(capsys, monkeypatch):
     code = cli.main()
     out = capsys.readouterr().out
     assert code == 0 and "hinge_height_mm" in json.loads(out)
+
+
+def test_a_missing_package_before_a_command_is_known_is_still_named(capsys, monkeypatch):
+    """An optional package missing while the command line is parsed (no command known yet): the message names the
+    package and the extra, and no command."""
+    class Parser:
+        def parse_args(self, argv):
+            raise ImportError("No module named 'distributed'", name="distributed")
+
+    monkeypatch.setattr(cli, "build_parser", Parser)
+    code, _, err = run(capsys, "params")
+    assert code == 2 and _one_line(err) == ("flycas: error: flycas needs the Python package distributed, which is "
+                                            "not installed: pip install 'flycas[dask]'")
