@@ -9,18 +9,7 @@ import pytest
 
 from flycas import cli
 from flycas.errors import FlycasError, PlausibilityWarning
-
-
-def run(capsys, *args):
-    code = cli.main(list(args))
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def _one_line(err):
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    return lines[0]
+from .test_cli import _one_line, run  # main() in this process, and the one line on stderr
 
 
 def test_engine_failures_are_exit_1_not_bad_input(capsys, monkeypatch):
