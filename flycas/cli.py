@@ -39,6 +39,7 @@ def _caused_by_interrupt(err: BaseException) -> bool:
         err = err.__cause__ or err.__context__
     return False
 
+
 SCHEDULER_TIMEOUT_S = 10.0
 """How long `flycas sweep --scheduler ADDRESS` waits for the scheduler to answer (announced on stderr first)."""
 
