@@ -73,6 +73,18 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/schema.py": ("tests/test_problems.py", "tests/test_equilibrium_problems.py"),
 }
 
+LEFT_OUT: dict[str, tuple[str, ...]] = {
+    # module: owner tests (pytest node ids) the scan deselects because one run of them costs more than a minute;
+    # a survivor is run against every remaining owner test, so leaving tests out can only lower the score (the
+    # module's row is then a lower bound, marked "lower bound" in the report)
+    **dict.fromkeys(["flycas/periodic/orbit_continuation.py", "flycas/periodic/bifurcation.py",
+                     "flycas/periodic/events.py", "flycas/periodic/curves.py", "flycas/periodic/solve.py"], (
+        "tests/test_edges.py::test_canard_explosion_planar_counts_and_liouville",  # 72 s
+        "tests/test_edges.py::test_relaxation_mu100_by_simulation_meets_its_tolerance",  # 23 s
+        "tests/test_edges.py::test_relaxation_mu10_from_a_circle_meets_its_tolerance",  # a 15 s fixture
+    )),
+}
+
 SCOPES: dict[str, tuple[str, ...]] = {
     # module: the part of it the scan judges by default (mutmut mutant-name patterns, fnmatch); issue 32 names the
     # unit table of params.py, the checkpoint identity of sweep.py and the exit paths of cli.py, not the whole files.
@@ -323,7 +335,7 @@ MUTMUT_CONFIG = """
 [tool.mutmut]
 source_paths = ["flycas"]
 only_mutate = ["{module}"]
-pytest_add_cli_args = ["-o", "addopts=", "-p", "no:xdist", "-q", "-x"]
+pytest_add_cli_args = ["-o", "addopts=", "-p", "no:xdist", "-q", "-x"{deselect}]
 pytest_add_cli_args_test_selection = {tests}
 also_copy = {also_copy}
 process_isolation = "forkserver"
@@ -406,8 +418,9 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
         work = pathlib.Path(tmp)
         _tracked_copy(work)
         with open(work / "pyproject.toml", "a") as fh:
+            deselect = "".join(f', "--deselect", {json.dumps(t)}' for t in LEFT_OUT.get(module, ()))
             fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module])),
-                                          also_copy=json.dumps(_data_paths())))
+                                          also_copy=json.dumps(_data_paths()), deselect=deselect))
         (work / "mutmut_preload.txt").write_text(PRELOAD)
         env_cache = work / ".flycas-cache"
         env = {**os.environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
@@ -435,7 +448,9 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
         counts[key] = counts.get(key, 0) + 1
     n_eq = counts.get("survived:equivalent", 0)
     score = counts.get("killed", 0) / max(len(mutants) - n_eq, 1)
-    return {"module": module + (" (scoped)" if scope else ""), "tests": list(OWNERS[module]),
+    label = module + (" (scoped)" if scope else "") + (" (lower bound: slowest owner tests left out)"
+                                                         if module in LEFT_OUT else "")
+    return {"module": label, "tests": list(OWNERS[module]), "left_out": list(LEFT_OUT.get(module, ())),
             "mutants": len(mutants), "counts": counts,
             "score": score, "seconds": time.perf_counter() - t0, "verdicts": mutants}
 

@@ -57,6 +57,11 @@ def test_scan_scopes_and_verdicts_name_mutants_of_scanned_modules():
         assert module in mutation_scan.OWNERS, module
         assert patterns and all(p.startswith(_dotted(module) + ".x") for p in patterns), (module, patterns)
     assert not set(mutation_scan.EQUIVALENT) & set(mutation_scan.UNTESTED)
+    for module, node_ids in mutation_scan.LEFT_OUT.items():  # a renamed test would silently be scanned again
+        for node in node_ids:
+            path, name = node.split("::")
+            assert path in mutation_scan.OWNERS[module], (module, node)
+            assert f"def {name}(" in (ROOT / path).read_text(), node
     for name, reason in {**mutation_scan.EQUIVALENT, **mutation_scan.UNTESTED}.items():
         assert name.rsplit(".", 1)[0] in dotted and "__mutmut_" in name, name
         assert len(reason.split()) >= 3, (name, reason)
