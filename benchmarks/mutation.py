@@ -190,8 +190,8 @@ MUTANTS = [
                                                   f"{T_EDGE}::test_a_solver_reporting_failure_is_not_accepted_however_small_the_residual")),
     # --- continuation and bifurcations ----------------------------------------------------------------------------
     Mutant("period-doubling test function det(M - I)", "flycas/periodic/bifurcation.py",
-           "out[PERIOD_DOUBLING] = float(np.prod(np.real((mu + 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)",
-           "out[PERIOD_DOUBLING] = float(np.prod(np.real((mu - 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)",
+           "out[PERIOD_DOUBLING] = float(np.real(np.prod((mu + 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)",
+           "out[PERIOD_DOUBLING] = float(np.real(np.prod((mu - 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)",
            ("tests/test_continuation.py::test_rossler_first_period_doubling",)),
     # the located Neimark-Sacker test is the critical pair's |mu|^2 - 1 (detection is by counting, issue 25)
     Mutant("Neimark-Sacker test on |mu| instead of |mu|^2 - 1", "flycas/periodic/bifurcation.py",
@@ -837,6 +837,22 @@ MUTANTS = [
            'if all(hasattr(spec, a) for a in ("angles", "orders", "coefficient_names", "family")):',
            'if False:',
            ("tests/test_kinematics_families.py::test_kinematics_from_builds_the_family_from_a_name_a_dict_or_an_object",)),
+    # issue 32, flycas/periodic/{floquet,bifurcation,events}.py (the scan's gaps closed by owner tests)
+    Mutant("period-doubling indicator as a product of real parts (the bug the scan found) [scanfl]",
+           "flycas/periodic/bifurcation.py",
+           "out[PERIOD_DOUBLING] = float(np.real(np.prod((mu + 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)",
+           "out[PERIOD_DOUBLING] = float(np.prod(np.real((mu + 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)",
+           ("tests/test_bifurcation_functions.py::test_indicators_are_the_normalised_determinants_of_the_monodromy",)),
+    Mutant("trivial multiplier by alignment alone, not near 1 first [scanfl]", "flycas/periodic/floquet.py",
+           "cand = near if len(near) else np.arange(len(mu))", "cand = np.arange(len(mu))",
+           ("tests/test_floquet.py::test_trivial_index_prefers_a_multiplier_near_one_to_a_better_aligned_one",)),
+    Mutant("autonomous multipliers: the set farther from det M taken [scanfl]", "flycas/periodic/floquet.py",
+           "if miss_u <= miss_d:", "if miss_u > miss_d:",
+           ("tests/test_floquet.py::test_misaligned_flow_gives_the_exact_eigenvalues_and_its_size_as_deflation_error",)),
+    Mutant("crossings matched by index, not by continuity [scanfl]", "flycas/periodic/events.py",
+           "        i, j = linear_sum_assignment(np.abs(mu_a[:, None] - mu_b[None, :]))",
+           "        i, j = np.arange(len(mu_a)), np.arange(len(mu_b))",
+           ("tests/test_bifurcation_functions.py::test_crossings_match_multipliers_by_continuity",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (

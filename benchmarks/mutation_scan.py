@@ -54,11 +54,13 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 OWNERS: dict[str, tuple[str, ...]] = {
     # module: the test files that own it (the tests a maintainer runs first after editing it)
     "flycas/periodic/orbit_continuation.py": ("tests/test_continuation.py", "tests/test_edges.py"),
-    "flycas/periodic/bifurcation.py": ("tests/test_continuation.py", "tests/test_edges.py"),
-    "flycas/periodic/events.py": ("tests/test_continuation.py", "tests/test_edges.py"),
+    "flycas/periodic/bifurcation.py": ("tests/test_bifurcation_functions.py", "tests/test_continuation.py",
+                                       "tests/test_edges.py"),
+    "flycas/periodic/events.py": ("tests/test_bifurcation_functions.py", "tests/test_continuation.py",
+                                  "tests/test_edges.py"),
     "flycas/periodic/curves.py": ("tests/test_continuation.py", "tests/test_edges.py"),
     "flycas/periodic/floquet.py": ("tests/test_floquet.py",),
-    "flycas/periodic/diagnostics.py": ("tests/test_reliability.py", "tests/test_floquet.py"),
+    "flycas/periodic/diagnostics.py": ("tests/test_periodic.py",),  # liouville_check, PeriodicSolution.liouville
     "flycas/periodic/tangent.py": ("tests/test_results_data.py", "tests/test_periodic.py"),
     "flycas/periodic/solve.py": ("tests/test_periodic.py", "tests/test_edges.py"),
     "flycas/periodic/system.py": ("tests/test_periodic.py", "tests/test_layering.py"),

@@ -110,3 +110,87 @@ def test_autonomous_chain_takes_the_warm_path_every_step_also_after_the_caches_a
     cold = solve_periodic(ode, {"mu": 2.0}, guess=[2.0, 0.0], period=7.6, transcription=MultipleShooting(20, 8),
                           solver=Newton(), backend=BACKEND)
     assert abs(nxt.period - cold.period) <= 1e-10
+
+
+# --- the warm-start record itself (flycas.periodic.tangent), on plain arrays -----------------------------------------
+
+def _record(**kw):
+    from flycas.periodic.tangent import BranchTangent
+
+    base = dict(system_digest="abc", u=np.array([1.0, 2.0, 3.0]), p=np.array([0.5, -1.0]), T_scale=1.0,
+                mesh=np.linspace(0.0, 1.0, 4), direction=np.array([2.0, 1.0]), tangent=np.array([0.1, -0.2, 0.4]))
+    return BranchTangent(**{**base, **kw})
+
+
+def test_step_along_is_the_step_along_the_stored_direction_or_none():
+    """p_new - p = ds e gives ds (e need not be a unit vector); any component off e beyond rtol (relative to the
+    step's largest component) gives None; a record without a direction (e = 0) accepts only p itself, as step 0."""
+    t = _record()
+    assert t.step_along(t.p + 0.375 * t.direction) == 0.375
+    assert t.step_along(t.p - 1.5 * t.direction) == -1.5
+    off = t.p + 0.375 * t.direction + np.array([0.0, 1e-3])
+    assert t.step_along(off) is None
+    near = t.p + 0.375 * t.direction + np.array([0.0, 0.375 * 2.0 * 0.5e-9])  # half of rtol * max|dp|
+    assert t.step_along(near) == pytest.approx(0.375, rel=1e-9)
+    assert t.step_along(t.p + 0.375 * t.direction + np.array([0.0, 0.375 * 2.0 * 2e-9])) is None
+    assert t.step_along(off, rtol=1e-2) == pytest.approx(0.375, abs=1e-3)
+    still = _record(direction=np.zeros(2))
+    assert still.step_along(still.p.copy()) == 0.0 and still.step_along(still.p + [0.0, 1e-12]) is None
+    assert t.step_along([0.5, -1.0]) == 0.0  # a list is a parameter vector too
+
+
+def test_predictor_is_the_taylor_step_along_the_branch():
+    """predictor(p + ds e) = u + ds du/ds + ds^2 / 2 d2u/ds2 (first order without a curvature); off the direction,
+    at ds = 0 or without a tangent it is a copy of u (the caller may modify it)."""
+    t = _record()
+    ds = 0.25
+    assert np.allclose(t.predictor(t.p + ds * t.direction), t.u + ds * t.tangent, rtol=0, atol=1e-15)
+    curved = _record(curvature=np.array([1.0, 0.0, -2.0]))
+    assert np.allclose(curved.predictor(t.p + ds * t.direction),
+                       t.u + ds * t.tangent + 0.5 * ds ** 2 * np.array([1.0, 0.0, -2.0]), rtol=0, atol=1e-15)
+    for rec, p_new in ((t, t.p + [0.0, 0.3]), (t, t.p), (_record(tangent=None), t.p + ds * t.direction)):
+        got = rec.predictor(p_new)
+        assert np.array_equal(got, rec.u) and got is not rec.u
+        got[0] = 99.0
+        assert rec.u[0] == 1.0
+
+
+def test_curvature_is_the_change_of_the_tangent_over_the_last_step():
+    """with_curvature_from(previous) sets d2u/ds2 = (t - t_prev) / ds for the previous record one step ds back along
+    the same direction, of the same system and mesh; otherwise (another system, mesh or direction, a missing tangent,
+    no step) it leaves the predictor of first order."""
+    prev = _record()
+    ds = 0.2
+    cur = _record(p=prev.p + ds * prev.direction, tangent=np.array([0.3, -0.2, 0.0]))
+    cur.with_curvature_from(prev)
+    assert np.allclose(cur.curvature, (cur.tangent - prev.tangent) / ds, rtol=1e-12, atol=0)
+    cases = [None, _record(system_digest="other"), _record(mesh=np.linspace(0.0, 1.0, 5)),
+             _record(mesh=np.array([0.0, 0.2, 0.6, 1.0])), _record(direction=np.array([1.0, 1.0])),
+             _record(tangent=None), _record(p=cur.p)]
+    for other in cases:
+        c = _record(p=prev.p + ds * prev.direction, tangent=np.array([0.3, -0.2, 0.0]))
+        c.with_curvature_from(other)
+        assert c.curvature is None, other
+    no_tangent = _record(p=prev.p + ds * prev.direction, tangent=None)
+    no_tangent.with_curvature_from(prev)
+    assert no_tangent.curvature is None
+
+
+def test_record_belongs_to_its_system_and_mesh_and_names_no_lost_factorisation():
+    """belongs_to compares the system's content digest and (if given) the mesh exactly; a record whose
+    factorisation is not (or no longer) in the solver session has none (at, J and lu are None)."""
+    from types import SimpleNamespace
+
+    t = _record()
+    assert t.belongs_to(SimpleNamespace(digest="abc")) and not t.belongs_to(SimpleNamespace(digest="abd"))
+    assert t.belongs_to(SimpleNamespace(digest="abc"), np.linspace(0.0, 1.0, 4))
+    assert not t.belongs_to(SimpleNamespace(digest="abc"), np.array([0.0, 0.3, 0.6, 1.0]))
+    for rec in (t, _record(factor_key="no such key")):
+        assert rec.at is None and rec.J is None and rec.lu is None
+    from flycas.periodic import session
+
+    kept = session.AtSolution(F=np.zeros(3), residual=0.0, J="the Jacobian", lu="its LU", col=np.zeros(3),
+                              nz=np.zeros(0), means=np.zeros(0))
+    session.remember("test_results_data: a kept factorisation", kept)
+    rec = _record(factor_key="test_results_data: a kept factorisation")
+    assert rec.at is kept and rec.J == "the Jacobian" and rec.lu == "its LU"

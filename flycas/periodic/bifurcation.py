@@ -119,11 +119,12 @@ def indicators(sol, t_param: float | None, bordered: float | None = None) -> dic
     if not np.all(np.isfinite(mu)):
         out[PERIOD_DOUBLING] = out[NEIMARK_SACKER] = out[BRANCH_POINT] = float("nan")
         return out
-    out[PERIOD_DOUBLING] = float(np.prod(np.real((mu + 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)
+    # the real part of the product, not a product of real parts: a pair contributes |mu + 1|^2 / (1 + |mu|)^2
+    out[PERIOD_DOUBLING] = float(np.real(np.prod((mu + 1.0) / (1.0 + np.abs(mu)))) if len(mu) else 1.0)
     if bordered is not None:
         out[BRANCH_POINT] = float(bordered)
     else:
-        out[BRANCH_POINT] = float(np.prod(np.real((mu - 1.0) / (1.0 + np.abs(mu))))) if len(mu) else 1.0
+        out[BRANCH_POINT] = float(np.real(np.prod((mu - 1.0) / (1.0 + np.abs(mu))))) if len(mu) else 1.0
     upper = mu[(~real) & (mu.imag > 0)]
     a2 = np.abs(upper) ** 2
     out[NEIMARK_SACKER] = float(np.prod((a2 - 1.0) / (a2 + 1.0))) if len(upper) else 1.0

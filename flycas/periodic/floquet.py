@@ -53,7 +53,13 @@ METHODS = ("schur", "product")
 
 @dataclass(frozen=True)
 class FloquetResult:
-    """Multipliers mu (sorted by decreasing modulus), right eigenvectors of M (columns), the method used, and M."""
+    """Multipliers mu (sorted by decreasing modulus), right eigenvectors of M (columns), the method used, and M.
+
+    From :func:`autonomous_multipliers` also: ``trivial`` (the trivial multiplier's index), ``log_abs`` (log |mu|),
+    ``deflation_error`` and ``determinant_miss`` = |sum_i log |mu_i| - log |det M||, det M = prod_k det J_k computed
+    exactly (in logarithms): round-off when every multiplier is resolved; where it is not, the multipliers far below
+    the largest are not to be trusted beyond their product (a strongly contracting orbit's periodic eigenvalue problem
+    can be so ill-conditioned that no backward-stable method resolves them)."""
 
     multipliers: np.ndarray
     eigenvectors: np.ndarray
@@ -62,6 +68,7 @@ class FloquetResult:
     trivial: int | None = None
     log_abs: np.ndarray | None = None
     deflation_error: float | None = None
+    determinant_miss: float | None = None
 
     @property
     def max_abs(self) -> float:
@@ -183,8 +190,9 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
     Returns
     -------
     FloquetResult with ``trivial`` the index of the trivial multiplier, ``log_abs`` log |mu| of every multiplier
-    (exact for a planar orbit even where mu underflows) and ``deflation_error`` max_k |c_k| / |J_k| (how far the
-    factors are from mapping the flow onto itself: the discretisation's consistency in the flow direction).
+    (exact for a planar orbit even where mu underflows) and ``deflation_error`` max_k |c_k|_2 / max|J_k| (how far
+    the factors are from mapping the flow onto itself: the discretisation's consistency in the flow direction; c_k
+    is the component of J_k f_k / |f_k| orthogonal to f_{k+1}, max|J_k| the largest entry of J_k).
     """
     if method not in METHODS:
         raise FlycasError(f"Floquet method {method!r}: expected one of {METHODS}")
@@ -202,7 +210,8 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
         log_a = float(np.sum(np.log(np.abs(a))))
     sign_a = float(np.prod(np.copysign(1.0, a)))
     D = list(Jt[:, 1:, 1:])
-    c_rel = float(np.max(np.max(np.abs(Jt[:, 1:, 0]), axis=1) / np.maximum(np.max(np.abs(F), axis=(1, 2)), 1e-300)))
+    # |c_k|: the part of J_k f_k / |f_k| off f_{k+1} (a 2-norm: independent of the basis V_k of the complement)
+    c_rel = float(np.max(np.linalg.norm(Jt[:, 1:, 0], axis=1) / np.maximum(np.max(np.abs(F), axis=(1, 2)), 1e-300)))
     if n > 2:
         nontriv = multipliers(D, method).multipliers
         with np.errstate(divide="ignore"):
@@ -238,6 +247,8 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
                 log_nt = np.log(np.abs(nontriv))
     mu = np.r_[[mu_triv], nontriv]
     logs = np.r_[[log_a], log_nt]
+    with np.errstate(invalid="ignore"):  # -inf - -inf for an exactly singular factor: no miss to measure
+        miss = abs(float(np.sum(logs)) - log_det)
     order = np.lexsort((-mu.imag, -logs))
     mu, logs = mu[order], logs[order]
     trivial = int(np.flatnonzero(order == 0)[0])
@@ -249,4 +260,4 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
     V = V[:, idx].copy()
     # the trivial multiplier's eigenvector is the flow direction itself
     V[:, trivial] = flow[0] / np.linalg.norm(flow[0])
-    return FloquetResult(mu, V, method, M, trivial, logs, c_rel)
+    return FloquetResult(mu, V, method, M, trivial, logs, c_rel, None if math.isnan(miss) else miss)
