@@ -53,7 +53,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 OWNERS: dict[str, tuple[str, ...]] = {
     # module: the test files that own it (the tests a maintainer runs first after editing it)
-    "flycas/periodic/orbit_continuation.py": ("tests/test_continuation.py", "tests/test_edges.py"),
+    "flycas/periodic/orbit_continuation.py": ("tests/test_continuation_options.py", "tests/test_continuation.py",
+                                              "tests/test_edges.py"),
     "flycas/periodic/bifurcation.py": ("tests/test_bifurcation_functions.py", "tests/test_continuation.py",
                                        "tests/test_edges.py"),
     "flycas/periodic/events.py": ("tests/test_bifurcation_functions.py", "tests/test_continuation.py",
