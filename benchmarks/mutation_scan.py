@@ -240,6 +240,30 @@ EQUIVALENT: dict[str, str] = {
         "(CasADi folds both products to 0: same value and sparsity)",
     "flycas.kinematics_families.xǁFourierKinematicsǁangles__mutmut_34":
         "mean - 0 * wt for mean + 0 * wt: CasADi folds 0 * wt to 0 (same value and sparsity, numeric or symbolic t)",
+    # flycas/periodic/floquet.py
+    **dict.fromkeys(["flycas.periodic.floquet.x_multipliers__mutmut_7", "flycas.periodic.floquet.x_multipliers__mutmut_9",
+                     "flycas.periodic.floquet.x_trivial_index__mutmut_5", "flycas.periodic.floquet.x_trivial_index__mutmut_7",
+                     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_7",
+                     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_9",
+                     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_15",
+                     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_17"],
+                    "np.asarray without dtype=float: real factors and flows are real arrays, and every consumer "
+                    "(matmul with the float identity, slogdet, eig, the float copy for SLICOT, division by a norm) "
+                    "promotes integers to float64 itself"),
+    "flycas.periodic.floquet.x_trivial_index__mutmut_30": (
+        "|v.d| / (|v| / |d|) for |v.d| / (|v| |d|): every candidate's alignment is multiplied by the same |d|^2 > 0, so "
+        "the argmax is the same (the 1e-300 floor binds only for a zero eigenvector or flow)"),
+    "flycas.periodic.floquet.x__householders__mutmut_13": (
+        "U[:, 0] += 1 (u = v + e_1): the reflection's first column is -v / |v| and its complement another orthonormal "
+        "basis; a_k keeps its sign (both ends flip), the blocks D_k are similar (same multipliers) and |c_k|_2 is "
+        "basis-independent; the trivial eigenvector is set from the flow itself"),
+    "flycas.periodic.floquet.x__householders__mutmut_24": "einsum with upper-case labels: the same contraction",
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_12": (
+        "shape[1] for shape[0]: the same for square factors; non-square ones fail in the same matmul either way"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_61": (
+        "no transpose of Q_{k+1}: a Householder reflection is symmetric (the identity too)"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_109": (
+        "the deflated multipliers also computed for n = 2: the planar branch then overwrites nontriv and log_nt"),
 }
 
 UNTESTED: dict[str, str] = {
@@ -332,6 +356,16 @@ UNTESTED: dict[str, str] = {
     "flycas.kinematics_families.xǁFourierKinematicsǁ__post_init____mutmut_19":
         "'XX' around '(stroke, deviation, wing pitch)': the test asserts that the message says what each order is; "
         "its exact ends are wording",
+    # flycas/periodic/floquet.py
+    "flycas.periodic.floquet.x__householders__mutmut_26": (
+        "nu > 1e-30 for >= 1e-30: differs only for |v / |v| - e_1|^2 exactly 1e-30, where the reflection and the "
+        "identity agree to 1e-15 in the first column"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_66": (
+        "errstate(divide=None) around log |a_k|: a RuntimeWarning only for an a_k exactly 0, a factor mapping the flow "
+        "exactly orthogonal to the next flow vector"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_115": (
+        "the deflated blocks by periodic Schur when 'product' was asked: at least as accurate, only the documented "
+        "method (and cost) differs"),
 }
 
 MUTMUT_CONFIG = """
@@ -384,6 +418,11 @@ def _tracked_copy(dest: pathlib.Path) -> None:
             shutil.copy2(src, dest / rel)
 
 
+def _dotted(module: str) -> str:
+    """'flycas/periodic/floquet.py' -> 'flycas.periodic.floquet' (the prefix of its mutants' names)."""
+    return module[:-3].replace("/", ".")
+
+
 def classify(diff: str) -> str:
     """'message', 'literal' or 'code' (module docstring) for a mutant's unified diff."""
     minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
@@ -410,10 +449,12 @@ print(json.dumps(out))
 """
 
 
-def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole: bool = False) -> dict:
+def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole: bool = False,
+         only: tuple[str, ...] = ()) -> dict:
     """Run mutmut on ``module`` with its owner tests in a scratch copy; the per-mutant verdicts and the counts.
-    Only the functions of :data:`SCOPES` when the module has one, unless ``whole``."""
-    scope = () if whole else SCOPES.get(module, ())
+    Only the functions of :data:`SCOPES` when the module has one, unless ``whole``; only the mutants named by the
+    patterns ``only`` if given (a recheck of an earlier scan's survivors on the current tests)."""
+    scope = tuple(only) if only else () if whole else SCOPES.get(module, ())
     if module not in OWNERS:
         raise SystemExit(f"module {module!r} has no owner tests in OWNERS (benchmarks/mutation_scan.py)")
     t0 = time.perf_counter()
@@ -496,6 +537,10 @@ def main(argv=None) -> int:
     ap.add_argument("--survivors", help="write the survivors' diffs, by kind, to this text file")
     ap.add_argument("--log-dir", help="keep mutmut's output per module in this directory")
     ap.add_argument("--whole", action="store_true", help="every function of the modules, not their SCOPES")
+    ap.add_argument("--only", nargs="+", default=(), metavar="NAME",
+                    help="only these mutants (mutmut names or fnmatch patterns): recheck survivors of a scan of "
+                         "the same code after new tests; the module's score is then the earlier scan's kills plus "
+                         "these")
     args = ap.parse_args(argv)
     if args.list:
         for mod, tests in OWNERS.items():
@@ -516,7 +561,10 @@ def main(argv=None) -> int:
         log = pathlib.Path(args.log_dir) / (mod.replace("/", "_") + ".log") if args.log_dir else None
         if log is not None:
             log.parent.mkdir(parents=True, exist_ok=True)
-        r = scan(mod, args.max_children, log, whole=args.whole)
+        only = tuple(n for n in args.only if n.startswith(_dotted(mod) + "."))
+        if args.only and not only:
+            continue
+        r = scan(mod, args.max_children, log, whole=args.whole, only=only)
         rows.append(r)
         print(f"{mod}: " + (f"error {r['error']}" if "error" in r else
                             f"{r['counts'].get('killed', 0)} of {r['mutants']} killed, score {100 * r['score']:.0f} %"

@@ -76,12 +76,27 @@ def test_paper_alpha():
 
 
 def test_bad_factors_rejected():
-    with pytest.raises(ValueError):
-        multipliers([], "schur")
-    with pytest.raises(ValueError):
-        multipliers([np.eye(2), np.eye(3)])
-    with pytest.raises(ValueError, match="method"):
+    """No factors, factors of two sizes, a non-square or a one-dimensional factor: a FlycasError that says what is
+    expected; an unknown method is named with the known ones."""
+    from flycas.errors import FlycasError
+
+    for bad in ([], [np.eye(2), np.eye(3)], [np.ones((2, 3))], [np.ones((2, 3)), np.ones((2, 3))], [np.ones(3)],
+                [np.eye(2), np.ones((2, 3))]):
+        with pytest.raises(FlycasError, match="^factors must be a non-empty sequence of square matrices of one size$"):
+            multipliers(bad, "schur")
+    with pytest.raises(FlycasError, match=r"^Floquet method 'qr': expected one of \('schur', 'product'\)$"):
         multipliers([np.eye(2)], "qr")
+
+
+def test_a_monodromy_that_overflows_is_an_error_not_a_result():
+    """Finite factors whose product overflows (1e200 I twice) or a non-finite factor: FloatingPointError, not
+    multipliers of inf; a finite result carries its monodromy matrix."""
+    for factors in ([1e200 * np.eye(2)] * 2, [np.array([[np.inf, 0.0], [0.0, 1.0]])]):
+        with pytest.raises(FloatingPointError, match="^the monodromy matrix has non-finite entries$"), \
+                np.errstate(over="ignore", invalid="ignore"):
+            multipliers(factors, "product")
+    J = [np.array([[1.0, 2.0], [0.0, 0.5]]), np.array([[0.0, 1.0], [1.0, 0.0]])]
+    assert np.array_equal(multipliers(J, "product").monodromy, J[1] @ J[0])
 
 
 def test_trivial_multiplier_identified_by_its_eigenvector():

@@ -44,8 +44,7 @@ def test_scan_owner_map_names_existing_modules_and_tests():
         assert tests and all((ROOT / t).is_file() for t in tests), (module, tests)
 
 
-def _dotted(module: str) -> str:
-    return module[: -len(".py")].replace("/", ".")
+_dotted = mutation_scan._dotted
 
 
 def test_scan_scopes_and_verdicts_name_mutants_of_scanned_modules():
