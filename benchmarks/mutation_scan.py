@@ -264,6 +264,7 @@ EQUIVALENT: dict[str, str] = {
         "no transpose of Q_{k+1}: a Householder reflection is symmetric (the identity too)"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_109": (
         "the deflated multipliers also computed for n = 2: the planar branch then overwrites nontriv and log_nt"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_170": "complex(x, ) is complex(x, 0.0)",
 }
 
 UNTESTED: dict[str, str] = {
@@ -363,6 +364,18 @@ UNTESTED: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_66": (
         "errstate(divide=None) around log |a_k|: a RuntimeWarning only for an a_k exactly 0, a factor mapping the flow "
         "exactly orthogonal to the next flow vector"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_136": (
+        "the undeflated eigenvalues by periodic Schur when 'product' was asked: at least as accurate, only the "
+        "documented method (and cost) differs"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x_autonomous_multipliers__mutmut_{i}" for i in (154, 155, 161)],
+                    "the width of the window (1e-3 relative to max(1, |prod a_k|)) in which an undeflated eigenvalue "
+                    "is taken as the trivial multiplier: closed or open, relative to |mu_d| or to 2 -- a boundary "
+                    "between two documented, both acceptable, answers (the eigenvalue or prod a_k)"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_164": (
+        "imaginary part <= 1e-12 for < 1e-12: an eigenvalue with |Im| exactly 1e-12"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_165": (
+        "the trivial multiplier's imaginary part dropped up to 1: an eigenvalue of a real M nearest the real prod a_k "
+        "within 1e-3 is complex only where a complex pair sits within 1e-3 of 1 (a 1:1 resonance)"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_115": (
         "the deflated blocks by periodic Schur when 'product' was asked: at least as accurate, only the documented "
         "method (and cost) differs"),

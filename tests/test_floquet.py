@@ -246,6 +246,7 @@ def test_strongly_contracting_orbit_multipliers_and_their_determinant_miss(metho
     if not resolved:
         assert small > 1e3 and res.determinant_miss > math.log(1e3)
     M = monodromy(J)
+    assert np.array_equal(res.monodromy, M)
     for i in (0, 1):  # the resolved modes' eigenvectors (the 1e-25 one is below M's round-off)
         v = res.eigenvectors[:, i]
         assert np.linalg.norm(M @ v - res.multipliers[i] * v) <= 1e-12 * np.linalg.norm(v)
@@ -306,6 +307,11 @@ def test_trivial_multiplier_is_the_one_along_the_flow_whatever_its_value():
     assert res.multipliers[res.trivial] == pytest.approx(1.5, rel=1e-12) and res.trivial == 0
     assert np.allclose(np.delete(res.multipliers, res.trivial), 1.5 * np.array([0.7, 0.2]), rtol=1e-10)
     assert np.allclose(res.eigenvectors[:, res.trivial], flow[0] / np.linalg.norm(flow[0]), atol=1e-14)
+    flow2 = _flow(N, 2, 5)  # planar: the nontrivial multiplier is det M / mu_trivial = 1.5^2 0.7 / 1.5
+    J2, _ = _deflatable_factors(flow2, _per_factor([0.7], N), seed=5)
+    res2 = autonomous_multipliers([s * Jk for Jk in J2], list(flow2))
+    assert np.allclose(res2.multipliers, [1.5, 1.5 * 0.7], rtol=1e-12) and res2.trivial == 0
+    assert np.allclose(res2.log_abs, np.log([1.5, 1.05]), rtol=0, atol=1e-12)
 
 
 def test_complex_pair_of_an_autonomous_orbit_is_sorted_as_by_multipliers():
@@ -407,3 +413,39 @@ def test_a_state_reset_gives_an_exact_zero_multiplier_without_warnings(method):
         res = autonomous_multipliers([np.diag([1.0, 0.5, 0.0]), A, A], [np.array([2.0, 0.0, 0.0])] * 3, method)
     assert np.allclose(res.multipliers, [1.0, 0.415, 0.0], rtol=1e-14, atol=0) and res.trivial == 0
     assert res.log_abs[2] == -np.inf and res.determinant_miss is None and res.deflation_error == 0.0
+
+
+def test_a_planar_multiplier_that_overflows_is_refused_with_the_monodromy():
+    """n = 2 with a nontrivial multiplier of 1e400 (an unstable relaxation orbit): log |mu| is finite, but the
+    monodromy overflows, so the result is the FloatingPointError of a non-finite monodromy -- not an OverflowError
+    of the exponential."""
+    from flycas.periodic.floquet import autonomous_multipliers
+
+    N = 400
+    flow = _flow(N, 2, 12)
+    J, _ = _deflatable_factors(flow, np.full((N, 1), 10.0), seed=12)
+    with pytest.raises(FloatingPointError, match="^the monodromy matrix has non-finite entries$"), \
+            np.errstate(over="ignore", invalid="ignore"):
+        autonomous_multipliers(J, list(flow))
+
+
+def test_a_flow_the_factors_do_not_follow_reports_prod_a_as_the_trivial_multiplier():
+    """Flow vectors 3e-3 off the factors' invariant direction (c_k = 3e-3): no eigenvalue of the monodromy lies
+    within 1e-3 of prod_k a_k = 1, so the trivial multiplier is reported as prod_k a_k itself (the deflated
+    estimate), the others are n - 1 eigenvalues of M or of the deflated blocks, and the deflation error says how far
+    the flow is from being followed."""
+    from flycas.periodic.floquet import autonomous_multipliers
+
+    N, n = 10, 4
+    flow = _flow(N, n, 13)
+    c = np.full((N, n - 1), 3e-3)
+    J, c = _deflatable_factors(flow, _per_factor([0.5, -0.3, 0.2], N), c=c, seed=13)
+    w = np.linalg.eigvals(monodromy(J))
+    assert np.min(np.abs(w - 1.0)) > 1e-3  # the case: the eigenvalue near 1 moved by more than the window
+    res = autonomous_multipliers(J, list(flow))
+    assert len(res.multipliers) == n and res.trivial is not None
+    assert res.multipliers[res.trivial] == pytest.approx(1.0, abs=1e-14)
+    assert res.deflation_error == pytest.approx(np.max(np.linalg.norm(c, axis=1) / np.array(
+        [np.max(np.abs(Jk)) for Jk in J])), rel=1e-9)
+    nontriv = np.delete(res.multipliers, res.trivial)
+    assert np.all(np.abs(np.abs(nontriv) - 1.0) > 0.4)  # none of them the moved eigenvalue near 1

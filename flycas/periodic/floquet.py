@@ -232,7 +232,8 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
     if n == 2:
         # one nontrivial multiplier: exactly det M / mu_trivial (the identity holds for the discrete monodromy)
         log_nt = np.array([log_det - log_a])
-        nontriv = np.array([sign_det * math.copysign(1.0, mu_triv.real) * math.exp(log_nt[0])], dtype=complex)
+        with np.errstate(over="ignore"):  # inf (then refused with M below), not an OverflowError
+            nontriv = np.array([sign_det * math.copysign(1.0, mu_triv.real) * np.exp(log_nt[0])], dtype=complex)
     else:
         # the undeflated periodic Schur multipliers are the exact eigenvalues of the discrete monodromy where they
         # are resolved, the deflated ones where not (far below the largest): the set whose product is closer to
@@ -247,8 +248,7 @@ def autonomous_multipliers(factors: Sequence[np.ndarray], flow: Sequence[np.ndar
                 log_nt = np.log(np.abs(nontriv))
     mu = np.r_[[mu_triv], nontriv]
     logs = np.r_[[log_a], log_nt]
-    with np.errstate(invalid="ignore"):  # -inf - -inf for an exactly singular factor: no miss to measure
-        miss = abs(float(np.sum(logs)) - log_det)
+    miss = abs(float(np.sum(logs)) - log_det)  # nan (-inf - -inf) for an exactly singular factor: none to measure
     order = np.lexsort((-mu.imag, -logs))
     mu, logs = mu[order], logs[order]
     trivial = int(np.flatnonzero(order == 0)[0])
