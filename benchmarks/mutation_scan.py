@@ -265,6 +265,32 @@ EQUIVALENT: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_109": (
         "the deflated multipliers also computed for n = 2: the planar branch then overwrites nontriv and log_nt"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_170": "complex(x, ) is complex(x, 0.0)",
+    # flycas/periodic/diagnostics.py
+    **dict.fromkeys([f"flycas.periodic.diagnostics.x_{f}__mutmut_{i}" for f, ii in (
+        ("liouville_check", (13, 14, 16, 17, 22, 23, 25, 26, 56, 57)),
+        ("trace_integral", (11, 12, 14, 15, 20, 21, 23, 24, 32, 33))) for i in ii],
+        "the display name of a CasADi symbol, function or integrator: expressions refer to symbols by identity, "
+        "and the name is never read"),
+    "flycas.periodic.diagnostics.x_trace_integral__mutmut_62": (
+        "np.reshape(tau, None) keeps the 1-D array; CasADi transposes a vector to the mapped function's 1 x n input"),
+    **dict.fromkeys(["flycas.periodic.diagnostics.x_trace_integral__mutmut_67",
+                     "flycas.periodic.diagnostics.x_trace_integral__mutmut_77"],
+                    "reshape with -2 for -1: numpy reads any negative dimension as the inferred one, the same shape"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x__schur_eigenvalues__mutmut_{i}" for i in (101, 103)],
+                    "a lower-case option letter for SLICOT MB03WD: Fortran compares them with LSAME, case-insensitive"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x__schur_eigenvalues__mutmut_{i}" for i in (11, 54)],
+                    "order='f' for order='F': numpy reads the order letter case-insensitively"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x__schur_eigenvalues__mutmut_{i}" for i in (7, 9, 50, 52)],
+                    "a C-ordered array for SLICOT: slycot's f2py wrappers copy it into Fortran order"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x__schur_eigenvalues__mutmut_{i}" for i in (107, 109)],
+                    "np.asarray(w) without dtype=complex: MB03WD's eigenvalues come back complex already"),
+    **dict.fromkeys(["flycas.periodic.floquet.x__schur_eigenvalues__mutmut_3", "flycas.periodic.floquet.x_monodromy__mutmut_3"],
+                    "shape[1] for shape[0]: the factors are square (multipliers() refuses any other)"),
+    "flycas.periodic.floquet.x__schur_eigenvalues__mutmut_47": (
+        "MB03VY with ILO = 2: its orthogonal factors Q are passed to MB03WD with COMPZ = 'N', which does not "
+        "reference them"),
+    "flycas.periodic.floquet.x__schur_eigenvalues__mutmut_64": (
+        "p >= 1 for p > 1: with one factor H[:, :, 1:] is empty and the assignment a no-op"),
 }
 
 UNTESTED: dict[str, str] = {
@@ -364,6 +390,10 @@ UNTESTED: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_66": (
         "errstate(divide=None) around log |a_k|: a RuntimeWarning only for an a_k exactly 0, a factor mapping the flow "
         "exactly orthogonal to the next flow vector"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x__schur_eigenvalues__mutmut_{i}" for i in (63, 65, 70, 80)],
+                    "the defensive zeroing of the reflector data below the Hessenberg / triangular parts before MB03WD: "
+                    "with NaN or 1.0 there (mutants 70, 80) every multiplier of every test is the same, so MB03WD does "
+                    "not read them; kept because its documentation does not promise it"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_136": (
         "the undeflated eigenvalues by periodic Schur when 'product' was asked: at least as accurate, only the "
         "documented method (and cost) differs"),

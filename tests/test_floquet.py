@@ -449,3 +449,16 @@ def test_a_flow_the_factors_do_not_follow_reports_prod_a_as_the_trivial_multipli
         [np.max(np.abs(Jk)) for Jk in J])), rel=1e-9)
     nontriv = np.delete(res.multipliers, res.trivial)
     assert np.all(np.abs(np.abs(nontriv) - 1.0) > 0.4)  # none of them the moved eigenvalue near 1
+
+
+@pytest.mark.parametrize("p", [1, 2, 3])
+def test_periodic_schur_of_one_two_and_three_factors(p):
+    """Few factors (single shooting, two intervals): the periodic Schur multipliers are the exact ones, e^{0.4},
+    e^{-1.1}, e^{-2} (non-commuting factors), complex-typed like those of every size -- a 1 x 1 product too."""
+    lams = np.array([0.4, -1.1, -2.0])
+    factors = exact_linear_periodic_factors(lams, N=p, seed=p)
+    res = multipliers(factors, "schur")
+    assert res.multipliers.dtype == complex
+    assert np.allclose(res.multipliers, np.exp(lams), rtol=1e-12, atol=0)
+    one = multipliers([np.array([[0.5]])] * p, "schur")
+    assert one.multipliers.dtype == complex and one.multipliers[0] == 0.5 ** p

@@ -226,6 +226,11 @@ def test_liouville_checks_flag_a_one_percent_corruption_of_a_strongly_contractin
     assert abs(sol.multipliers[i] - small) <= 1e-6 * small  # the analytic multiplier e^{-2 mu T}
     good = liouville_check(sol)
     assert good.relative_error <= 1e-6 and sol.liouville()["error"] <= 1e-6, (good, sol.liouville())
+    # the record's parts: the integral is -2 mu T = -20 (tr f_x = 2 mu - 4 r^2 on r^2 = mu), the product the
+    # multipliers' own
+    assert good.log_trace_integral == pytest.approx(-20.0, abs=1e-8)
+    assert good.exp_trace_integral == math.exp(good.log_trace_integral)
+    assert good.product == complex(np.prod(sol.multipliers))
     mu = sol.multipliers.copy()
     mu[i] *= 1.01
     logs = None if sol.log_abs_multipliers is None else sol.log_abs_multipliers + np.where(
