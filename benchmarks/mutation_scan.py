@@ -265,6 +265,10 @@ EQUIVALENT: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_109": (
         "the deflated multipliers also computed for n = 2: the planar branch then overwrites nontriv and log_nt"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_170": "complex(x, ) is complex(x, 0.0)",
+    # flycas/periodic/tangent.py
+    **dict.fromkeys(["flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_5",
+                     "flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_7"],
+                    "np.asarray(p_new) without dtype=float: the difference with the float array p is float64"),
     # flycas/periodic/diagnostics.py
     **dict.fromkeys([f"flycas.periodic.diagnostics.x_{f}__mutmut_{i}" for f, ii in (
         ("liouville_check", (13, 14, 16, 17, 22, 23, 25, 26, 56, 57)),

@@ -137,6 +137,11 @@ def test_step_along_is_the_step_along_the_stored_direction_or_none():
     still = _record(direction=np.zeros(2))
     assert still.step_along(still.p.copy()) == 0.0 and still.step_along(still.p + [0.0, 1e-12]) is None
     assert t.step_along([0.5, -1.0]) == 0.0  # a list is a parameter vector too
+    # the tolerance is relative to the step: rtol = 0 accepts exact steps only, and a small step is held to its size
+    assert t.step_along(t.p + 0.5 * t.direction, rtol=0.0) == 0.5
+    small = t.p + 1e-3 * t.direction
+    assert t.step_along(small + np.array([0.0, 4e-12])) is None  # 3.2e-12 off e against 1e-9 * 0.002
+    assert t.step_along(small + np.array([0.0, 0.5e-12])) == pytest.approx(1e-3, rel=1e-9)
 
 
 def test_predictor_is_the_taylor_step_along_the_branch():
@@ -148,7 +153,9 @@ def test_predictor_is_the_taylor_step_along_the_branch():
     curved = _record(curvature=np.array([1.0, 0.0, -2.0]))
     assert np.allclose(curved.predictor(t.p + ds * t.direction),
                        t.u + ds * t.tangent + 0.5 * ds ** 2 * np.array([1.0, 0.0, -2.0]), rtol=0, atol=1e-15)
-    for rec, p_new in ((t, t.p + [0.0, 0.3]), (t, t.p), (_record(tangent=None), t.p + ds * t.direction)):
+    off = t.p + ds * t.direction + np.array([0.0, 1e-4])
+    assert np.allclose(t.predictor(off, rtol=1e-2), t.u + t.step_along(off, rtol=1e-2) * t.tangent, rtol=0, atol=1e-15)
+    for rec, p_new in ((t, t.p + [0.0, 0.3]), (t, t.p), (_record(tangent=None), t.p + ds * t.direction), (t, off)):
         got = rec.predictor(p_new)
         assert np.array_equal(got, rec.u) and got is not rec.u
         got[0] = 99.0
