@@ -900,8 +900,10 @@ def main(argv=None) -> int:
     ap.add_argument("-k", default="", help="only mutants whose name contains this text")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--timeout", type=float, default=900, help="seconds per mutant (default 900)")
+    ap.add_argument("--path", action="append", default=[], metavar="FILE",
+                    help="only mutants of this source file (repeatable): the catalogue's part that a change can break")
     args = ap.parse_args(argv)
-    chosen = [m for m in MUTANTS if args.k.lower() in m.name.lower()]
+    chosen = [m for m in MUTANTS if args.k.lower() in m.name.lower() and (not args.path or m.path in args.path)]
     if args.list:
         for m in chosen:
             print(f"{m.name:50s} {m.path:32s} {' '.join(m.tests)}")
