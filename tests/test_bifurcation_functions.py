@@ -115,10 +115,10 @@ def test_critical_multipliers_of_each_kind():
     """Fold and branch point: the multiplier nearest +1, theta 0; period doubling: the real multiplier nearest -1
     (a complex one nearer -1 is not it), theta pi, and the nearest of all without a real one; Neimark-Sacker: the
     pair nearest the unit circle with its conjugate, theta its argument in (0, pi); none without a pair."""
-    mu = [1.02, -0.97, -0.99 + 0.05j, -0.99 - 0.05j, 0.3]
+    mu = [1.5, -0.97, -0.99 + 0.05j, -0.99 - 0.05j, 0.98, 0.3]
     for kind in (FOLD, BRANCH_POINT):
         c, th = critical_multipliers(kind, _sol(mu))
-        assert np.array_equal(c, [1.02]) and th == 0.0
+        assert np.array_equal(c, [0.98]) and th == 0.0
     c, th = critical_multipliers(PERIOD_DOUBLING, _sol(mu))
     assert np.array_equal(c, [-0.97]) and th == math.pi
     c, th = critical_multipliers(PERIOD_DOUBLING, _sol([-0.99 + 0.05j, -0.99 - 0.05j, 0.3 + 0.2j, 0.3 - 0.2j]))
