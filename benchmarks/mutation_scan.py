@@ -265,6 +265,9 @@ EQUIVALENT: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_109": (
         "the deflated multipliers also computed for n = 2: the planar branch then overwrites nontriv and log_nt"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_170": "complex(x, ) is complex(x, 0.0)",
+    # flycas/periodic/bifurcation.py
+    "flycas.periodic.bifurcation.x_critical_multipliers__mutmut_26": (
+        "imag >= 0 for imag > 0 among non-real multipliers: a non-real one has |Im| > REAL_TOL (1 + |mu|) > 0"),
     # flycas/periodic/tangent.py
     **dict.fromkeys(["flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_5",
                      "flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_7"],

@@ -113,9 +113,10 @@ def test_ns_test_is_the_modulus_squared_minus_one_of_the_pair_nearest_the_circle
 
 def test_critical_multipliers_of_each_kind():
     """Fold and branch point: the multiplier nearest +1, theta 0; period doubling: the real multiplier nearest -1
-    (a complex one nearer -1 is not it), theta pi, and the nearest of all without a real one; Neimark-Sacker: the
-    pair nearest the unit circle with its conjugate, theta its argument in (0, pi); none without a pair."""
-    mu = [1.5, -0.97, -0.99 + 0.05j, -0.99 - 0.05j, 0.98, 0.3]
+    (the complex pair nearer -1 is not it), theta pi, and the nearest of all without a real one; Neimark-Sacker: the
+    pair nearest the unit circle, its upper member first whatever the order given, theta its argument in (0, pi);
+    none without a pair."""
+    mu = [1.5, -1.6, -0.97, -0.995 + 0.01j, -0.995 - 0.01j, 0.98, 0.3]
     for kind in (FOLD, BRANCH_POINT):
         c, th = critical_multipliers(kind, _sol(mu))
         assert np.array_equal(c, [0.98]) and th == 0.0
@@ -124,8 +125,9 @@ def test_critical_multipliers_of_each_kind():
     c, th = critical_multipliers(PERIOD_DOUBLING, _sol([-0.99 + 0.05j, -0.99 - 0.05j, 0.3 + 0.2j, 0.3 - 0.2j]))
     assert len(c) == 1 and abs(c[0] - (-0.99 + 0.05j)) < 0.11 and th == math.pi
     a, b = 1.01 * np.exp(0.7j), 0.4 * np.exp(2.5j)
-    c, th = critical_multipliers(NEIMARK_SACKER, _sol([b, np.conj(b), a, np.conj(a), 0.2]))
-    assert np.allclose(c, [a, np.conj(a)], rtol=1e-15) and th == pytest.approx(0.7, rel=1e-14)
+    for order in ([b, np.conj(b), a, np.conj(a), 0.2], [np.conj(b), b, np.conj(a), a, 0.2]):
+        c, th = critical_multipliers(NEIMARK_SACKER, _sol(order))
+        assert np.allclose(c, [a, np.conj(a)], rtol=1e-15) and th == pytest.approx(0.7, rel=1e-14)
     c, th = critical_multipliers(NEIMARK_SACKER, _sol([0.5, -0.2]))
     assert len(c) == 0 and math.isnan(th)
 
