@@ -55,10 +55,10 @@ OWNERS: dict[str, tuple[str, ...]] = {
     # module: the test files that own it (the tests a maintainer runs first after editing it)
     "flycas/periodic/orbit_continuation.py": ("tests/test_continuation_options.py", "tests/test_continuation.py",
                                               "tests/test_edges.py"),
-    "flycas/periodic/bifurcation.py": ("tests/test_bifurcation_functions.py", "tests/test_continuation.py",
-                                       "tests/test_edges.py"),
-    "flycas/periodic/events.py": ("tests/test_bifurcation_functions.py", "tests/test_continuation.py",
-                                  "tests/test_edges.py"),
+    # the test functions and the counting, on given multipliers (the branches of test_continuation.py and
+    # test_edges.py exercise them too, at a minute per surviving mutant)
+    "flycas/periodic/bifurcation.py": ("tests/test_bifurcation_functions.py",),
+    "flycas/periodic/events.py": ("tests/test_bifurcation_functions.py",),
     "flycas/periodic/curves.py": ("tests/test_continuation.py", "tests/test_edges.py"),
     "flycas/periodic/floquet.py": ("tests/test_floquet.py",),
     "flycas/periodic/diagnostics.py": ("tests/test_periodic.py",),  # liouville_check, PeriodicSolution.liouville
@@ -80,8 +80,8 @@ LEFT_OUT: dict[str, tuple[str, ...]] = {
     # module: owner tests (pytest node ids) the scan deselects because one run of them costs more than a minute;
     # a survivor is run against every remaining owner test, so leaving tests out can only lower the score (the
     # module's row is then a lower bound, marked "lower bound" in the report)
-    **dict.fromkeys(["flycas/periodic/orbit_continuation.py", "flycas/periodic/bifurcation.py",
-                     "flycas/periodic/events.py", "flycas/periodic/curves.py", "flycas/periodic/solve.py"], (
+    **dict.fromkeys(["flycas/periodic/orbit_continuation.py", "flycas/periodic/curves.py",
+                     "flycas/periodic/solve.py"], (
         "tests/test_edges.py::test_canard_explosion_planar_counts_and_liouville",  # 72 s
         "tests/test_edges.py::test_relaxation_mu100_by_simulation_meets_its_tolerance",  # 23 s
         "tests/test_edges.py::test_relaxation_mu10_from_a_circle_meets_its_tolerance",  # a 15 s fixture
