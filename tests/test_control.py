@@ -441,3 +441,241 @@ def test_optimal_gains_are_not_beaten_by_a_fine_grid_and_respect_bounds(ascent):
     assert b.rho > opt.rho and b.gains[0] == pytest.approx(k_th - 0.1, abs=1e-4)  # on the bound nearest the optimum
     with pytest.raises(FlycasError, match="bounds"):
         optimise_gains(ascent, c, PD, COARSE, bounds=[(0.0, 1.0)], backend=VM)
+
+
+# --- the controller: its law in internal units, its timing and its parameters (no orbit) -----------------------------
+ROLL_ACT, YAW_ACT = "stroke_amplitude_difference", "stroke_mean_difference"
+
+
+def _command_user_units(gains, deviations_user, integral_user):
+    """The module docstring's PID law written out in user units: sum of gain x deviation [A, deg or ms]."""
+    return sum(g * e for g, e in zip(gains, deviations_user)) + gains[-1] * integral_user
+
+
+@pytest.mark.parametrize("actuator", ["stroke_mean", "pause"])
+def test_law_in_internal_units_gives_the_command_of_the_user_unit_law(actuator):
+    """u = K eps + K_I T sum eps in internal units (rad, rad/ms, m/s; actuator rad or ms) is the user-unit law's
+    command (deg, deg/ms, m/s; actuator deg or ms) converted by math.radians: the unit conversion, checked independently
+    of the code's pi/180 factors, to round-off."""
+    c = Controller(actuator=actuator, gain_pitch=0.7, gain_pitch_rate=-13.0, gain_velocity_x=2.5,
+                   gain_pitch_integral=0.03)
+    eps_deg, eps_deg_ms, eps_v, integral_deg_ms = 2.0, 0.3, -0.08, 5.0
+    u_user = _command_user_units((0.7, -13.0, 2.5, 0.03), (eps_deg, eps_deg_ms, eps_v), integral_deg_ms)
+    law = c.law()
+    u = (np.dot(law.K, [math.radians(eps_deg), math.radians(eps_deg_ms), eps_v])
+         + law.K_I * math.radians(integral_deg_ms))
+    expected = u_user if actuator == "pause" else math.radians(u_user)
+    assert u == pytest.approx(expected, rel=1e-14)
+    assert law.has_integrator and not Controller(actuator=actuator, gain_pitch=0.7).law().has_integrator
+
+
+@pytest.mark.parametrize("latency, sensing_deg, expected", [
+    (0.0, 0.0, (0, 0.0, 0.0)),
+    (0.0, 90.0, (0, 0.0, 0.25)),       # no latency: the beats start where the controller senses
+    (2.0, 180.0, (2, 0.0, 0.5)),
+    (1.25, 0.0, (2, 0.75, 0.25)),      # fractional: sensed 0.75 into beat j, acting on beat j + 2
+    (0.5, 270.0, (1, 0.5, 0.25)),      # frac(0.75 + 0.5) = 0.25
+    (1 + 1e-13, 90.0, (1, 0.0, 0.25)),  # within 1e-12 of an integer: that integer, exactly
+    (2 - 1e-13, 180.0, (2, 0.0, 0.5)),
+    (0.21, 284.4, (1, 0.79, 0.0)),     # 0.79 + 0.21 = 1 exactly, 1 - 1.1e-16 in floating point: phase 0
+])
+def test_timing_is_ceil_of_the_latency_and_the_fractional_phases_of_the_docstring(latency, sensing_deg, expected):
+    """d = ceil(L), theta_m = frac(-L), tau_a = frac(tau_m + L) (module docstring), in [0, 1): an integer latency
+    (to 1e-12) senses at the start of its beat and acts at the sensing phase exactly, and a sum that is 1 in exact
+    arithmetic starts the beats at the Poincare section, phase 0 (where A is the orbit's monodromy)."""
+    law = Controller(latency_beats=latency, sensing_phase_deg=sensing_deg).law()
+    d, theta_m, tau_a = expected
+    assert law.delay == d
+    assert law.sensing_offset == pytest.approx(theta_m, abs=1e-15) and 0.0 <= law.sensing_offset < 1.0
+    assert law.actuation_phase == pytest.approx(tau_a, abs=1e-15) and 0.0 <= law.actuation_phase < 1.0
+    if theta_m == 0.0:
+        assert law.sensing_offset == 0.0
+    if tau_a == 0.0:
+        assert law.actuation_phase == 0.0
+
+
+def test_pause_shape_is_converted_to_radians_of_wing_phase():
+    """The pause's centre and half-width enter the law in rad (ControlLaw); the user gives deg."""
+    law = Controller(actuator="pause", pause_phase_deg=270.0, pause_width_deg=40.0).law()
+    assert (law.pause_phase, law.pause_half_width) == pytest.approx((1.5 * math.pi, 2 * math.pi / 9), rel=1e-15)
+
+
+@pytest.mark.parametrize("roll, yaw", [(True, True), (True, False), (False, True)])
+def test_law_3d_rows_give_each_channels_pid_command_on_its_own_angle_and_rate(roll, yaw):
+    """Each driven channel's row of the 3-D law: u_roll = K_phi eps_phi + K_p eps_p + K_I,phi sum T eps_phi, u_yaw
+    likewise on (psi_b, omega_z), the pitch row the longitudinal law (module docstring), on the sensed quantities
+    SENSED_NAMES_3D in internal units, against the user-unit law converted by math.radians; the timing is the
+    longitudinal law's."""
+    from flycas.control.beat_map3d import SENSED_NAMES_3D
+
+    g_roll, g_yaw = (0.4, 6.0, 0.01), (-0.9, 3.0, 0.02)
+    c = Controller(gain_pitch=0.7, gain_pitch_rate=-13.0, gain_velocity_x=2.5, gain_pitch_integral=0.03,
+                   latency_beats=1.25, sensing_phase_deg=90.0,
+                   **(dict(roll_actuator=ROLL_ACT, gain_roll=g_roll[0], gain_roll_rate=g_roll[1],
+                           gain_roll_integral=g_roll[2]) if roll else {}),
+                   **(dict(yaw_actuator=YAW_ACT, gain_yaw=g_yaw[0], gain_yaw_rate=g_yaw[1],
+                           gain_yaw_integral=g_yaw[2]) if yaw else {}))
+    law3, law = c.law_3d(), c.law()
+    channels = (0,) + ((1,) if roll else ()) + ((2,) if yaw else ())
+    names = ("theta_b", "omega_y", "v_x") + (("phi_b", "omega_x") if roll else ()) + (("psi_b", "omega_z") if yaw else ())
+    assert law3.channels == channels
+    assert tuple(SENSED_NAMES_3D[i] for i in law3.sensed) == names
+    assert law3.K.shape == law3.K_I.shape == (len(channels), len(names))
+    # deviations in user units (deg, deg/ms; v_x in m/s) and the integrated angles (deg ms)
+    user = dict(theta_b=2.0, omega_y=0.3, v_x=-0.08, phi_b=-1.5, omega_x=0.2, psi_b=3.0, omega_z=-0.4)
+    integral = dict(theta_b=5.0, phi_b=-7.0, psi_b=4.0)
+    y = np.array([user[n] if n == "v_x" else math.radians(user[n]) for n in names])
+    E = np.array([math.radians(integral.get(n, 0.0)) for n in names])
+    u = law3.K @ y + law3.K_I @ E
+    expected = [_command_user_units((0.7, -13.0, 2.5, 0.03), (user["theta_b"], user["omega_y"], user["v_x"]),
+                                    integral["theta_b"])]
+    if roll:
+        expected.append(_command_user_units(g_roll, (user["phi_b"], user["omega_x"]), integral["phi_b"]))
+    if yaw:
+        expected.append(_command_user_units(g_yaw, (user["psi_b"], user["omega_z"]), integral["psi_b"]))
+    assert u == pytest.approx(np.radians(expected), rel=1e-14)
+    assert (law3.delay, law3.sensing_offset, law3.actuation_phase) == (law.delay, law.sensing_offset,
+                                                                        law.actuation_phase) == (2, 0.75, 0.5)
+    assert (law3.pause_phase, law3.pause_half_width) == (law.pause_phase, law.pause_half_width)
+    assert law3.senses_heading == yaw
+
+
+def test_heading_is_held_only_by_yaw_angle_feedback():
+    """senses_heading: K_psi or K_I,psi nonzero (a yaw-rate gain alone leaves the heading neutral)."""
+    assert not Controller(yaw_actuator=YAW_ACT, gain_yaw_rate=2.0).law_3d().senses_heading
+    assert Controller(yaw_actuator=YAW_ACT, gain_yaw_integral=0.01).law_3d().senses_heading
+    assert not Controller(roll_actuator=ROLL_ACT, gain_roll=1.0).law_3d().senses_heading
+    assert Controller().law_3d().channels == (0,) and not Controller().three_d
+
+
+def test_actuated_families_carry_the_controllers_actuators_and_the_3d_defaults():
+    """kinematics wraps the base family with the pitch actuator; kinematics_3d adds the roll and yaw actuators, the
+    defaults of actuators3d for a channel not driven, so that a pitch-only controller and one naming the default
+    actuators share one actuated model (equal families)."""
+    from flycas.control.actuators3d import DEFAULT_ROLL_ACTUATOR, DEFAULT_YAW_ACTUATOR
+    from flycas.kinematics_families import PaperKinematics
+
+    base = PaperKinematics()
+    fam = Controller(actuator="pause").kinematics(base)
+    assert (fam.base, fam.actuator) == (base, "pause")
+    k3 = Controller(actuator="wing_pitch_mean").kinematics_3d(base)
+    assert (k3.base, k3.pitch, k3.roll, k3.yaw) == (base, "wing_pitch_mean", DEFAULT_ROLL_ACTUATOR, DEFAULT_YAW_ACTUATOR)
+    assert k3 == Controller(actuator="wing_pitch_mean", roll_actuator=DEFAULT_ROLL_ACTUATOR,
+                            yaw_actuator=DEFAULT_YAW_ACTUATOR).kinematics_3d(base)
+    k3y = Controller(yaw_actuator=YAW_ACT).kinematics_3d(base)
+    assert (k3y.roll, k3y.yaw) == (DEFAULT_ROLL_ACTUATOR, YAW_ACT) and YAW_ACT != DEFAULT_YAW_ACTUATOR
+
+
+@pytest.mark.parametrize("c", [Controller(actuator=a, gain_pitch=0.5, latency_beats=1.5) for a in ACTUATORS]
+                         + [Controller(actuator="pause", roll_actuator=ROLL_ACT, yaw_actuator=YAW_ACT, gain_roll=1.0,
+                                       gain_yaw_rate=-2.0, gain_yaw_integral=0.01)],
+                         ids=list(ACTUATORS) + ["3-D"])
+def test_to_dict_from_dict_round_trip_with_the_actuator_unit(c):
+    """from_dict(to_dict(c)) == c; to_dict writes the actuator's unit (deg, ms for the pause); a longitudinal
+    controller writes no 3-D key, a 3-D one writes its actuators and all 3-D gains."""
+    from flycas.control.actuators import ACTUATOR_UNITS
+    from flycas.control.controller import THREE_D_SPECS
+
+    d = c.to_dict()
+    assert Controller.from_dict(d) == c
+    assert d["actuator"] == c.actuator and d["actuator_unit"] == ACTUATOR_UNITS[c.actuator]
+    assert d["actuator_unit"] == ("ms" if c.actuator == "pause" else "deg")
+    assert d["controller_gain_pitch"] == c.gain_pitch and d["controller_latency_beats"] == c.latency_beats
+    assert c.get("controller_latency_beats") == c.latency_beats
+    three_d = set(THREE_D_SPECS) | {"roll_actuator", "yaw_actuator"}
+    if c.three_d:
+        assert three_d <= set(d) and (d["roll_actuator"], d["yaw_actuator"]) == (ROLL_ACT, YAW_ACT)
+        assert (d["controller_gain_roll"], d["controller_gain_yaw_rate"]) == (1.0, -2.0)
+    else:
+        assert not three_d & set(d)
+    assert Controller.from_dict({}) == Controller() and Controller().actuator == "stroke_mean"
+
+
+WHERE = "p.toml [controller]: "
+
+
+@pytest.mark.parametrize("values, parts", [
+    ({"actuator": 3}, ("actuator = 3", "expected one of stroke_mean, wing_pitch_mean, stroke_amplitude, pause")),
+    ({"actuator": "stroke_men"}, ("unknown actuator 'stroke_men'", "did you mean 'stroke_mean'")),
+    ({"actuator": "pause", "actuator_unit": "deg"}, ("actuator_unit = 'deg'", "actuator 'pause'")),
+    ({"roll_actuator": 5}, ("roll_actuator = 5", "expected one of stroke_amplitude_difference")),
+    ({"yaw_actuator": "wing_pitch_diff"}, ("unknown yaw_actuator 'wing_pitch_diff'",
+                                           "did you mean 'wing_pitch_difference'")),
+    ({"controller_gain_pich": 1.0}, ("unknown controller parameter 'controller_gain_pich'",
+                                     "did you mean 'controller_gain_pitch'")),
+    ({"controller_latency_beats": 25.0}, ("controller_latency_beats = 25 beats", "[0, 20]")),
+    ({"roll_actuator": ROLL_ACT, "controller_gain_roll": 2e6}, ("controller_gain_roll = 2000000 deg/deg",
+                                                                "[-1e+06, 1e+06]")),
+])
+def test_bad_controller_section_names_its_place_the_value_and_what_is_allowed(values, parts):
+    """from_dict's errors start with the caller's place (file and section), name the key and its value and say what
+    is allowed (the valid names, the nearest name or the range with its unit)."""
+    with pytest.raises(FlycasError) as e:
+        Controller.from_dict(values, where=WHERE)
+    msg = str(e.value)
+    assert msg.startswith(WHERE + parts[0]), msg
+    assert all(p in msg for p in parts), msg
+    with pytest.raises(FlycasError) as e:  # without a place, the message starts with what is wrong
+        Controller.from_dict(values)
+    assert str(e.value).startswith(parts[0]), str(e.value)
+
+
+@pytest.mark.parametrize("kw, parts", [
+    (dict(gain_roll=1.0), ("controller_gain_roll = 1 needs a roll actuator",
+                           "add roll_actuator = 'stroke_amplitude_difference' to the [controller] section",
+                           "(roll actuators: stroke_amplitude_difference)")),
+    (dict(gain_yaw_rate=2.5), ("controller_gain_yaw_rate = 2.5 needs a yaw actuator",
+                               "add yaw_actuator = 'wing_pitch_difference' to the [controller] section",
+                               "(yaw actuators: stroke_mean_difference, wing_pitch_difference)")),
+    (dict(actuator="stroke"), ("unknown actuator 'stroke'",)),
+    (dict(actuator="zzz"), ("unknown actuator 'zzz'", "valid names: stroke_mean, wing_pitch_mean")),
+    (dict(roll_actuator="stroke_amplitude"), ("unknown roll_actuator 'stroke_amplitude'",
+                                              "did you mean 'stroke_amplitude_difference'")),
+    (dict(yaw_actuator="zzz"), ("unknown yaw_actuator 'zzz'",
+                                "valid names: stroke_mean_difference, wing_pitch_difference")),
+    (dict(latency_beats=20.5), ("controller_latency_beats = 20.5 beats is outside the allowed range [0, 20]",)),
+    (dict(sensing_phase_deg=360.0), ("controller_sensing_phase_deg = 360 deg", "[0, 360)")),
+    (dict(pause_width_deg=0.0), ("controller_pause_width_deg = 0 deg", "(0, 90]")),
+])
+def test_controller_refuses_what_it_cannot_act_on_and_says_the_remedy(kw, parts):
+    """A roll (yaw) gain without its actuator names the gain, its value, the line to add and the actuators to choose
+    from; unknown actuators name the nearest or the valid ones; values outside the documented ranges name the range."""
+    with pytest.raises(FlycasError) as e:
+        Controller(**kw)
+    msg = str(e.value)
+    assert msg.startswith(parts[0]), msg
+    assert all(p in msg for p in parts), msg
+
+
+def test_documented_ranges_are_closed_where_the_docstring_says():
+    """The latency's upper end MAX_LATENCY_BEATS, latency 0, the gains' +-1e6 and a 90 deg pause half-width are
+    accepted; parameter values are stored as floats."""
+    from flycas.control.controller import MAX_LATENCY_BEATS
+
+    assert MAX_LATENCY_BEATS == 20.0
+    c = Controller(latency_beats=MAX_LATENCY_BEATS, gain_pitch=-1e6, gain_pitch_rate=1e6, pause_width_deg=90.0)
+    assert c.law().delay == 20 and Controller(latency_beats=0).law().delay == 0
+    assert type(Controller(gain_pitch=1).gain_pitch) is float
+
+
+def test_with_values_replaces_by_user_name_and_keeps_the_rest():
+    """with_values changes only the named parameters (a 3-D controller stays 3-D); unknown names and bad values
+    raise naming the parameter (after the caller's place)."""
+    from flycas.control.controller import controller_spec, is_controller_parameter
+
+    c = Controller(actuator="pause", roll_actuator=ROLL_ACT, gain_roll=1.0, gain_pitch=0.2)
+    d = c.with_values(controller_latency_beats=2.5, controller_gain_roll_rate=3.0)
+    assert (d.latency_beats, d.gain_roll_rate, d.gain_roll, d.gain_pitch, d.actuator, d.roll_actuator) == (
+        2.5, 3.0, 1.0, 0.2, "pause", ROLL_ACT)
+    with pytest.raises(FlycasError, match=r"^controller_latency_beats = -1 beats is outside"):
+        c.with_values(controller_latency_beats=-1)
+    with pytest.raises(FlycasError, match=r"^sweep axis x: controller_latency_beats = -1 beats"):
+        c.with_values(_where="sweep axis x: ", controller_latency_beats=-1)
+    with pytest.raises(FlycasError, match=r"^unknown controller parameter 'controller_gain_rol'; did you mean "
+                                          r"'controller_gain_roll'\?"):
+        c.with_values(controller_gain_rol=1.0)
+    with pytest.raises(FlycasError, match=r"^unknown controller parameter 'controller_gain_pich'; did you mean "
+                                          r"'controller_gain_pitch'\?"):
+        c.get("controller_gain_pich")
+    assert controller_spec("controller_pause_width_deg").lo_open
+    assert is_controller_parameter("controller_gain_yaw") and not is_controller_parameter("stroke_amplitude_deg")
