@@ -7,6 +7,7 @@ import io
 import json
 import math
 import pathlib
+import re
 from contextlib import redirect_stdout
 
 import casadi as ca
@@ -679,3 +680,165 @@ def test_with_values_replaces_by_user_name_and_keeps_the_rest():
         c.get("controller_gain_pich")
     assert controller_spec("controller_pause_width_deg").lo_open
     assert is_controller_parameter("controller_gain_yaw") and not is_controller_parameter("stroke_amplitude_deg")
+
+
+# --- the actuated beat map: its steps, its fixed point and its refusals -------------------------------------------
+def test_uniform_grid_has_equal_steps_and_refuses_what_is_not_an_integer_of_at_least_two():
+    """uniform_grid(n) = k / n, k = 0..n-1 (NumPy integers too); fewer than 2 steps, floats, bools and strings are
+    refused naming the value and what is expected."""
+    from flycas.control.beat_map import uniform_grid
+
+    assert np.array_equal(uniform_grid(4), [0.0, 0.25, 0.5, 0.75])
+    assert np.array_equal(uniform_grid(np.int64(2)), [0.0, 0.5])
+    for bad in (1, 0, 4.0, "4", None):
+        with pytest.raises(FlycasError, match=rf"^steps = {re.escape(repr(bad))}: expected an integer >= 2$"):
+            uniform_grid(bad)
+
+
+def test_open_loop_multipliers_are_sorted_by_decreasing_modulus_then_imaginary_part():
+    """BeatLinearisation.open_loop_multipliers: the eigenvalues of A (NumPy on a block-diagonal A of known spectrum
+    -2, 1 +- 1j, 0.5), largest modulus first, a complex pair with its positive imaginary part first."""
+    from flycas.control.beat_map import BeatLinearisation
+
+    A = np.zeros((4, 4))
+    A[0, 0], A[3, 3] = 0.5, -2.0
+    A[1:3, 1:3] = [[1.0, -1.0], [1.0, 1.0]]  # eigenvalues 1 +- 1j
+    z = np.zeros(4)
+    lin = BeatLinearisation(A, z, z, np.eye(4), z, z, z, z, 0.0, 0.0, 1.0, 8, 0.0, "stroke_mean")
+    assert lin.open_loop_multipliers == pytest.approx([-2.0, 1 + 1j, 1 - 1j, 0.5], abs=1e-14)
+
+
+def test_beat_steps_start_at_the_actuation_phase_and_split_at_the_sensing_instant():
+    """One beat [tau_a, tau_a + 1] on a uniform 8-step grid: the grid's steps, the one containing tau_a + theta_m
+    split there, and n1 = the steps before the sensing (0 without an offset); sizes sum to one beat."""
+    from flycas.control.beat_map import beat_steps, uniform_grid
+
+    grid = uniform_grid(8)
+    taus, hs, n1 = beat_steps(grid, 0.25, 0.3)  # senses at 0.55, inside the step [0.5, 0.625)
+    assert n1 == 3 and taus[n1] == pytest.approx(0.55, abs=1e-15)
+    assert taus == pytest.approx([0.25, 0.375, 0.5, 0.55, 0.625, 0.75, 0.875, 1.0, 1.125], abs=1e-15)
+    assert np.sum(hs) == pytest.approx(1.0, abs=1e-15) and np.allclose(taus[1:], taus[:-1] + hs[:-1], atol=1e-15)
+    taus, hs, n1 = beat_steps(grid, 0.25, 0.0)
+    assert n1 == 0 and taus == pytest.approx(0.25 + np.arange(8) / 8, abs=1e-15)
+    taus, hs, n1 = beat_steps(grid, 0.0, 0.5)  # on a grid point: no split
+    assert n1 == 4 and len(taus) == 8
+
+
+def test_carry_to_moves_the_orbit_state_by_the_grid_steps_from_phase_0():
+    """carry_to: phase 0 is the orbit's own state (no step taken); otherwise the grid's steps from 0 to tau_a, here
+    recorded by a step map that adds the steps' sizes."""
+    from flycas.control.beat_map import carry_to, uniform_grid
+
+    calls = []
+
+    def step_map(s, taus, hs):
+        calls.append((np.array(taus), np.array(hs)))
+        return s + np.sum(hs)
+
+    s0 = np.array([0.1, -0.2, 0.3, 0.4])
+    assert np.array_equal(carry_to(s0, uniform_grid(8), 0.0, step_map), s0) and not calls
+    s = carry_to(list(s0), uniform_grid(8), 0.3, step_map)
+    assert s == pytest.approx(s0 + 0.3, abs=1e-15)
+    (taus, hs), = calls
+    assert taus == pytest.approx([0.0, 0.125, 0.25], abs=1e-15) and hs == pytest.approx([0.125, 0.125, 0.05])
+
+
+def test_actuated_beat_map_refuses_a_foreign_or_unactuated_model():
+    """actuated_options wraps the model's own kinematics only; beat_function needs the actuated model's inputs."""
+    from flycas.control.beat_map import beat_function
+    from flycas.kinematics_families import FourierKinematics
+    from flycas.model import ModelOptions
+
+    with pytest.raises(FlycasError, match="^the actuated family must wrap the model's own kinematics family$"):
+        actuated_options(ModelOptions(), ActuatedKinematics(FourierKinematics()))
+    with pytest.raises(FlycasError, match=r"^beat_function needs an actuated model \(flycas.control.actuators\)$"):
+        beat_function(ModelOptions(), 2, 0, VM)
+
+
+def test_sensed_state_is_the_state_after_the_first_n1_steps():
+    """beat_function's s_mid and J_mid after n1 steps are s_end and J_end of the beat cut after those steps (the same
+    RK4 steps), and the start state with d s/d(s, u) = [I 0] for n1 = 0; with a moving actuator (u = 0.02, 0.05 rad)."""
+    from flycas.control.beat_map import beat_function
+    from flycas.model import ModelOptions
+
+    opts = actuated_options(ModelOptions(), ActuatedKinematics())
+    pv, T = FlyParams().to_vector(), FlyParams().period
+    s0, u, pause = np.array([0.1, -0.05, 0.2, 0.01]), np.array([0.02, 0.05]), np.array([math.pi / 2, math.pi / 6])
+    taus, hs = np.array([0.0, 0.3, 0.6]), np.array([0.3, 0.3, 0.4])
+    out = {n1: [np.asarray(v) for v in beat_function(opts, 3, n1, VM)(s0, pv, u, 0.0, pause, taus, hs, T)]
+           for n1 in (0, 1, 2)}
+    for n1 in (1, 2):
+        end, _, J_end, _ = (np.asarray(v) for v in beat_function(opts, n1, 0, VM)(s0, pv, u, 0.0, pause, taus[:n1],
+                                                                                    hs[:n1], T))
+        assert np.array_equal(out[n1][1], end) and np.array_equal(out[n1][3], J_end)
+        assert np.max(np.abs(out[n1][3][:, 4:])) > 1e-3  # the actuator acts on the state
+        assert np.array_equal(out[n1][0], out[0][0])  # the beat's end does not depend on where it is sensed
+    assert np.array_equal(out[0][1].ravel(), s0) and np.array_equal(out[0][3], np.eye(4, 6))
+
+
+def test_beat_fixed_point_on_a_coarse_uniform_grid_is_found_by_newton(ascent):
+    """On a 20-step uniform grid (not the orbit's transcription) the orbit's s0 is not a fixed point of the RK4 beat
+    map; linearise_beat's Newton iteration returns one: max |P(s) - s| <= FIXED_POINT_TOL, evaluated here, and equal to
+    the reported residual; A is the map's Jacobian there and H = I, G = 0 for sensing at the beat's start."""
+    from flycas.control.beat_map import FIXED_POINT_TOL, beat_function, beat_steps, linearise_beat, uniform_grid
+
+    c = Controller()
+    kin = c.kinematics(ascent.model_options.kinematics)
+    lin = linearise_beat(ascent.s0, ascent.params, ascent.model_options, kin, steps=20, backend=VM)
+    opts = actuated_options(ascent.model_options, kin)
+    taus, hs, _ = beat_steps(uniform_grid(20), 0.0, 0.0)
+    F = beat_function(opts, 20, 0, VM)
+    pv, T, zero, pause = ascent.params.to_vector(), ascent.params.period, np.zeros(2), np.array([math.pi / 2, math.pi / 6])
+
+    def P(s):
+        end, _, J, _ = F(s, pv, zero, 0.0, pause, taus, hs, T)
+        return np.asarray(end).ravel(), np.asarray(J)
+
+    start_residual = np.max(np.abs(P(np.asarray(ascent.s0))[0] - ascent.s0))
+    end, J = P(lin.s_section)
+    residual = np.max(np.abs(end - lin.s_section))
+    print(f"20 RK4 steps: |P(s0) - s0| = {start_residual:.1e}, after Newton {residual:.1e} "
+          f"(reported {lin.fixed_point_residual:.1e})")
+    assert start_residual > 1e3 * FIXED_POINT_TOL  # Newton has work to do
+    assert residual <= FIXED_POINT_TOL and lin.fixed_point_residual <= FIXED_POINT_TOL
+    assert residual == pytest.approx(lin.fixed_point_residual, abs=1e-15)
+    assert np.array_equal(lin.A, J[:, :4]) and np.array_equal(lin.B0, J[:, 4]) and np.array_equal(lin.B1, J[:, 5])
+    assert np.array_equal(lin.H, np.eye(4)) and not lin.G0.any() and not lin.G1.any()
+    assert np.array_equal(lin.s_sensed, lin.s_section)
+    assert (lin.steps, lin.actuator, lin.period, lin.actuation_phase, lin.sensing_offset) == (20, "stroke_mean", T,
+                                                                                             0.0, 0.0)
+
+
+def test_newton_stopped_at_its_iteration_limit_reports_the_returned_states_residual(ascent, monkeypatch):
+    """With a tolerance Newton cannot meet (monkeypatched below 0), linearise_beat stops after its iterations and
+    still returns a consistent result: the residual, A, B0 and B1 are those of the state it returns (evaluated here)."""
+    from flycas.control import beat_map
+    from flycas.control.beat_map import beat_function, beat_steps, linearise_beat, uniform_grid
+
+    monkeypatch.setattr(beat_map, "FIXED_POINT_TOL", -1.0)
+    kin = Controller().kinematics(ascent.model_options.kinematics)
+    lin = linearise_beat(ascent.s0, ascent.params, ascent.model_options, kin, steps=20, backend=VM)
+    taus, hs, _ = beat_steps(uniform_grid(20), 0.0, 0.0)
+    end, _, J, _ = (np.asarray(v) for v in beat_function(actuated_options(ascent.model_options, kin), 20, 0, VM)(
+        lin.s_section, ascent.params.to_vector(), np.zeros(2), 0.0, np.array([math.pi / 2, math.pi / 6]), taus, hs,
+        ascent.params.period))
+    assert lin.fixed_point_residual == np.max(np.abs(end.ravel() - lin.s_section)) < 1e-12
+    assert np.array_equal(lin.A, J[:, :4]) and np.array_equal(lin.B0, J[:, 4]) and np.array_equal(lin.B1, J[:, 5])
+
+
+def test_state_carried_to_a_grid_point_is_the_fixed_point_and_a_similar_to_the_monodromy(ascent, monkeypatch):
+    """tau_a = 0.5 on the orbit's own step grid: the orbit's state carried there by the grid's steps is already a fixed
+    point of the beat map started there (to round-off; Newton switched off by a tolerance of 1), and A is similar to
+    the monodromy: its eigenvalues are the orbit's multipliers (the zero-gain test's 1e-9)."""
+    from flycas.control import beat_map
+    from flycas.control.beat_map import linearise_beat
+    from flycas.control.closed_loop import orbit_grid
+
+    grid = orbit_grid(ascent)
+    assert 0.5 in grid
+    monkeypatch.setattr(beat_map, "FIXED_POINT_TOL", 1.0)
+    lin = linearise_beat(ascent.s0, ascent.params, ascent.model_options,
+                         Controller().kinematics(ascent.model_options.kinematics), 0.5, grid=grid, backend=VM)
+    print(f"carried to 0.5: |P(s) - s| = {lin.fixed_point_residual:.1e}, moved {np.max(np.abs(lin.s_section - ascent.s0)):.3f}")
+    assert lin.fixed_point_residual <= 1e-12 and np.max(np.abs(lin.s_section - ascent.s0)) > 1e-3
+    assert _match(lin.open_loop_multipliers, ascent.multipliers) <= 1e-9
