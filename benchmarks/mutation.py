@@ -837,6 +837,19 @@ MUTANTS = [
            'if all(hasattr(spec, a) for a in ("angles", "orders", "coefficient_names", "family")):',
            'if False:',
            ("tests/test_kinematics_families.py::test_kinematics_from_builds_the_family_from_a_name_a_dict_or_an_object",)),
+    # issue 32, flycas/control/controller.py and beat_map.py (the scan's gaps closed by owner tests)
+    Mutant("sensing phase + latency of exactly one beat not wrapped to the section (tau_a = 1 - 1e-16) [scanctl]",
+           "flycas/control/controller.py", "    if tau_a > 1.0 - 1e-12:\n        tau_a = 0.0",
+           "    if False:\n        tau_a = 0.0",
+           ("tests/test_control.py::test_timing_is_ceil_of_the_latency_and_the_fractional_phases_of_the_docstring",)),
+    Mutant("controller parameters' upper range ends open (latency 20 beats refused) [scanctl]",
+           "flycas/control/controller.py", 'lo_open=False, hi_open=False, doc=""):',
+           'lo_open=False, hi_open=True, doc=""):',
+           ("tests/test_control.py::test_documented_ranges_are_closed_where_the_docstring_says",)),
+    Mutant("beat map started from the phase-0 state, Newton left to find the state at tau_a [scanctl]",
+           "flycas/control/beat_map.py", "    s = carry_to(s0, grid, actuation_phase, step_map)\n",
+           "    s = np.asarray(s0, dtype=float).ravel()\n",
+           ("tests/test_control.py::test_state_carried_to_a_grid_point_is_the_fixed_point_and_a_similar_to_the_monodromy",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (

@@ -104,6 +104,13 @@ SCOPES: dict[str, tuple[str, ...]] = {
                         "flycas.sweep.x_read_checkpoint__*"),
     "flycas/cli.py": ("flycas.cli.x_main__*", "flycas.cli.x__caused_by_interrupt__*", "flycas.cli.x__check_out__*",
                       "flycas.cli.x__load_kind__*", "flycas.cli.x__one_line_warning__*"),
+    # flycas/control/controller.py: all but ``_c``, which builds the table CONTROLLER_SPECS at import (out of mutmut's
+    # reach, like params.py's ``_s``); the table's ranges and defaults are judged by tests/test_control.py
+    # (test_controller_refuses_what_it_cannot_act_on_and_says_the_remedy, test_documented_ranges_are_closed_where_the_
+    # docstring_says) and benchmarks/mutation.py
+    "flycas/control/controller.py": ("flycas.control.controller.xǁControllerǁ*", "flycas.control.controller.x__timing__*",
+                                     "flycas.control.controller.x_controller_spec__*",
+                                     "flycas.control.controller.x_is_controller_parameter__*"),
 }
 
 EQUIVALENT: dict[str, str] = {
