@@ -842,3 +842,25 @@ def test_state_carried_to_a_grid_point_is_the_fixed_point_and_a_similar_to_the_m
     print(f"carried to 0.5: |P(s) - s| = {lin.fixed_point_residual:.1e}, moved {np.max(np.abs(lin.s_section - ascent.s0)):.3f}")
     assert lin.fixed_point_residual <= 1e-12 and np.max(np.abs(lin.s_section - ascent.s0)) > 1e-3
     assert _match(lin.open_loop_multipliers, ascent.multipliers) <= 1e-9
+
+
+def test_pause_straddling_the_start_of_the_beat_is_refused_before_any_work():
+    """The pause bump must lie inside the beat that starts at tau_a: a pause centred at 90 deg with half-width 30 deg
+    and beats starting at 90 deg (tau_a = 0.25) is refused, naming the pause, the phase and the parameters to move;
+    the other actuators never read the pause, so checked_beat passes their beats there (and returns the uniform grid
+    and the pause as floats)."""
+    from flycas.control.beat_map import checked_beat, linearise_beat, uniform_grid
+    from flycas.model import ModelOptions
+
+    with pytest.raises(FlycasError) as e:
+        linearise_beat(np.zeros(4), FlyParams(), ModelOptions(), ActuatedKinematics(actuator="pause"), 0.25,
+                       backend=VM, pause_phase=math.pi / 2, pause_half_width=math.pi / 6)
+    msg = str(e.value)
+    for part in ("centre 90 deg", "half-width 30 deg", "straddles the actuation phase 90 deg",
+                 "controller_pause_phase_deg", "controller_sensing_phase_deg"):
+        assert part in msg, msg
+    backend, grid, pause = checked_beat(VM, None, 8, 0.25, 0.5, False, math.pi / 2, math.pi / 6)
+    assert backend == VM and np.array_equal(grid, uniform_grid(8))
+    assert pause.dtype == float and np.array_equal(pause, [math.pi / 2, math.pi / 6])
+    _, grid, _ = checked_beat(VM, (0.0, 0.5), 8, 0.0, 0.0, True, math.pi / 2, math.pi / 6)
+    assert grid.dtype == float and np.array_equal(grid, [0.0, 0.5])
