@@ -64,6 +64,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/periodic/system.py": ("tests/test_periodic.py", "tests/test_layering.py"),
     "flycas/control/beat_map.py": ("tests/test_control.py", "tests/test_control3d.py"),
     "flycas/control/controller.py": ("tests/test_control.py",),
+    "flycas/control/closed_loop.py": ("tests/test_control.py", "tests/test_control3d.py"),  # 3-D: augmented_matrix
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
     "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),

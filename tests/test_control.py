@@ -554,9 +554,9 @@ def test_actuated_families_carry_the_controllers_actuators_and_the_3d_defaults()
     defaults of actuators3d for a channel not driven, so that a pitch-only controller and one naming the default
     actuators share one actuated model (equal families)."""
     from flycas.control.actuators3d import DEFAULT_ROLL_ACTUATOR, DEFAULT_YAW_ACTUATOR
-    from flycas.kinematics_families import PaperKinematics
+    from flycas.kinematics_families import FourierKinematics
 
-    base = PaperKinematics()
+    base = FourierKinematics((1, 0, 1))  # not the default family (which a missing base would give)
     fam = Controller(actuator="pause").kinematics(base)
     assert (fam.base, fam.actuator) == (base, "pause")
     k3 = Controller(actuator="wing_pitch_mean").kinematics_3d(base)
