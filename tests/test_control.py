@@ -940,6 +940,8 @@ def test_controlled_orbit_refuses_what_it_cannot_close_and_fails_with_a_failed_o
         controlled_orbit(co, c, backend=VM)
     with pytest.raises(FlycasError, match="use flycas.control.controlled_orbit_3d"):
         controlled_orbit(ascent, Controller(roll_actuator=ROLL_ACT), backend=VM)
+    with pytest.raises(FlycasError, match="needs the wing pitch prescribed"):  # a wing-pitch state: 6 entries
+        controlled_orbit(dataclasses.replace(ascent, s0=np.zeros(6)), c, backend=VM)
     failed = controlled_orbit(dataclasses.replace(ascent, success=False), c.with_values(controller_latency_beats=2),
                               backend=VM)
     assert not failed.success and not failed.stable and failed.linearisation is None
