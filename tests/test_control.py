@@ -600,6 +600,7 @@ WHERE = "p.toml [controller]: "
     ({"actuator": "stroke_men"}, ("unknown actuator 'stroke_men'", "did you mean 'stroke_mean'")),
     ({"actuator": "pause", "actuator_unit": "deg"}, ("actuator_unit = 'deg'", "actuator 'pause'")),
     ({"roll_actuator": 5}, ("roll_actuator = 5", "expected one of stroke_amplitude_difference")),
+    ({"yaw_actuator": 5}, ("yaw_actuator = 5", "expected one of stroke_mean_difference, wing_pitch_difference")),
     ({"yaw_actuator": "wing_pitch_diff"}, ("unknown yaw_actuator 'wing_pitch_diff'",
                                            "did you mean 'wing_pitch_difference'")),
     ({"controller_gain_pich": 1.0}, ("unknown controller parameter 'controller_gain_pich'",
