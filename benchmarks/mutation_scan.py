@@ -245,6 +245,16 @@ EQUIVALENT: dict[str, str] = {
         "(CasADi folds both products to 0: same value and sparsity)",
     "flycas.kinematics_families.xǁFourierKinematicsǁangles__mutmut_34":
         "mean - 0 * wt for mean + 0 * wt: CasADi folds 0 * wt to 0 (same value and sparsity, numeric or symbolic t)",
+    # flycas/control/controller.py
+    **dict.fromkeys([f"flycas.control.controller.x__timing__mutmut_{i}" for i in (18, 19)],
+                    "the sensing offset's clamp at 1 + 1e-12 or 2 - 1e-12 for 1 - 1e-12: none of them binds. After the "
+                    "snap of L to an integer within 1e-12, offset = frac(-L) is 0.0 for an integer L, n - L <= 0.5 "
+                    "for L < n = round(L), and fl(1 - f) with f = L - n > 1e-12 for L > n, which monotone rounding "
+                    "keeps <= fl(1 - 1e-12)"),
+    **dict.fromkeys([f"flycas.control.controller.xǁControllerǁlaw__mutmut_{i}" for i in (17, 23, 24, 25, 26)],
+                    "the pause's centre and half-width of a law whose actuator is not the pause: read by nothing (the "
+                    "actuated families read them for 'pause' only, actuators.py; checked_beat checks them for 'pause' "
+                    "only; the simulations use pause_limits_ms's range for 'pause' only)"),
 }
 
 UNTESTED: dict[str, str] = {
@@ -337,6 +347,18 @@ UNTESTED: dict[str, str] = {
     "flycas.kinematics_families.xǁFourierKinematicsǁ__post_init____mutmut_19":
         "'XX' around '(stroke, deviation, wing pitch)': the test asserts that the message says what each order is; "
         "its exact ends are wording",
+    # flycas/control/controller.py
+    "flycas.control.controller.x__timing__mutmut_5":
+        "the integer snap at |L - n| = 1e-12 exactly (< for <=): a latency of exactly 1e-12 beats to the last bit",
+    "flycas.control.controller.x__timing__mutmut_17":
+        "the offset clamp closed (>=): binds only for a latency within one ulp of 1 (1.1e-16) above n + 1e-12",
+    "flycas.control.controller.xǁControllerǁfrom_dict__mutmut_68":
+        "the 3-D gains applied before the others instead of after: the same controller from every valid section; "
+        "of a section with two errors (a 3-D gain's and another value's) the other one is reported first",
+    # flycas/control/beat_map.py
+    **dict.fromkeys([f"flycas.control.beat_map.x_carry_to__mutmut_{i}" for i in (3, 5)],
+                    "np.asarray(s0) without dtype=float: the same float64 array for every caller's state (the "
+                    "orbit's s0); only an integer s0 at tau_a = 0 would come back with an int dtype"),
 }
 
 MUTMUT_CONFIG = """
