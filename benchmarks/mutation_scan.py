@@ -246,8 +246,9 @@ EQUIVALENT: dict[str, str] = {
     "flycas.kinematics_families.xǁFourierKinematicsǁangles__mutmut_34":
         "mean - 0 * wt for mean + 0 * wt: CasADi folds 0 * wt to 0 (same value and sparsity, numeric or symbolic t)",
     # flycas/control/controller.py
-    **dict.fromkeys([f"flycas.control.controller.x__timing__mutmut_{i}" for i in (18, 19)],
-                    "the sensing offset's clamp at 1 + 1e-12 or 2 - 1e-12 for 1 - 1e-12: none of them binds. After the "
+    **dict.fromkeys([f"flycas.control.controller.x__timing__mutmut_{i}" for i in (18, 19, 21, 22)],
+                    "the sensing offset's clamp (at 1 + 1e-12 or 2 - 1e-12 for 1 - 1e-12; its body setting None or 1.0 "
+                    "for 0.0): the clamp never binds, mutated or not. After the "
                     "snap of L to an integer within 1e-12, offset = frac(-L) is 0.0 for an integer L, n - L <= 0.5 "
                     "for L < n = round(L), and fl(1 - f) with f = L - n > 1e-12 for L > n, which monotone rounding "
                     "keeps <= fl(1 - 1e-12)"),
@@ -255,6 +256,13 @@ EQUIVALENT: dict[str, str] = {
                     "the pause's centre and half-width of a law whose actuator is not the pause: read by nothing (the "
                     "actuated families read them for 'pause' only, actuators.py; checked_beat checks them for 'pause' "
                     "only; the simulations use pause_limits_ms's range for 'pause' only)"),
+    # flycas/control/beat_map.py
+    "flycas.control.beat_map.x_linearise_beat__mutmut_58":
+        "carry_to's step map built with n1 = 1 instead of 0: only the unused s_mid output changes (step_map returns "
+        "s_end, output 0; carry_to calls it with at least one step)",
+    "flycas.control.beat_map.x_linearise_beat__mutmut_59":
+        "carry_to's step map at actuation phase 1.0 instead of 0.0: the actuator is at rest (u = 0, 0), so the command "
+        "u_prev + (u_cur - u_prev) step(s) is 0 at every phase and the pause's warp t - 0 b is t: the phase is unread",
 }
 
 UNTESTED: dict[str, str] = {
@@ -352,6 +360,9 @@ UNTESTED: dict[str, str] = {
         "the integer snap at |L - n| = 1e-12 exactly (< for <=): a latency of exactly 1e-12 beats to the last bit",
     "flycas.control.controller.x__timing__mutmut_17":
         "the offset clamp closed (>=): binds only for a latency within one ulp of 1 (1.1e-16) above n + 1e-12",
+    "flycas.control.controller.x__timing__mutmut_23":
+        "the actuation phase's wrap closed (>=): differs only when frac(tau_m + L) is fl(1 - 1e-12) to the last bit "
+        "(the wrap itself is tested: 284.4 deg + 0.21 beats)",
     "flycas.control.controller.xǁControllerǁfrom_dict__mutmut_68":
         "the 3-D gains applied before the others instead of after: the same controller from every valid section; "
         "of a section with two errors (a 3-D gain's and another value's) the other one is reported first",
