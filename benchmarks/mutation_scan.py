@@ -370,6 +370,10 @@ UNTESTED: dict[str, str] = {
     **dict.fromkeys([f"flycas.control.beat_map.x_carry_to__mutmut_{i}" for i in (3, 5)],
                     "np.asarray(s0) without dtype=float: the same float64 array for every caller's state (the "
                     "orbit's s0); only an integer s0 at tau_a = 0 would come back with an int dtype"),
+    "flycas.control.beat_map.x_linearise_beat__mutmut_87":
+        "seven Newton iterations allowed instead of six: differs only for a fixed point Newton reaches in exactly "
+        "seven (on the orbit's own grid the carried state is already the fixed point, on a 20-step grid Newton "
+        "meets the tolerance from a residual of 2e-4 well within six; the iteration limit itself is tested)",
 }
 
 MUTMUT_CONFIG = """
