@@ -567,16 +567,17 @@ def test_actuated_families_carry_the_controllers_actuators_and_the_3d_defaults()
     assert (k3y.roll, k3y.yaw) == (DEFAULT_ROLL_ACTUATOR, YAW_ACT) and YAW_ACT != DEFAULT_YAW_ACTUATOR
 
 
-@pytest.mark.parametrize("c", [Controller(actuator=a, gain_pitch=0.5, latency_beats=1.5) for a in ACTUATORS]
-                         + [Controller(actuator="pause", roll_actuator=ROLL_ACT, yaw_actuator=YAW_ACT, gain_roll=1.0,
-                                       gain_yaw_rate=-2.0, gain_yaw_integral=0.01)],
-                         ids=list(ACTUATORS) + ["3-D"])
-def test_to_dict_from_dict_round_trip_with_the_actuator_unit(c):
+@pytest.mark.parametrize("kind", list(ACTUATORS) + ["3-D"])
+def test_to_dict_from_dict_round_trip_with_the_actuator_unit(kind):
     """from_dict(to_dict(c)) == c; to_dict writes the actuator's unit (deg, ms for the pause); a longitudinal
-    controller writes no 3-D key, a 3-D one writes its actuators and all 3-D gains."""
+    controller writes no 3-D key, a 3-D one writes its actuators and all 3-D gains.  (The controllers are built in
+    the test, not at collection: a broken Controller fails these tests, not the file's collection.)"""
     from flycas.control.actuators import ACTUATOR_UNITS
     from flycas.control.controller import THREE_D_SPECS
 
+    c = (Controller(actuator="pause", roll_actuator=ROLL_ACT, yaw_actuator=YAW_ACT, gain_roll=1.0, gain_yaw_rate=-2.0,
+                    gain_yaw_integral=0.01) if kind == "3-D" else
+         Controller(actuator=kind, gain_pitch=0.5, latency_beats=1.5))
     d = c.to_dict()
     assert Controller.from_dict(d) == c
     assert d["actuator"] == c.actuator and d["actuator_unit"] == ACTUATOR_UNITS[c.actuator]
