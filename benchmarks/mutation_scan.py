@@ -374,6 +374,12 @@ UNTESTED: dict[str, str] = {
         "seven Newton iterations allowed instead of six: differs only for a fixed point Newton reaches in exactly "
         "seven (on the orbit's own grid the carried state is already the fixed point, on a 20-step grid Newton "
         "meets the tolerance from a residual of 2e-4 well within six; the iteration limit itself is tested)",
+    "flycas.control.beat_map.x_linearise_beat__mutmut_112":
+        "Newton never stopping early ('and' for 'or'): six iterations and the recomputation at the last iterate give "
+        "the same fixed point to round-off (steps of ~1e-16 after convergence; a non-finite beat is NaN either way) "
+        "at six beat evaluations instead of one to three: cost only",
+    "flycas.control.beat_map.x_linearise_beat__mutmut_113":
+        "Newton's stopping test open (<): differs only for a residual of exactly FIXED_POINT_TOL to the last bit",
 }
 
 MUTMUT_CONFIG = """
