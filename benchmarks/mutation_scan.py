@@ -67,6 +67,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/periodic/system.py": ("tests/test_periodic.py", "tests/test_layering.py"),
     "flycas/control/beat_map.py": ("tests/test_control.py", "tests/test_control3d.py"),
     "flycas/control/controller.py": ("tests/test_control.py",),
+    "flycas/control/closed_loop.py": ("tests/test_control.py", "tests/test_control3d.py"),  # 3-D: augmented_matrix
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
     "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),
@@ -107,6 +108,13 @@ SCOPES: dict[str, tuple[str, ...]] = {
                         "flycas.sweep.x_read_checkpoint__*"),
     "flycas/cli.py": ("flycas.cli.x_main__*", "flycas.cli.x__caused_by_interrupt__*", "flycas.cli.x__check_out__*",
                       "flycas.cli.x__load_kind__*", "flycas.cli.x__one_line_warning__*"),
+    # flycas/control/controller.py: all but ``_c``, which builds the table CONTROLLER_SPECS at import (out of mutmut's
+    # reach, like params.py's ``_s``); the table's ranges and defaults are judged by tests/test_control.py
+    # (test_controller_refuses_what_it_cannot_act_on_and_says_the_remedy, test_documented_ranges_are_closed_where_the_
+    # docstring_says) and benchmarks/mutation.py
+    "flycas/control/controller.py": ("flycas.control.controller.xǁControllerǁ*", "flycas.control.controller.x__timing__*",
+                                     "flycas.control.controller.x_controller_spec__*",
+                                     "flycas.control.controller.x_is_controller_parameter__*"),
 }
 
 EQUIVALENT: dict[str, str] = {
@@ -298,6 +306,24 @@ EQUIVALENT: dict[str, str] = {
         "reference them"),
     "flycas.periodic.floquet.x__schur_eigenvalues__mutmut_64": (
         "p >= 1 for p > 1: with one factor H[:, :, 1:] is empty and the assignment a no-op"),
+    # flycas/control/controller.py
+    **dict.fromkeys([f"flycas.control.controller.x__timing__mutmut_{i}" for i in (18, 19, 21, 22)],
+                    "the sensing offset's clamp (at 1 + 1e-12 or 2 - 1e-12 for 1 - 1e-12; its body setting None or 1.0 "
+                    "for 0.0): the clamp never binds, mutated or not. After the "
+                    "snap of L to an integer within 1e-12, offset = frac(-L) is 0.0 for an integer L, n - L <= 0.5 "
+                    "for L < n = round(L), and fl(1 - f) with f = L - n > 1e-12 for L > n, which monotone rounding "
+                    "keeps <= fl(1 - 1e-12)"),
+    **dict.fromkeys([f"flycas.control.controller.xǁControllerǁlaw__mutmut_{i}" for i in (17, 23, 24, 25, 26)],
+                    "the pause's centre and half-width of a law whose actuator is not the pause: read by nothing (the "
+                    "actuated families read them for 'pause' only, actuators.py; checked_beat checks them for 'pause' "
+                    "only; the simulations use pause_limits_ms's range for 'pause' only)"),
+    # flycas/control/beat_map.py
+    "flycas.control.beat_map.x_linearise_beat__mutmut_58":
+        "carry_to's step map built with n1 = 1 instead of 0: only the unused s_mid output changes (step_map returns "
+        "s_end, output 0; carry_to calls it with at least one step)",
+    "flycas.control.beat_map.x_linearise_beat__mutmut_59":
+        "carry_to's step map at actuation phase 1.0 instead of 0.0: the actuator is at rest (u = 0, 0), so the command "
+        "u_prev + (u_cur - u_prev) step(s) is 0 at every phase and the pause's warp t - 0 b is t: the phase is unread",
 }
 
 UNTESTED: dict[str, str] = {
@@ -416,6 +442,31 @@ UNTESTED: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_115": (
         "the deflated blocks by periodic Schur when 'product' was asked: at least as accurate, only the documented "
         "method (and cost) differs"),
+    # flycas/control/controller.py
+    "flycas.control.controller.x__timing__mutmut_5":
+        "the integer snap at |L - n| = 1e-12 exactly (< for <=): a latency of exactly 1e-12 beats to the last bit",
+    "flycas.control.controller.x__timing__mutmut_17":
+        "the offset clamp closed (>=): binds only for a latency within one ulp of 1 (1.1e-16) above n + 1e-12",
+    "flycas.control.controller.x__timing__mutmut_23":
+        "the actuation phase's wrap closed (>=): differs only when frac(tau_m + L) is fl(1 - 1e-12) to the last bit "
+        "(the wrap itself is tested: 284.4 deg + 0.21 beats)",
+    "flycas.control.controller.xǁControllerǁfrom_dict__mutmut_68":
+        "the 3-D gains applied before the others instead of after: the same controller from every valid section; "
+        "of a section with two errors (a 3-D gain's and another value's) the other one is reported first",
+    # flycas/control/beat_map.py
+    **dict.fromkeys([f"flycas.control.beat_map.x_carry_to__mutmut_{i}" for i in (3, 5)],
+                    "np.asarray(s0) without dtype=float: the same float64 array for every caller's state (the "
+                    "orbit's s0); only an integer s0 at tau_a = 0 would come back with an int dtype"),
+    "flycas.control.beat_map.x_linearise_beat__mutmut_87":
+        "seven Newton iterations allowed instead of six: differs only for a fixed point Newton reaches in exactly "
+        "seven (on the orbit's own grid the carried state is already the fixed point, on a 20-step grid Newton "
+        "meets the tolerance from a residual of 2e-4 well within six; the iteration limit itself is tested)",
+    "flycas.control.beat_map.x_linearise_beat__mutmut_112":
+        "Newton never stopping early ('and' for 'or'): six iterations and the recomputation at the last iterate give "
+        "the same fixed point to round-off (steps of ~1e-16 after convergence; a non-finite beat is NaN either way) "
+        "at six beat evaluations instead of one to three: cost only",
+    "flycas.control.beat_map.x_linearise_beat__mutmut_113":
+        "Newton's stopping test open (<): differs only for a residual of exactly FIXED_POINT_TOL to the last bit",
 }
 
 MUTMUT_CONFIG = """

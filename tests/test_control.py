@@ -7,6 +7,7 @@ import io
 import json
 import math
 import pathlib
+import re
 from contextlib import redirect_stdout
 
 import casadi as ca
@@ -441,3 +442,532 @@ def test_optimal_gains_are_not_beaten_by_a_fine_grid_and_respect_bounds(ascent):
     assert b.rho > opt.rho and b.gains[0] == pytest.approx(k_th - 0.1, abs=1e-4)  # on the bound nearest the optimum
     with pytest.raises(FlycasError, match="bounds"):
         optimise_gains(ascent, c, PD, COARSE, bounds=[(0.0, 1.0)], backend=VM)
+
+
+# --- the controller: its law in internal units, its timing and its parameters (no orbit) -----------------------------
+ROLL_ACT, YAW_ACT = "stroke_amplitude_difference", "stroke_mean_difference"
+
+
+def _command_user_units(gains, deviations_user, integral_user):
+    """The module docstring's PID law written out in user units: sum of gain x deviation [A, deg or ms]."""
+    return sum(g * e for g, e in zip(gains, deviations_user)) + gains[-1] * integral_user
+
+
+@pytest.mark.parametrize("actuator", ["stroke_mean", "pause"])
+def test_law_in_internal_units_gives_the_command_of_the_user_unit_law(actuator):
+    """u = K eps + K_I T sum eps in internal units (rad, rad/ms, m/s; actuator rad or ms) is the user-unit law's
+    command (deg, deg/ms, m/s; actuator deg or ms) converted by math.radians: the unit conversion, checked independently
+    of the code's pi/180 factors, to round-off."""
+    c = Controller(actuator=actuator, gain_pitch=0.7, gain_pitch_rate=-13.0, gain_velocity_x=2.5,
+                   gain_pitch_integral=0.03)
+    eps_deg, eps_deg_ms, eps_v, integral_deg_ms = 2.0, 0.3, -0.08, 5.0
+    u_user = _command_user_units((0.7, -13.0, 2.5, 0.03), (eps_deg, eps_deg_ms, eps_v), integral_deg_ms)
+    law = c.law()
+    u = (np.dot(law.K, [math.radians(eps_deg), math.radians(eps_deg_ms), eps_v])
+         + law.K_I * math.radians(integral_deg_ms))
+    expected = u_user if actuator == "pause" else math.radians(u_user)
+    assert u == pytest.approx(expected, rel=1e-14)
+    assert law.has_integrator and not Controller(actuator=actuator, gain_pitch=0.7).law().has_integrator
+
+
+@pytest.mark.parametrize("latency, sensing_deg, expected", [
+    (0.0, 0.0, (0, 0.0, 0.0)),
+    (0.0, 90.0, (0, 0.0, 0.25)),       # no latency: the beats start where the controller senses
+    (2.0, 180.0, (2, 0.0, 0.5)),
+    (1.25, 0.0, (2, 0.75, 0.25)),      # fractional: sensed 0.75 into beat j, acting on beat j + 2
+    (0.5, 270.0, (1, 0.5, 0.25)),      # frac(0.75 + 0.5) = 0.25
+    (1 + 1e-13, 90.0, (1, 0.0, 0.25)),  # within 1e-12 of an integer: that integer, exactly
+    (2 - 1e-13, 180.0, (2, 0.0, 0.5)),
+    (0.21, 284.4, (1, 0.79, 0.0)),     # 0.79 + 0.21 = 1 exactly, 1 - 1.1e-16 in floating point: phase 0
+])
+def test_timing_is_ceil_of_the_latency_and_the_fractional_phases_of_the_docstring(latency, sensing_deg, expected):
+    """d = ceil(L), theta_m = frac(-L), tau_a = frac(tau_m + L) (module docstring), in [0, 1): an integer latency
+    (to 1e-12) senses at the start of its beat and acts at the sensing phase exactly, and a sum that is 1 in exact
+    arithmetic starts the beats at the Poincare section, phase 0 (where A is the orbit's monodromy)."""
+    law = Controller(latency_beats=latency, sensing_phase_deg=sensing_deg).law()
+    d, theta_m, tau_a = expected
+    assert law.delay == d
+    assert law.sensing_offset == pytest.approx(theta_m, abs=1e-15) and 0.0 <= law.sensing_offset < 1.0
+    assert law.actuation_phase == pytest.approx(tau_a, abs=1e-15) and 0.0 <= law.actuation_phase < 1.0
+    if theta_m == 0.0:
+        assert law.sensing_offset == 0.0
+    if tau_a == 0.0:
+        assert law.actuation_phase == 0.0
+
+
+def test_pause_shape_is_converted_to_radians_of_wing_phase():
+    """The pause's centre and half-width enter the law in rad (ControlLaw); the user gives deg."""
+    law = Controller(actuator="pause", pause_phase_deg=270.0, pause_width_deg=40.0).law()
+    assert (law.pause_phase, law.pause_half_width) == pytest.approx((1.5 * math.pi, 2 * math.pi / 9), rel=1e-15)
+
+
+@pytest.mark.parametrize("roll, yaw", [(True, True), (True, False), (False, True)])
+def test_law_3d_rows_give_each_channels_pid_command_on_its_own_angle_and_rate(roll, yaw):
+    """Each driven channel's row of the 3-D law: u_roll = K_phi eps_phi + K_p eps_p + K_I,phi sum T eps_phi, u_yaw
+    likewise on (psi_b, omega_z), the pitch row the longitudinal law (module docstring), on the sensed quantities
+    SENSED_NAMES_3D in internal units, against the user-unit law converted by math.radians; the timing is the
+    longitudinal law's."""
+    from flycas.control.beat_map3d import SENSED_NAMES_3D
+
+    g_roll, g_yaw = (0.4, 6.0, 0.01), (-0.9, 3.0, 0.02)
+    c = Controller(gain_pitch=0.7, gain_pitch_rate=-13.0, gain_velocity_x=2.5, gain_pitch_integral=0.03,
+                   latency_beats=1.25, sensing_phase_deg=90.0,
+                   **(dict(roll_actuator=ROLL_ACT, gain_roll=g_roll[0], gain_roll_rate=g_roll[1],
+                           gain_roll_integral=g_roll[2]) if roll else {}),
+                   **(dict(yaw_actuator=YAW_ACT, gain_yaw=g_yaw[0], gain_yaw_rate=g_yaw[1],
+                           gain_yaw_integral=g_yaw[2]) if yaw else {}))
+    law3, law = c.law_3d(), c.law()
+    channels = (0,) + ((1,) if roll else ()) + ((2,) if yaw else ())
+    names = ("theta_b", "omega_y", "v_x") + (("phi_b", "omega_x") if roll else ()) + (("psi_b", "omega_z") if yaw else ())
+    assert law3.channels == channels
+    assert tuple(SENSED_NAMES_3D[i] for i in law3.sensed) == names
+    assert law3.K.shape == law3.K_I.shape == (len(channels), len(names))
+    # deviations in user units (deg, deg/ms; v_x in m/s) and the integrated angles (deg ms)
+    user = dict(theta_b=2.0, omega_y=0.3, v_x=-0.08, phi_b=-1.5, omega_x=0.2, psi_b=3.0, omega_z=-0.4)
+    integral = dict(theta_b=5.0, phi_b=-7.0, psi_b=4.0)
+    y = np.array([user[n] if n == "v_x" else math.radians(user[n]) for n in names])
+    E = np.array([math.radians(integral.get(n, 0.0)) for n in names])
+    u = law3.K @ y + law3.K_I @ E
+    expected = [_command_user_units((0.7, -13.0, 2.5, 0.03), (user["theta_b"], user["omega_y"], user["v_x"]),
+                                    integral["theta_b"])]
+    if roll:
+        expected.append(_command_user_units(g_roll, (user["phi_b"], user["omega_x"]), integral["phi_b"]))
+    if yaw:
+        expected.append(_command_user_units(g_yaw, (user["psi_b"], user["omega_z"]), integral["psi_b"]))
+    assert u == pytest.approx(np.radians(expected), rel=1e-14)
+    assert (law3.delay, law3.sensing_offset, law3.actuation_phase) == (law.delay, law.sensing_offset,
+                                                                        law.actuation_phase) == (2, 0.75, 0.5)
+    assert (law3.pause_phase, law3.pause_half_width) == (law.pause_phase, law.pause_half_width)
+    assert law3.senses_heading == yaw
+
+
+def test_heading_is_held_only_by_yaw_angle_feedback():
+    """senses_heading: K_psi or K_I,psi nonzero (a yaw-rate gain alone leaves the heading neutral)."""
+    assert not Controller(yaw_actuator=YAW_ACT, gain_yaw_rate=2.0).law_3d().senses_heading
+    assert Controller(yaw_actuator=YAW_ACT, gain_yaw_integral=0.01).law_3d().senses_heading
+    assert not Controller(roll_actuator=ROLL_ACT, gain_roll=1.0).law_3d().senses_heading
+    assert Controller().law_3d().channels == (0,) and not Controller().three_d
+
+
+def test_actuated_families_carry_the_controllers_actuators_and_the_3d_defaults():
+    """kinematics wraps the base family with the pitch actuator; kinematics_3d adds the roll and yaw actuators, the
+    defaults of actuators3d for a channel not driven, so that a pitch-only controller and one naming the default
+    actuators share one actuated model (equal families)."""
+    from flycas.control.actuators3d import DEFAULT_ROLL_ACTUATOR, DEFAULT_YAW_ACTUATOR
+    from flycas.kinematics_families import FourierKinematics
+
+    base = FourierKinematics((1, 0, 1))  # not the default family (which a missing base would give)
+    fam = Controller(actuator="pause").kinematics(base)
+    assert (fam.base, fam.actuator) == (base, "pause")
+    k3 = Controller(actuator="wing_pitch_mean").kinematics_3d(base)
+    assert (k3.base, k3.pitch, k3.roll, k3.yaw) == (base, "wing_pitch_mean", DEFAULT_ROLL_ACTUATOR, DEFAULT_YAW_ACTUATOR)
+    assert k3 == Controller(actuator="wing_pitch_mean", roll_actuator=DEFAULT_ROLL_ACTUATOR,
+                            yaw_actuator=DEFAULT_YAW_ACTUATOR).kinematics_3d(base)
+    k3y = Controller(yaw_actuator=YAW_ACT).kinematics_3d(base)
+    assert (k3y.roll, k3y.yaw) == (DEFAULT_ROLL_ACTUATOR, YAW_ACT) and YAW_ACT != DEFAULT_YAW_ACTUATOR
+
+
+@pytest.mark.parametrize("kind", list(ACTUATORS) + ["3-D"])
+def test_to_dict_from_dict_round_trip_with_the_actuator_unit(kind):
+    """from_dict(to_dict(c)) == c; to_dict writes the actuator's unit (deg, ms for the pause); a longitudinal
+    controller writes no 3-D key, a 3-D one writes its actuators and all 3-D gains.  (The controllers are built in
+    the test, not at collection: a broken Controller fails these tests, not the file's collection.)"""
+    from flycas.control.actuators import ACTUATOR_UNITS
+    from flycas.control.controller import THREE_D_SPECS
+
+    c = (Controller(actuator="pause", roll_actuator=ROLL_ACT, yaw_actuator=YAW_ACT, gain_roll=1.0, gain_yaw_rate=-2.0,
+                    gain_yaw_integral=0.01) if kind == "3-D" else
+         Controller(actuator=kind, gain_pitch=0.5, latency_beats=1.5))
+    d = c.to_dict()
+    assert Controller.from_dict(d) == c
+    assert d["actuator"] == c.actuator and d["actuator_unit"] == ACTUATOR_UNITS[c.actuator]
+    assert d["actuator_unit"] == ("ms" if c.actuator == "pause" else "deg")
+    assert d["controller_gain_pitch"] == c.gain_pitch and d["controller_latency_beats"] == c.latency_beats
+    assert c.get("controller_latency_beats") == c.latency_beats
+    three_d = set(THREE_D_SPECS) | {"roll_actuator", "yaw_actuator"}
+    if c.three_d:
+        assert three_d <= set(d) and (d["roll_actuator"], d["yaw_actuator"]) == (ROLL_ACT, YAW_ACT)
+        assert (d["controller_gain_roll"], d["controller_gain_yaw_rate"]) == (1.0, -2.0)
+    else:
+        assert not three_d & set(d)
+    assert Controller.from_dict({}) == Controller() and Controller().actuator == "stroke_mean"
+
+
+WHERE = "p.toml [controller]: "
+
+
+@pytest.mark.parametrize("values, parts", [
+    ({"actuator": 3}, ("actuator = 3", "expected one of stroke_mean, wing_pitch_mean, stroke_amplitude, pause")),
+    ({"actuator": "stroke_men"}, ("unknown actuator 'stroke_men'", "did you mean 'stroke_mean'")),
+    ({"actuator": "pause", "actuator_unit": "deg"}, ("actuator_unit = 'deg'", "actuator 'pause'")),
+    ({"roll_actuator": 5}, ("roll_actuator = 5", "expected one of stroke_amplitude_difference")),
+    ({"yaw_actuator": 5}, ("yaw_actuator = 5", "expected one of stroke_mean_difference, wing_pitch_difference")),
+    ({"yaw_actuator": "wing_pitch_diff"}, ("unknown yaw_actuator 'wing_pitch_diff'",
+                                           "did you mean 'wing_pitch_difference'")),
+    ({"controller_gain_pich": 1.0}, ("unknown controller parameter 'controller_gain_pich'",
+                                     "did you mean 'controller_gain_pitch'")),
+    ({"controller_latency_beats": 25.0}, ("controller_latency_beats = 25 beats", "[0, 20]")),
+    ({"roll_actuator": ROLL_ACT, "controller_gain_roll": 2e6}, ("controller_gain_roll = 2000000 deg/deg",
+                                                                "[-1e+06, 1e+06]")),
+])
+def test_bad_controller_section_names_its_place_the_value_and_what_is_allowed(values, parts):
+    """from_dict's errors start with the caller's place (file and section), name the key and its value and say what
+    is allowed (the valid names, the nearest name or the range with its unit)."""
+    with pytest.raises(FlycasError) as e:
+        Controller.from_dict(values, where=WHERE)
+    msg = str(e.value)
+    assert msg.startswith(WHERE + parts[0]), msg
+    assert all(p in msg for p in parts), msg
+    with pytest.raises(FlycasError) as e:  # without a place, the message starts with what is wrong
+        Controller.from_dict(values)
+    assert str(e.value).startswith(parts[0]), str(e.value)
+
+
+@pytest.mark.parametrize("kw, parts", [
+    (dict(gain_roll=1.0), ("controller_gain_roll = 1 needs a roll actuator",
+                           "add roll_actuator = 'stroke_amplitude_difference' to the [controller] section",
+                           "(roll actuators: stroke_amplitude_difference)")),
+    (dict(gain_yaw_rate=2.5), ("controller_gain_yaw_rate = 2.5 needs a yaw actuator",
+                               "add yaw_actuator = 'wing_pitch_difference' to the [controller] section",
+                               "(yaw actuators: stroke_mean_difference, wing_pitch_difference)")),
+    (dict(actuator="stroke"), ("unknown actuator 'stroke'",)),
+    (dict(actuator="zzz"), ("unknown actuator 'zzz'", "valid names: stroke_mean, wing_pitch_mean")),
+    (dict(roll_actuator="stroke_amplitude"), ("unknown roll_actuator 'stroke_amplitude'",
+                                              "did you mean 'stroke_amplitude_difference'")),
+    (dict(yaw_actuator="zzz"), ("unknown yaw_actuator 'zzz'",
+                                "valid names: stroke_mean_difference, wing_pitch_difference")),
+    (dict(latency_beats=20.5), ("controller_latency_beats = 20.5 beats is outside the allowed range [0, 20]",)),
+    (dict(sensing_phase_deg=360.0), ("controller_sensing_phase_deg = 360 deg", "[0, 360)")),
+    (dict(pause_width_deg=0.0), ("controller_pause_width_deg = 0 deg", "(0, 90]")),
+])
+def test_controller_refuses_what_it_cannot_act_on_and_says_the_remedy(kw, parts):
+    """A roll (yaw) gain without its actuator names the gain, its value, the line to add and the actuators to choose
+    from; unknown actuators name the nearest or the valid ones; values outside the documented ranges name the range."""
+    with pytest.raises(FlycasError) as e:
+        Controller(**kw)
+    msg = str(e.value)
+    assert msg.startswith(parts[0]), msg
+    assert all(p in msg for p in parts), msg
+
+
+def test_documented_ranges_are_closed_where_the_docstring_says():
+    """The latency's upper end MAX_LATENCY_BEATS, latency 0, the gains' +-1e6 and a 90 deg pause half-width are
+    accepted; parameter values are stored as floats."""
+    from flycas.control.controller import MAX_LATENCY_BEATS
+
+    assert MAX_LATENCY_BEATS == 20.0
+    c = Controller(latency_beats=MAX_LATENCY_BEATS, gain_pitch=-1e6, gain_pitch_rate=1e6, pause_width_deg=90.0)
+    assert c.law().delay == 20 and Controller(latency_beats=0).law().delay == 0
+    assert type(Controller(gain_pitch=1).gain_pitch) is float
+
+
+def test_with_values_replaces_by_user_name_and_keeps_the_rest():
+    """with_values changes only the named parameters (a 3-D controller stays 3-D); unknown names and bad values
+    raise naming the parameter (after the caller's place)."""
+    from flycas.control.controller import controller_spec, is_controller_parameter
+
+    c = Controller(actuator="pause", roll_actuator=ROLL_ACT, gain_roll=1.0, gain_pitch=0.2)
+    d = c.with_values(controller_latency_beats=2.5, controller_gain_roll_rate=3.0)
+    assert (d.latency_beats, d.gain_roll_rate, d.gain_roll, d.gain_pitch, d.actuator, d.roll_actuator) == (
+        2.5, 3.0, 1.0, 0.2, "pause", ROLL_ACT)
+    with pytest.raises(FlycasError, match=r"^controller_latency_beats = -1 beats is outside"):
+        c.with_values(controller_latency_beats=-1)
+    with pytest.raises(FlycasError, match=r"^sweep axis x: controller_latency_beats = -1 beats"):
+        c.with_values(_where="sweep axis x: ", controller_latency_beats=-1)
+    with pytest.raises(FlycasError, match=r"^unknown controller parameter 'controller_gain_rol'; did you mean "
+                                          r"'controller_gain_roll'\?"):
+        c.with_values(controller_gain_rol=1.0)
+    with pytest.raises(FlycasError, match=r"^unknown controller parameter 'controller_gain_pich'; did you mean "
+                                          r"'controller_gain_pitch'\?"):
+        c.get("controller_gain_pich")
+    assert controller_spec("controller_pause_width_deg").lo_open
+    assert is_controller_parameter("controller_gain_yaw") and not is_controller_parameter("stroke_amplitude_deg")
+
+
+# --- the actuated beat map: its steps, its fixed point and its refusals -------------------------------------------
+def test_uniform_grid_has_equal_steps_and_refuses_what_is_not_an_integer_of_at_least_two():
+    """uniform_grid(n) = k / n, k = 0..n-1 (NumPy integers too); fewer than 2 steps, floats, bools and strings are
+    refused naming the value and what is expected."""
+    from flycas.control.beat_map import uniform_grid
+
+    assert np.array_equal(uniform_grid(4), [0.0, 0.25, 0.5, 0.75])
+    assert np.array_equal(uniform_grid(np.int64(2)), [0.0, 0.5])
+    for bad in (1, 0, 4.0, "4", None):
+        with pytest.raises(FlycasError, match=rf"^steps = {re.escape(repr(bad))}: expected an integer >= 2$"):
+            uniform_grid(bad)
+
+
+def test_open_loop_multipliers_are_sorted_by_decreasing_modulus_then_imaginary_part():
+    """BeatLinearisation.open_loop_multipliers: the eigenvalues of A (NumPy on a block-diagonal A of known spectrum
+    -2, 1 +- 1j, 0.5), largest modulus first, a complex pair with its positive imaginary part first."""
+    from flycas.control.beat_map import BeatLinearisation
+
+    A = np.zeros((4, 4))
+    A[0, 0], A[3, 3] = 0.5, -2.0
+    A[1:3, 1:3] = [[1.0, -1.0], [1.0, 1.0]]  # eigenvalues 1 +- 1j
+    z = np.zeros(4)
+    lin = BeatLinearisation(A, z, z, np.eye(4), z, z, z, z, 0.0, 0.0, 1.0, 8, 0.0, "stroke_mean")
+    assert lin.open_loop_multipliers == pytest.approx([-2.0, 1 + 1j, 1 - 1j, 0.5], abs=1e-14)
+
+
+def test_beat_steps_start_at_the_actuation_phase_and_split_at_the_sensing_instant():
+    """One beat [tau_a, tau_a + 1] on a uniform 8-step grid: the grid's steps, the one containing tau_a + theta_m
+    split there, and n1 = the steps before the sensing (0 without an offset); sizes sum to one beat."""
+    from flycas.control.beat_map import beat_steps, uniform_grid
+
+    grid = uniform_grid(8)
+    taus, hs, n1 = beat_steps(grid, 0.25, 0.3)  # senses at 0.55, inside the step [0.5, 0.625)
+    assert n1 == 3 and taus[n1] == pytest.approx(0.55, abs=1e-15)
+    assert taus == pytest.approx([0.25, 0.375, 0.5, 0.55, 0.625, 0.75, 0.875, 1.0, 1.125], abs=1e-15)
+    assert np.sum(hs) == pytest.approx(1.0, abs=1e-15) and np.allclose(taus[1:], taus[:-1] + hs[:-1], atol=1e-15)
+    taus, hs, n1 = beat_steps(grid, 0.25, 0.0)
+    assert n1 == 0 and taus == pytest.approx(0.25 + np.arange(8) / 8, abs=1e-15)
+    taus, hs, n1 = beat_steps(grid, 0.0, 0.5)  # on a grid point: no split
+    assert n1 == 4 and len(taus) == 8
+
+
+def test_carry_to_moves_the_orbit_state_by_the_grid_steps_from_phase_0():
+    """carry_to: phase 0 is the orbit's own state (no step taken); otherwise the grid's steps from 0 to tau_a, here
+    recorded by a step map that adds the steps' sizes."""
+    from flycas.control.beat_map import carry_to, uniform_grid
+
+    calls = []
+
+    def step_map(s, taus, hs):
+        calls.append((np.array(taus), np.array(hs)))
+        return s + np.sum(hs)
+
+    s0 = np.array([0.1, -0.2, 0.3, 0.4])
+    assert np.array_equal(carry_to(s0, uniform_grid(8), 0.0, step_map), s0) and not calls
+    s = carry_to(list(s0), uniform_grid(8), 0.3, step_map)
+    assert s == pytest.approx(s0 + 0.3, abs=1e-15)
+    (taus, hs), = calls
+    assert taus == pytest.approx([0.0, 0.125, 0.25], abs=1e-15) and hs == pytest.approx([0.125, 0.125, 0.05])
+
+
+def test_actuated_beat_map_refuses_a_foreign_or_unactuated_model():
+    """actuated_options wraps the model's own kinematics only; beat_function needs the actuated model's inputs."""
+    from flycas.control.beat_map import beat_function
+    from flycas.kinematics_families import FourierKinematics
+    from flycas.model import ModelOptions
+
+    with pytest.raises(FlycasError, match="^the actuated family must wrap the model's own kinematics family$"):
+        actuated_options(ModelOptions(), ActuatedKinematics(FourierKinematics()))
+    with pytest.raises(FlycasError, match=r"^beat_function needs an actuated model \(flycas.control.actuators\)$"):
+        beat_function(ModelOptions(), 2, 0, VM)
+
+
+def test_sensed_state_is_the_state_after_the_first_n1_steps():
+    """beat_function's s_mid and J_mid after n1 steps are s_end and J_end of the beat cut after those steps (the same
+    RK4 steps), and the start state with d s/d(s, u) = [I 0] for n1 = 0; with a moving actuator (u = 0.02, 0.05 rad)."""
+    from flycas.control.beat_map import beat_function
+    from flycas.model import ModelOptions
+
+    opts = actuated_options(ModelOptions(), ActuatedKinematics())
+    pv, T = FlyParams().to_vector(), FlyParams().period
+    s0, u, pause = np.array([0.1, -0.05, 0.2, 0.01]), np.array([0.02, 0.05]), np.array([math.pi / 2, math.pi / 6])
+    taus, hs = np.array([0.0, 0.3, 0.6]), np.array([0.3, 0.3, 0.4])
+    out = {n1: [np.asarray(v) for v in beat_function(opts, 3, n1, VM)(s0, pv, u, 0.0, pause, taus, hs, T)]
+           for n1 in (0, 1, 2)}
+    for n1 in (1, 2):
+        end, _, J_end, _ = (np.asarray(v) for v in beat_function(opts, n1, 0, VM)(s0, pv, u, 0.0, pause, taus[:n1],
+                                                                                    hs[:n1], T))
+        assert np.array_equal(out[n1][1], end) and np.array_equal(out[n1][3], J_end)
+        assert np.max(np.abs(out[n1][3][:, 4:])) > 1e-3  # the actuator acts on the state
+        assert np.array_equal(out[n1][0], out[0][0])  # the beat's end does not depend on where it is sensed
+    assert np.array_equal(out[0][1].ravel(), s0) and np.array_equal(out[0][3], np.eye(4, 6))
+
+
+def test_beat_fixed_point_on_a_coarse_uniform_grid_is_found_by_newton(ascent):
+    """On a 20-step uniform grid (not the orbit's transcription) the orbit's s0 is not a fixed point of the RK4 beat
+    map; linearise_beat's Newton iteration returns one: max |P(s) - s| <= FIXED_POINT_TOL, evaluated here, and equal to
+    the reported residual; A is the map's Jacobian there and H = I, G = 0 for sensing at the beat's start."""
+    from flycas.control.beat_map import FIXED_POINT_TOL, beat_function, beat_steps, linearise_beat, uniform_grid
+
+    c = Controller()
+    kin = c.kinematics(ascent.model_options.kinematics)
+    lin = linearise_beat(ascent.s0, ascent.params, ascent.model_options, kin, steps=20, backend=VM)
+    opts = actuated_options(ascent.model_options, kin)
+    taus, hs, _ = beat_steps(uniform_grid(20), 0.0, 0.0)
+    F = beat_function(opts, 20, 0, VM)
+    pv, T, zero, pause = ascent.params.to_vector(), ascent.params.period, np.zeros(2), np.array([math.pi / 2, math.pi / 6])
+
+    def P(s):
+        end, _, J, _ = F(s, pv, zero, 0.0, pause, taus, hs, T)
+        return np.asarray(end).ravel(), np.asarray(J)
+
+    start_residual = np.max(np.abs(P(np.asarray(ascent.s0))[0] - ascent.s0))
+    end, J = P(lin.s_section)
+    residual = np.max(np.abs(end - lin.s_section))
+    print(f"20 RK4 steps: |P(s0) - s0| = {start_residual:.1e}, after Newton {residual:.1e} "
+          f"(reported {lin.fixed_point_residual:.1e})")
+    assert start_residual > 1e3 * FIXED_POINT_TOL  # Newton has work to do
+    assert residual <= FIXED_POINT_TOL and lin.fixed_point_residual <= FIXED_POINT_TOL
+    assert residual == pytest.approx(lin.fixed_point_residual, abs=1e-15)
+    assert np.array_equal(lin.A, J[:, :4]) and np.array_equal(lin.B0, J[:, 4]) and np.array_equal(lin.B1, J[:, 5])
+    assert np.array_equal(lin.H, np.eye(4)) and not lin.G0.any() and not lin.G1.any()
+    assert np.array_equal(lin.s_sensed, lin.s_section)
+    assert (lin.steps, lin.actuator, lin.period, lin.actuation_phase, lin.sensing_offset) == (20, "stroke_mean", T,
+                                                                                             0.0, 0.0)
+
+
+def test_newton_stopped_at_its_iteration_limit_reports_the_returned_states_residual(ascent, monkeypatch):
+    """With a tolerance Newton cannot meet (monkeypatched below 0), linearise_beat stops after its iterations and
+    still returns a consistent result: the residual, A, B0 and B1 are those of the state it returns (evaluated here)."""
+    from flycas.control import beat_map
+    from flycas.control.beat_map import beat_function, beat_steps, linearise_beat, uniform_grid
+
+    monkeypatch.setattr(beat_map, "FIXED_POINT_TOL", -1.0)
+    kin = Controller().kinematics(ascent.model_options.kinematics)
+    lin = linearise_beat(ascent.s0, ascent.params, ascent.model_options, kin, steps=20, backend=VM)
+    taus, hs, _ = beat_steps(uniform_grid(20), 0.0, 0.0)
+    end, _, J, _ = (np.asarray(v) for v in beat_function(actuated_options(ascent.model_options, kin), 20, 0, VM)(
+        lin.s_section, ascent.params.to_vector(), np.zeros(2), 0.0, np.array([math.pi / 2, math.pi / 6]), taus, hs,
+        ascent.params.period))
+    assert lin.fixed_point_residual == np.max(np.abs(end.ravel() - lin.s_section)) < 1e-12
+    assert np.array_equal(lin.A, J[:, :4]) and np.array_equal(lin.B0, J[:, 4]) and np.array_equal(lin.B1, J[:, 5])
+
+
+def test_state_carried_to_a_grid_point_is_the_fixed_point_and_a_similar_to_the_monodromy(ascent, monkeypatch):
+    """tau_a = 0.5 on the orbit's own step grid: the orbit's state carried there by the grid's steps is already a fixed
+    point of the beat map started there (to round-off; Newton switched off by a tolerance of 1), and A is similar to
+    the monodromy: its eigenvalues are the orbit's multipliers (the zero-gain test's 1e-9)."""
+    from flycas.control import beat_map
+    from flycas.control.beat_map import linearise_beat
+    from flycas.control.closed_loop import orbit_grid
+
+    grid = orbit_grid(ascent)
+    assert 0.5 in grid
+    monkeypatch.setattr(beat_map, "FIXED_POINT_TOL", 1.0)
+    lin = linearise_beat(ascent.s0, ascent.params, ascent.model_options,
+                         Controller().kinematics(ascent.model_options.kinematics), 0.5, grid=grid, backend=VM)
+    print(f"carried to 0.5: |P(s) - s| = {lin.fixed_point_residual:.1e}, moved {np.max(np.abs(lin.s_section - ascent.s0)):.3f}")
+    assert lin.fixed_point_residual <= 1e-12 and np.max(np.abs(lin.s_section - ascent.s0)) > 1e-3
+    assert _match(lin.open_loop_multipliers, ascent.multipliers) <= 1e-9
+
+
+def test_pause_straddling_the_start_of_the_beat_is_refused_before_any_work():
+    """The pause bump must lie inside the beat that starts at tau_a: a pause centred at 90 deg with half-width 30 deg
+    and beats starting at 90 deg (tau_a = 0.25) is refused, naming the pause, the phase and the parameters to move;
+    the other actuators never read the pause, so checked_beat passes their beats there (and returns the uniform grid
+    and the pause as floats)."""
+    from flycas.control.beat_map import checked_beat, linearise_beat, uniform_grid
+    from flycas.model import ModelOptions
+
+    with pytest.raises(FlycasError) as e:
+        linearise_beat(np.zeros(4), FlyParams(), ModelOptions(), ActuatedKinematics(actuator="pause"), 0.25,
+                       backend=VM, pause_phase=math.pi / 2, pause_half_width=math.pi / 6)
+    msg = str(e.value)
+    for part in ("centre 90 deg", "half-width 30 deg", "straddles the actuation phase 90 deg",
+                 "controller_pause_phase_deg", "controller_sensing_phase_deg"):
+        assert part in msg, msg
+    backend, grid, pause = checked_beat(VM, None, 8, 0.25, 0.5, False, math.pi / 2, math.pi / 6)
+    assert backend == VM and np.array_equal(grid, uniform_grid(8))
+    assert pause.dtype == float and np.array_equal(pause, [math.pi / 2, math.pi / 6])
+    _, grid, _ = checked_beat(VM, (0.0, 0.5), 8, 0.0, 0.0, True, math.pi / 2, math.pi / 6)
+    assert grid.dtype == float and np.array_equal(grid, [0.0, 0.5])
+
+
+# --- the closed-loop map: the augmented matrix against the delayed law stepped directly ------------------------------
+def _step_delayed_law(A, B0, B1, H, G0, G1, K, K_I, d, T, s, E, queue, u_prev):
+    """One beat of the delayed PID loop written out from closed_loop's module docstring (no augmented matrix):
+    u_k = K y_{k-d} + K_I (E_k + T y_{k-d}), E_{k+1} = E_k + T y_{k-d}, s_{k+1} = A s_k + B0 u_{k-1} + B1 u_k and the
+    sensed y_k = H s_k + G0 u_{k-1} + G1 u_k joining the queue (y_{k-1}, ..., y_{k-d}); d = 0 senses y_k = H s_k."""
+    y_old = H @ s if d == 0 else queue[-1]
+    u = K @ y_old + K_I @ (E + T * y_old)
+    E_next = E + T * y_old
+    s_next = A @ s + B0 @ u_prev + B1 @ u
+    queue = [H @ s + G0 @ u_prev + G1 @ u] + queue[:-1] if d else []
+    return s_next, E_next, queue, u
+
+
+@pytest.mark.parametrize("d", [0, 1, 3])
+def test_augmented_matrix_steps_the_delayed_pid_loop_exactly(d):
+    """x_{k+1} = M x_k on x = (s, E, y_{k-1}, ..., y_{k-d}, u_{k-1}) for random A, B, H, G, K and a K_I with one zero
+    column (so one integrator state), over five beats, against the law stepped directly: equal to round-off."""
+    from flycas.control.closed_loop import augmented_matrix
+
+    rng = np.random.default_rng(7 + d)
+    n, m, ny, T = 3, 2, 2, 0.7
+    A, B0, B1 = rng.normal(size=(n, n)) / 2, rng.normal(size=(n, m)), rng.normal(size=(n, m))
+    H, G0, G1 = rng.normal(size=(ny, n)), rng.normal(size=(ny, m)), rng.normal(size=(ny, m))
+    K = rng.normal(size=(m, ny))
+    K_I = np.zeros((m, ny))
+    K_I[:, 0] = rng.normal(size=m)  # integrates y_0 only
+    M = augmented_matrix(A, B0, B1, H, G0, G1, K, K_I, d, T)
+    assert M.shape == (n + 1 + ny * d + m,) * 2
+    s, E, queue, u = rng.normal(size=n), rng.normal(size=ny), [rng.normal(size=ny) for _ in range(d)], rng.normal(size=m)
+    E[1] = 0.0  # not a state: K_I's column 1 is zero, so E_1 never acts
+    x = np.concatenate([s, E[:1], *queue, u])
+    for _ in range(5):
+        s, E, queue, u = _step_delayed_law(A, B0, B1, H, G0, G1, K, K_I, d, T, s, E, queue, u)
+        x = M @ x
+        direct = np.concatenate([s, E[:1], *queue, u])
+        assert x == pytest.approx(direct, rel=1e-12, abs=1e-12 * np.max(np.abs(direct)))
+
+
+def test_closed_loop_state_names_label_the_matrix_entries():
+    """The augmented state's names (module docstring) for L = 2 with an integrator: the entry named theta_b[k-1] is
+    fed theta_b = s[2] (SENSED_INDEX), omega_y[k-1] s[3], v_x[k-1] s[0]; the integral row keeps itself and the last
+    entry is u[k-1]; a law without K_I has no integral entry.  A linearisation at another phase is refused."""
+    from flycas.control.beat_map import BeatLinearisation
+    from flycas.control.closed_loop import closed_loop_matrix, closed_loop_state_names
+
+    law = Controller(gain_pitch=0.3, gain_pitch_integral=0.01, latency_beats=2).law()
+    names = closed_loop_state_names(law)
+    assert names == ["v_x", "v_z", "theta_b", "omega_y", "integral_theta_b", "theta_b[k-1]", "omega_y[k-1]",
+                     "v_x[k-1]", "theta_b[k-2]", "omega_y[k-2]", "v_x[k-2]", "u[k-1]"]
+    z = np.zeros(4)
+    lin = BeatLinearisation(np.eye(4) * 0.5, z + 1.0, z + 2.0, np.eye(4), z, z, z, z, 0.0, 0.0, 4.0, 8, 0.0,
+                            "stroke_mean")
+    M = closed_loop_matrix(lin, law)
+    assert M.shape == (len(names),) * 2
+    for q, i in (("theta_b", 2), ("omega_y", 3), ("v_x", 0)):
+        assert np.array_equal(M[names.index(f"{q}[k-1]"), :4], np.eye(4)[i])
+    assert M[4, 4] == 1.0 and M[-1, names.index("theta_b[k-2]")] == pytest.approx(law.K[0] + 4.0 * law.K_I)
+    assert "integral_theta_b" not in closed_loop_state_names(Controller(gain_pitch=0.3).law())
+    with pytest.raises(FlycasError, match=r"actuation phase 0 / sensing offset 0, the law needs 0.25 / 0.75"):
+        closed_loop_matrix(lin, Controller(latency_beats=1.25).law())
+
+
+def test_controlled_orbit_refuses_what_it_cannot_close_and_fails_with_a_failed_orbit(ascent):
+    """controlled_orbit needs the open-loop orbit of the longitudinal fly and a longitudinal controller (each refusal
+    names the way out); a failed orbit gives a failed, unstable ControlledOrbit whose multipliers are NaN, one per
+    entry of the augmented state."""
+    import dataclasses
+
+    c = Controller(gain_pitch=0.41, gain_pitch_rate=19.5)
+    co = controlled_orbit(ascent, c, backend=VM)
+    with pytest.raises(FlycasError, match="needs the open-loop orbit, got a ControlledOrbit"):
+        controlled_orbit(co, c, backend=VM)
+    with pytest.raises(FlycasError, match="use flycas.control.controlled_orbit_3d"):
+        controlled_orbit(ascent, Controller(roll_actuator=ROLL_ACT), backend=VM)
+    with pytest.raises(FlycasError, match="needs the wing pitch prescribed"):  # a wing-pitch state: 6 entries
+        controlled_orbit(dataclasses.replace(ascent, s0=np.zeros(6)), c, backend=VM)
+    failed = controlled_orbit(dataclasses.replace(ascent, success=False), c.with_values(controller_latency_beats=2),
+                              backend=VM)
+    assert not failed.success and not failed.stable and failed.linearisation is None
+    assert failed.multipliers.shape == (4 + 3 * 2 + 1,) and np.all(np.isnan(failed.multipliers))
+    assert failed.eigenvectors.shape == (11, 11) and math.isnan(failed.max_abs_multiplier)
+    assert np.array_equal(failed.open_loop_multipliers, ascent.multipliers)
+
+
+def test_controlled_orbit_file_keys_hold_the_open_and_closed_loop(ascent):
+    """ControlledOrbit.to_dict: the closed loop's multipliers and verdict, the open loop's beside them (stable iff
+    max |mu| < 1), the paper's alpha = exp(mu - 1) of the open-loop multipliers, the controller and the actuator
+    sensitivities B0, B1 of the linearisation with its timing."""
+    c = Controller(gain_pitch=0.41, gain_pitch_rate=19.5)
+    co = controlled_orbit(ascent, c, backend=VM)
+    d = co.to_dict()
+    assert d["controller"] == c.to_dict() and d["closed_loop_state_names"] == co.closed_loop_state_names
+    assert d["stable"] and d["max_abs_multiplier"] == co.max_abs_multiplier < 1.0
+    mu_open = np.array([complex(*v) for v in d["open_loop_multipliers"]])
+    assert np.array_equal(mu_open, ascent.multipliers)
+    assert d["open_loop_max_abs_multiplier"] == ascent.max_abs_multiplier > 1.0 and d["open_loop_stable"] is False
+    alpha = np.array([complex(*v) for v in d["paper_alpha"]])
+    assert alpha == pytest.approx(np.exp(ascent.multipliers - 1.0), rel=1e-15)
+    sens = d["actuator_sensitivity"]
+    assert sens["B0"] == list(co.linearisation.B0) and sens["B1"] == list(co.linearisation.B1)
+    assert sens["state_names"] == ["v_x", "v_z", "theta_b", "omega_y"]
+    assert (sens["actuation_phase"], sens["sensing_offset"], sens["steps"]) == (0.0, 0.0, co.linearisation.steps)
+    json.dumps(d)  # JSON-ready
