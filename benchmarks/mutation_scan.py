@@ -274,6 +274,13 @@ EQUIVALENT: dict[str, str] = {
         "the deflated multipliers also computed for n = 2: the planar branch then overwrites nontriv and log_nt"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_170": "complex(x, ) is complex(x, 0.0)",
     # flycas/periodic/bifurcation.py
+    **dict.fromkeys([f"flycas.periodic.bifurcation.x_{f}__mutmut_{i}" for f, i in (
+        ("indicators", 14), ("indicators", 23), ("ns_test", 15), ("critical_multipliers", 36))],
+        "float('NAN') is NaN: Python parses it case-insensitively"),
+    "flycas.periodic.bifurcation.x_indicators__mutmut_27": (
+        "the product also for no multipliers: np.prod of an empty array is 1.0, the value given"),
+    "flycas.periodic.bifurcation.x_ns_test__mutmut_6": (
+        "imag >= 0 for imag > 0 among non-real multipliers: a non-real one has |Im| > REAL_TOL (1 + |mu|) > 0"),
     "flycas.periodic.bifurcation.x_critical_multipliers__mutmut_26": (
         "imag >= 0 for imag > 0 among non-real multipliers: a non-real one has |Im| > REAL_TOL (1 + |mu|) > 0"),
     # flycas/periodic/tangent.py

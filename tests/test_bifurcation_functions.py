@@ -108,6 +108,8 @@ def test_ns_test_is_the_modulus_squared_minus_one_of_the_pair_nearest_the_circle
     c = 0.97 * np.exp(1.2j)
     assert ns_test(_sol([a, np.conj(a), c, np.conj(c)])) == pytest.approx(0.97 ** 2 - 1, rel=1e-12)
     assert math.isnan(ns_test(_sol([0.5, -0.9]))) and math.isnan(ns_test(_sol([])))
+    # a real multiplier with a round-off imaginary part (within REAL_TOL) is no pair, however near the circle
+    assert ns_test(_sol([1.01 + 1e-13j, b, np.conj(b)])) == pytest.approx(0.5 ** 2 - 1, rel=1e-12)
     assert math.isnan(ns_test(_sol([complex(np.nan, 1.0), complex(np.nan, -1.0)])))
 
 
@@ -125,11 +127,13 @@ def test_critical_multipliers_of_each_kind():
     c, th = critical_multipliers(PERIOD_DOUBLING, _sol([-0.99 + 0.05j, -0.99 - 0.05j, 0.3 + 0.2j, 0.3 - 0.2j]))
     assert len(c) == 1 and abs(c[0] - (-0.99 + 0.05j)) < 0.11 and th == math.pi
     a, b = 1.01 * np.exp(0.7j), 0.4 * np.exp(2.5j)
-    for order in ([b, np.conj(b), a, np.conj(a), 0.2], [np.conj(b), b, np.conj(a), a, 0.2]):
+    far = 1.8 * np.exp(1.5j)  # farther from the circle than a, nearer to |mu| = 2
+    for order in ([b, np.conj(b), a, np.conj(a), 0.2, far, np.conj(far)],
+                  [np.conj(b), b, np.conj(far), far, np.conj(a), a, 0.2]):
         c, th = critical_multipliers(NEIMARK_SACKER, _sol(order))
         assert np.allclose(c, [a, np.conj(a)], rtol=1e-15) and th == pytest.approx(0.7, rel=1e-14)
     c, th = critical_multipliers(NEIMARK_SACKER, _sol([0.5, -0.2]))
-    assert len(c) == 0 and math.isnan(th)
+    assert len(c) == 0 and c.dtype == complex and math.isnan(th)
 
 
 def test_bifurcation_record_to_dict_is_plain_data():
