@@ -277,8 +277,13 @@ EQUIVALENT: dict[str, str] = {
     **dict.fromkeys([f"flycas.periodic.bifurcation.x_{f}__mutmut_{i}" for f, i in (
         ("indicators", 14), ("indicators", 23), ("ns_test", 15), ("critical_multipliers", 36))],
         "float('NAN') is NaN: Python parses it case-insensitively"),
-    "flycas.periodic.bifurcation.x_indicators__mutmut_27": (
-        "the product also for no multipliers: np.prod of an empty array is 1.0, the value given"),
+    **dict.fromkeys([f"flycas.periodic.bifurcation.x_indicators__mutmut_{i}" for i in (27, 42, 64)],
+                    "the product also for no multipliers: np.prod of an empty array is 1.0, the value given"),
+    **dict.fromkeys(["flycas.periodic.bifurcation.x__split__mutmut_3", "flycas.periodic.bifurcation.x__split__mutmut_5"],
+                    "np.asarray(mu) without dtype=complex: a real array's .imag is zeros, and every test value is the "
+                    "same for real or complex storage"),
+    "flycas.periodic.bifurcation.x_indicators__mutmut_56": (
+        "imag >= 0 for imag > 0 among non-real multipliers: a non-real one has |Im| > REAL_TOL (1 + |mu|) > 0"),
     "flycas.periodic.bifurcation.x_ns_test__mutmut_6": (
         "imag >= 0 for imag > 0 among non-real multipliers: a non-real one has |Im| > REAL_TOL (1 + |mu|) > 0"),
     "flycas.periodic.bifurcation.x_critical_multipliers__mutmut_26": (

@@ -68,7 +68,7 @@ def test_a_multiplier_is_real_within_real_tol_times_one_plus_its_modulus():
     """|Im mu| <= REAL_TOL (1 + |mu|) is real (a 1 x 1 Schur block); a pair beyond it is complex."""
     r = 3.0
     inside = r + 1j * 0.9 * REAL_TOL * (1 + r)
-    outside = r + 1j * 1.5 * REAL_TOL * (1 + r)
+    outside = r + 1j * 1.1 * REAL_TOL * (1 + r)  # within REAL_TOL (2 + r): the 1 matters
     assert indicators(_sol([inside, np.conj(inside)]), None)["n_complex"] == 0
     assert indicators(_sol([outside, np.conj(outside)]), None)["n_complex"] == 2
     assert indicators(_sol([r + 1j * REAL_TOL * (1 + r)]), None)["n_complex"] == 0  # the bound itself is real
