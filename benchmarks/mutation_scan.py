@@ -288,6 +288,10 @@ EQUIVALENT: dict[str, str] = {
         "imag >= 0 for imag > 0 among non-real multipliers: a non-real one has |Im| > REAL_TOL (1 + |mu|) > 0"),
     "flycas.periodic.bifurcation.x_critical_multipliers__mutmut_26": (
         "imag >= 0 for imag > 0 among non-real multipliers: a non-real one has |Im| > REAL_TOL (1 + |mu|) > 0"),
+    # flycas/periodic/events.py
+    **dict.fromkeys(["flycas.periodic.events.x_bordered_determinant__mutmut_3",
+                     "flycas.periodic.events.x_bordered_determinant__mutmut_5"],
+                    "np.asarray(U.diagonal()) without dtype=float: SuperLU's diagonal is float64 already"),
     # flycas/periodic/tangent.py
     **dict.fromkeys(["flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_5",
                      "flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_7"],

@@ -240,6 +240,12 @@ def test_bordered_determinant_is_the_signed_geometric_mean_of_the_lu_diagonal():
     assert bordered_determinant(fake([2.0, 0.0, 3.0])) == 0.0
     assert bordered_determinant(fake([2.0, np.nan])) == 0.0 and bordered_determinant(fake([np.inf, 1.0])) == 0.0
     assert bordered_determinant(fake([-2.0, 8.0])) == pytest.approx(-4.0, rel=1e-15)
+    assert bordered_determinant(fake([1.0, 4.0])) == pytest.approx(2.0, rel=1e-15)  # an exact 1 is no zero
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a zero pivot is caught before its logarithm
+        assert bordered_determinant(fake([2.0, 0.0, 3.0])) == 0.0
 
 
 def test_permutation_parity_is_the_sign_of_its_determinant():
@@ -260,7 +266,8 @@ def test_classify_reports_each_event_its_counts_and_test_functions_agree_on():
     """+1 crossings are folds (the parameter's tangent component changes sign) or branch points (the bordered
     determinant does), in that order; -1 with a period-doubling sign change is a period doubling; a complex
     crossing a Neimark-Sacker point; a zero or nan test value is no sign change."""
-    assert classify(_tests(), _tests(fold=-1.0), [0.9], [1.1], False).events == ["fold"]
+    fold = classify(_tests(), _tests(fold=-1.0), [0.9], [1.1], False)
+    assert fold.events == ["fold"] and fold.notes == [] and fold.consistent is True
     assert classify(_tests(), _tests(bp=-1.0), [0.9], [1.1], False).events == ["branch_point"]
     assert classify(_tests(), _tests(fold=-1.0, bp=-1.0), [0.9], [1.1], False).events == ["fold", "branch_point"]
     assert classify(_tests(), _tests(pd=-1.0), [-0.9], [-1.1], False).events == ["period_doubling"]
@@ -269,6 +276,10 @@ def test_classify_reports_each_event_its_counts_and_test_functions_agree_on():
     assert c.events == ["neimark_sacker"] and c.consistent and c.notes == [] and len(c.crossings) == 1
     quiet = classify(_tests(), _tests(fold=0.0, bp=np.nan), [0.5], [0.6], False)
     assert quiet.events == [] and quiet.consistent and quiet.reason == "" and quiet.crossings == []
+    # a test value missing from either point (a forced orbit has no fold test) is no sign change
+    for a, b in (({"period_doubling": 1.0}, _tests(fold=-1.0, bp=-1.0)), (_tests(), {"period_doubling": 1.0})):
+        none = classify(a, b, [0.9], [1.1], True)
+        assert none.events == [] and none.consistent is True
 
 
 def test_classify_says_why_counts_and_test_functions_disagree():
@@ -276,12 +287,14 @@ def test_classify_says_why_counts_and_test_functions_disagree():
     crossing of -1, a crossing of -1 without one, two crossings of -1 or of complex pairs in one step, an
     ambiguous crossing."""
     c = classify(_tests(), _tests(pd=-1.0), [0.5], [0.6], False)
-    assert not c.consistent and c.events == []
+    assert c.consistent is False and c.events == []
     assert c.reason == "the period-doubling test function changed its sign with 0 multiplier(s) crossing -1"
     c = classify(_tests(), _tests(), [-0.9], [-1.1], False)
     assert not c.consistent and c.reason == "the period-doubling test function kept its sign with 1 multiplier(s) crossing -1"
     c = classify(_tests(), _tests(), [-0.9, -0.95], [-1.1, -1.05], False)
     assert not c.consistent and c.reason == "more than one crossing of one kind within the step"
+    c = classify(_tests(), _tests(pd=-1.0), [-0.9, -0.95, -0.97], [-1.1, -1.05, -1.02], False)  # three: odd
+    assert c.consistent is False and c.reason == "more than one crossing of one kind within the step"
     a, b = 0.9 * np.exp(1j), 1.1 * np.exp(1j)
     a2, b2 = 0.95 * np.exp(2j), 1.05 * np.exp(2j)
     c = classify(_tests(), _tests(), [a, np.conj(a), a2, np.conj(a2)], [b, np.conj(b), b2, np.conj(b2)], False)
@@ -296,8 +309,12 @@ def test_a_plus_one_crossing_without_fold_or_branch_point_is_a_note_not_an_event
     trimmed branch it is the fixed-parameter monodromy crossing +1 while the branch stays regular: a stability change,
     noted, no bifurcation."""
     free = classify(_tests(), _tests(), [0.9], [1.1], False)
-    assert free.events == [] and free.consistent and len(free.notes) == 1 and "degenerate" in free.notes[0]
+    assert free.events == [] and free.consistent and free.notes == [
+        "a multiplier crossed +1 while the continued system shows neither a fold nor a branch point (a degenerate "
+        "crossing, or one within the discretisation error of 1)"]
     trim = classify(_tests(), _tests(), [0.9], [1.1], True)
-    assert trim.events == [] and trim.consistent and len(trim.notes) == 1
-    assert "trimmed branch" in trim.notes[0] and "does not bifurcate" in trim.notes[0]
+    assert trim.events == [] and trim.consistent and trim.notes == [
+        "a multiplier of the fixed-parameter monodromy crossed +1 while the continued system stayed regular (the "
+        "trimmed branch crosses a fold of the orbits at fixed free parameters): the orbit's stability changes there, "
+        "the branch does not bifurcate"]
     assert classify(_tests(), _tests(fold=-1.0), [0.9], [1.1], True).notes == []
