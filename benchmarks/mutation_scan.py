@@ -273,6 +273,13 @@ EQUIVALENT: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_109": (
         "the deflated multipliers also computed for n = 2: the planar branch then overwrites nontriv and log_nt"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_170": "complex(x, ) is complex(x, 0.0)",
+    **dict.fromkeys([f"flycas.periodic.floquet.x_autonomous_multipliers__mutmut_{i}" for i in (185, 187, 230, 232)],
+                    "the nontrivial multipliers without dtype=complex: np.r_ with the complex trivial multiplier makes "
+                    "the array complex"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_189": (
+        "sign_det / copysign(1, x) for sign_det * copysign(1, x): dividing by +-1 is multiplying by it"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x__schur_eigenvalues__mutmut_{i}" for i in (76, 78)],
+                    "np.triu of a float 0/1 mask instead of a boolean one: np.where reads nonzero as True"),
     # flycas/periodic/bifurcation.py
     **dict.fromkeys([f"flycas.periodic.bifurcation.x_{f}__mutmut_{i}" for f, i in (
         ("indicators", 14), ("indicators", 23), ("ns_test", 15), ("critical_multipliers", 36))],
@@ -455,6 +462,24 @@ UNTESTED: dict[str, str] = {
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_165": (
         "the trivial multiplier's imaginary part dropped up to 1: an eigenvalue of a real M nearest the real prod a_k "
         "within 1e-3 is complex only where a complex pair sits within 1e-3 of 1 (a 1:1 resonance)"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x_autonomous_multipliers__mutmut_{i}" for i in (198, 199, 204)],
+                    "np.delete(full, k) or full[argsort(|full - mu_d|)[1:]]: the same multipliers (k is the argmin, "
+                    "argsort's first) in another order, sorted afterwards -- except at a tie, two eigenvalues "
+                    "equidistant from prod a_k"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x_autonomous_multipliers__mutmut_{i}" for i in (206, 208, 209)],
+                    "the undeflated set when no eigenvalue lies within 1e-3 of prod a_k (a flow the factors do not "
+                    "follow): it is used only if it matches det M better than the deflated set, which the tested "
+                    "case (the flow 3e-3 off) does not"),
+    **dict.fromkeys([f"flycas.periodic.floquet.x_autonomous_multipliers__mutmut_{i}" for i in (223, 224, 227)],
+                    "which of two sets is taken by the determinant test: where both are resolved they agree to "
+                    "round-off, and a case where only the deflated one is (the FitzHugh-Nagumo orbit of the module "
+                    "docstring) is a solve, not an owner test"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_180": (
+        "errstate(over=None) around the planar exponential: a RuntimeWarning before the monodromy's own overflow "
+        "warning and the FloatingPointError that follows either way"),
+    "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_233": (
+        "errstate(divide=None) around log |rest|: a RuntimeWarning only for an exactly zero multiplier in the "
+        "undeflated set when that set is taken"),
     "flycas.periodic.floquet.x_autonomous_multipliers__mutmut_115": (
         "the deflated blocks by periodic Schur when 'product' was asked: at least as accurate, only the documented "
         "method (and cost) differs"),
