@@ -299,6 +299,10 @@ EQUIVALENT: dict[str, str] = {
     **dict.fromkeys(["flycas.periodic.events.x_bordered_determinant__mutmut_3",
                      "flycas.periodic.events.x_bordered_determinant__mutmut_5"],
                     "np.asarray(U.diagonal()) without dtype=float: SuperLU's diagonal is float64 already"),
+    "flycas.periodic.events.x_bordered_determinant__mutmut_19": (
+        "parity / parity for parity * parity: dividing by +-1 is multiplying by it"),
+    "flycas.periodic.events.x__parity__mutmut_11": (
+        "cycles -= 1: the parity of n + c is the parity of n - c"),
     # flycas/periodic/tangent.py
     **dict.fromkeys(["flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_5",
                      "flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_7"],

@@ -169,6 +169,8 @@ def test_crossings_of_real_multipliers_and_their_direction():
     assert crossings([0.2, -1.2], [0.21, -0.8]) == [Crossing("-1", False, 1, 1)]
     assert crossings([0.9], [-1.1]) == [Crossing("ambiguous", True, 0, 0)]
     assert crossings([1.0], [1.1]) == [] and crossings([0.5], [0.9]) == []
+    # real within REAL_TOL (1 + |mu|): a round-off imaginary part of a large real multiplier keeps it real
+    assert crossings([0.9], [3.0 + 2e-10j]) == [Crossing("+1", True, 0, 0)]
     assert crossings([0.5, 0.9], [0.5]) == [] and crossings([], []) == []
 
 
