@@ -301,8 +301,20 @@ EQUIVALENT: dict[str, str] = {
                     "np.asarray(U.diagonal()) without dtype=float: SuperLU's diagonal is float64 already"),
     "flycas.periodic.events.x_bordered_determinant__mutmut_19": (
         "parity / parity for parity * parity: dividing by +-1 is multiplying by it"),
-    "flycas.periodic.events.x__parity__mutmut_11": (
-        "cycles -= 1: the parity of n + c is the parity of n - c"),
+    **dict.fromkeys(["flycas.periodic.events.x__parity__mutmut_11", "flycas.periodic.events.x__parity__mutmut_22"],
+                    "n + c for n - c (or c counted down): the parity of n + c is the parity of n - c"),
+    "flycas.periodic.events.x_bordered_determinant__mutmut_18": (
+        "dividing by prod sign(d) = +-1 (no zero pivot reaches it) is multiplying by it"),
+    **dict.fromkeys([f"flycas.periodic.events.x_crossings__mutmut_{i}" for i in (3, 5, 7, 9)],
+                    "np.asarray without dtype=complex: a real array's .imag is 0 and every comparison is the same"),
+    "flycas.periodic.events.x_crossings__mutmut_112": (
+        "|mu_b| >= 1 for > 1 at a crossing: a crossing has (|mu_a| - 1)(|mu_b| - 1) < 0, so |mu_b| != 1"),
+    "flycas.periodic.events.x_crossings__mutmut_50": (
+        "imag > 0 for >= 0 for a non-real mu_a (|Im| > REAL_TOL (1 + |mu|) > 0); a real one passes by _real"),
+    "flycas.periodic.events.x_crossings__mutmut_81": (
+        "Re > 0 for Re >= 0 for a real multiplier crossing the circle: Re = 0 would be mu = 0, inside it"),
+    "flycas.periodic.events.x_crossings__mutmut_92": (
+        "imag <= 0 for imag < 0 for a non-real multiplier: its imaginary part is nonzero"),
     # flycas/periodic/tangent.py
     **dict.fromkeys(["flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_5",
                      "flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_7"],

@@ -169,8 +169,12 @@ def test_crossings_of_real_multipliers_and_their_direction():
     assert crossings([0.2, -1.2], [0.21, -0.8]) == [Crossing("-1", False, 1, 1)]
     assert crossings([0.9], [-1.1]) == [Crossing("ambiguous", True, 0, 0)]
     assert crossings([1.0], [1.1]) == [] and crossings([0.5], [0.9]) == []
-    # real within REAL_TOL (1 + |mu|): a round-off imaginary part of a large real multiplier keeps it real
+    # real within REAL_TOL (1 + |mu|), the bound included: a round-off imaginary part of a large real multiplier
+    # keeps it real; 1.1 times the bound is complex (a real one turning complex while crossing: ambiguous)
     assert crossings([0.9], [3.0 + 2e-10j]) == [Crossing("+1", True, 0, 0)]
+    assert crossings([0.9], [3.0 + 1j * REAL_TOL * 4.0]) == [Crossing("+1", True, 0, 0)]
+    assert crossings([0.9], [3.0 + 1.1j * REAL_TOL * 4.0]) == [Crossing("ambiguous", True, 0, 0)]
+    assert crossings([0.9], [1.0]) == [] and crossings([0.9, 0.5], [1.1]) == []  # a touch; lists of two lengths
     assert crossings([0.5, 0.9], [0.5]) == [] and crossings([], []) == []
 
 
@@ -202,6 +206,10 @@ def test_a_pair_turning_real_near_the_circle_is_ambiguous_far_from_it_not():
     assert crossings([0.95, 0.91], [near, np.conj(near)]) == [Crossing("ambiguous", False, 0, 0),
                                                               Crossing("ambiguous", False, 1, 1)]
     assert crossings([near, np.conj(near)], [0.95, 0.91]) == [Crossing("ambiguous", False, 0, 0)]
+    z = 0.97 + 0.01j  # turning real onto the circle (|mu| = 1 is not outside)
+    assert crossings([z, np.conj(z)], [1.0, 0.9]) == [Crossing("ambiguous", False, 0, 0)]
+    w = 1.05 + 0.02j  # outside the circle: the ambiguity is outward
+    assert crossings([w, np.conj(w)], [1.1, 1.03]) == [Crossing("ambiguous", True, 0, 1)]
     far = 0.25 + 0.02j
     assert crossings([0.26, 0.24], [far, np.conj(far)]) == []
     edge = 1.0 / NEAR_CIRCLE
