@@ -315,6 +315,13 @@ EQUIVALENT: dict[str, str] = {
         "Re > 0 for Re >= 0 for a real multiplier crossing the circle: Re = 0 would be mu = 0, inside it"),
     "flycas.periodic.events.x_crossings__mutmut_92": (
         "imag <= 0 for imag < 0 for a non-real multiplier: its imaginary part is nonzero"),
+    # flycas/control/beat_map.py (the functions the first scans did not reach)
+    **dict.fromkeys(["flycas.control.beat_map.x_beat_steps__mutmut_3", "flycas.control.beat_map.x_beat_steps__mutmut_5"],
+                    "a break at the beat's own start (theta_m = 0): rk4.span_steps splits nothing there and reports it "
+                    "at step 0, so n1 = 0 and the steps are those without a break"),
+    **dict.fromkeys([f"flycas.control.beat_map.x_checked_beat__mutmut_{i}" for i in (9, 11, 29, 31)],
+                    "np.asarray / np.array without dtype=float of phases and pause values that are Python or NumPy "
+                    "floats already: float64 either way"),
     # flycas/periodic/tangent.py
     **dict.fromkeys(["flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_5",
                      "flycas.periodic.tangent.xǁBranchTangentǁstep_along__mutmut_7"],
