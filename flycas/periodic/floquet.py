@@ -55,11 +55,12 @@ METHODS = ("schur", "product")
 class FloquetResult:
     """Multipliers mu (sorted by decreasing modulus), right eigenvectors of M (columns), the method used, and M.
 
-    From :func:`autonomous_multipliers` also: ``trivial`` (the trivial multiplier's index), ``log_abs`` (log |mu|),
-    ``deflation_error`` and ``determinant_miss`` = |sum_i log |mu_i| - log |det M||, det M = prod_k det J_k computed
-    exactly (in logarithms): round-off when every multiplier is resolved; where it is not, the multipliers far below
-    the largest are not to be trusted beyond their product (a strongly contracting orbit's periodic eigenvalue problem
-    can be so ill-conditioned that no backward-stable method resolves them)."""
+    From ``autonomous_multipliers`` also: ``trivial`` (the trivial multiplier's index), ``log_abs`` (log |mu|),
+    ``deflation_error`` and ``determinant_miss`` = |sum_i log |mu_i| - log |det M||, with log |det M| = sum_k
+    log |det J_k| factor by factor (no product formed): round-off when every multiplier is resolved.  Where it is
+    not, the multipliers far below the largest are not to be trusted beyond their product: a strongly contracting
+    orbit's periodic eigenvalue problem can be so ill-conditioned that no backward-stable method resolves them
+    (measured on exactly built factors: a multiplier 1e-25 returned as 1.02e-20, a miss of 11.5)."""
 
     multipliers: np.ndarray
     eigenvectors: np.ndarray
