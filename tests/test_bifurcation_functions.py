@@ -1,5 +1,7 @@
-"""The bifurcation test functions of :mod:`flycas.periodic.bifurcation` on given multipliers (no orbit solved):
-each against an independent computation from a matrix with those eigenvalues, and the rules that tell a crossing."""
+"""The bifurcation test functions of :mod:`flycas.periodic.bifurcation` and the detection by counting of
+:mod:`flycas.periodic.events`, on given multipliers (no orbit solved): each test function against an independent
+computation from a matrix with those eigenvalues, the crossings and their classification against the rules of the
+module docstrings."""
 
 import math
 from types import SimpleNamespace
@@ -9,6 +11,7 @@ import pytest
 
 from flycas.periodic.bifurcation import (BRANCH_POINT, FOLD, NEIMARK_SACKER, PERIOD_DOUBLING, REAL_TOL, Bifurcation,
                                          critical_multipliers, indicators, ns_test, sign_changed)
+from flycas.periodic.events import NEAR_CIRCLE, Crossing, bordered_determinant, classify, crossings
 
 
 def _sol(mu):
@@ -155,8 +158,6 @@ def test_bifurcation_record_to_dict_is_plain_data():
 
 
 # --- detection by counting (flycas.periodic.events) ------------------------------------------------------------------
-
-from flycas.periodic.events import NEAR_CIRCLE, Crossing, bordered_determinant, classify, crossings  # noqa: E402
 
 
 def test_crossings_of_real_multipliers_and_their_direction():
