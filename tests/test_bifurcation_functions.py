@@ -94,7 +94,7 @@ def test_sign_changed_rules():
         assert not sign_changed(kind, _t(**{kind: -0.5}), _t(**{kind: -0.25}))
         assert not sign_changed(kind, _t(**{kind: 0.0}), _t(**{kind: 0.0}))
         assert not sign_changed(kind, _t(**{kind: np.nan}), _t(**{kind: -0.5}))
-        assert not sign_changed(kind, _t(**{kind: 0.5}), _t(**{kind: np.inf * -1}) | {kind: np.nan})
+        assert not sign_changed(kind, _t(**{kind: 0.5}), _t(**{kind: np.nan}))
     assert not sign_changed(NEIMARK_SACKER, _t(**{NEIMARK_SACKER: 0.5}),
                             _t(**{NEIMARK_SACKER: -0.5, "n_complex": 4.0}))
     assert not sign_changed(BRANCH_POINT, _t(**{BRANCH_POINT: 0.5, FOLD: 0.2}), _t(**{BRANCH_POINT: -0.5, FOLD: -0.1}))
