@@ -40,8 +40,10 @@ from __future__ import annotations
 import argparse
 import fnmatch
 import json
+import math
 import os
 import pathlib
+import random
 import re
 import shutil
 import subprocess
@@ -64,7 +66,11 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/periodic/diagnostics.py": ("tests/test_periodic.py",),  # liouville_check, PeriodicSolution.liouville
     "flycas/periodic/tangent.py": ("tests/test_results_data.py", "tests/test_periodic.py"),
     "flycas/periodic/solve.py": ("tests/test_periodic.py", "tests/test_edges.py"),
-    "flycas/periodic/system.py": ("tests/test_periodic.py", "tests/test_layering.py"),
+    # the chord functions, the unknowns' rebuild and the inputs (test_system.py); the eigen extension's twist and gauge
+    # reference on the analytic Neimark-Sacker curve (a node id: one test of test_continuation.py, about a second)
+    "flycas/periodic/system.py": ("tests/test_system.py", "tests/test_periodic.py",
+                                  "tests/test_continuation.py::"
+                                  "test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic"),
     "flycas/control/beat_map.py": ("tests/test_control.py", "tests/test_control3d.py"),
     "flycas/control/controller.py": ("tests/test_control.py",),
     "flycas/control/closed_loop.py": ("tests/test_control.py", "tests/test_control3d.py"),  # 3-D: augmented_matrix
@@ -74,7 +80,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/params.py": ("tests/test_params.py",),
     "flycas/sweep.py": ("tests/test_sweep.py", "tests/test_sweep_code.py"),
     "flycas/cli.py": ("tests/test_cli_exits.py",),  # the exit paths (SCOPES); the commands are test_cli.py's
-    "flycas/schema.py": ("tests/test_problems.py", "tests/test_equilibrium_problems.py"),
+    "flycas/schema.py": ("tests/test_schema.py", "tests/test_problems.py", "tests/test_equilibrium_problems.py"),
 }
 
 LEFT_OUT: dict[str, tuple[str, ...]] = {
@@ -370,6 +376,10 @@ EQUIVALENT: dict[str, str] = {
     "flycas.control.beat_map.x_linearise_beat__mutmut_59":
         "carry_to's step map at actuation phase 1.0 instead of 0.0: the actuator is at rest (u = 0, 0), so the command "
         "u_prev + (u_cur - u_prev) step(s) is 0 at every phase and the pause's warp t - 0 b is t: the phase is unread",
+    # flycas/schema.py
+    **dict.fromkeys([f"flycas.schema.x_validate_table__mutmut_{i}" for i in (14, 15, 17)],
+                    "get_close_matches' n = 1 dropped or 2, or cutoff = 0.6 dropped (its default): only close[0], the "
+                    "best match, is read, and it is the same for every n >= 1"),
 }
 
 UNTESTED: dict[str, str] = {
@@ -614,11 +624,36 @@ print(json.dumps(out))
 """
 
 
+_GENERATE = r"""
+import json, sys
+from pathlib import Path
+import mutmut.__main__ as m
+m.set_mutant_under_test("mutant_generation")
+Path("mutants").mkdir(exist_ok=True)
+m.copy_src_dir(); m.copy_also_copy_files(); m.setup_source_paths(); m.store_lines_covered_by_tests()
+m.create_mutants(1)
+print(json.dumps(sorted(json.loads(Path(sys.argv[1]).read_text())["exit_code_by_key"])))
+"""
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval (95 % for z = 1.96) of a binomial proportion k / n: the range of a module's score
+    that a random sample of n of its mutants, k of them killed, is consistent with (Wilson, J. Am. Stat. Assoc. 22,
+    209, 1927; it keeps its coverage near 0 and 1, where the normal approximation's does not)."""
+    if n <= 0:
+        return 0.0, 1.0
+    p, d = k / n, 1 + z * z / n
+    centre, half = (p + z * z / (2 * n)) / d, z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole: bool = False,
-         only: tuple[str, ...] = ()) -> dict:
+         only: tuple[str, ...] = (), sample: int = 0, seed: int = 0) -> dict:
     """Run mutmut on ``module`` with its owner tests in a scratch copy; the per-mutant verdicts and the counts.
     Only the functions of :data:`SCOPES` when the module has one, unless ``whole``; only the mutants named by the
-    patterns ``only`` if given (a recheck of an earlier scan's survivors on the current tests)."""
+    patterns ``only`` if given (a recheck of an earlier scan's survivors on the current tests); only ``sample``
+    mutants drawn at random (``random.Random(seed)``, uniformly, without replacement) from those if ``sample`` --
+    the score is then an estimate with its 95 % interval (:func:`wilson`)."""
     scope = tuple(only) if only else () if whole else SCOPES.get(module, ())
     if module not in OWNERS:
         raise SystemExit(f"module {module!r} has no owner tests in OWNERS (benchmarks/mutation_scan.py)")
@@ -633,6 +668,18 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
         (work / "mutmut_preload.txt").write_text(PRELOAD)
         env_cache = work / ".flycas-cache"
         env = {**os.environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
+        population = None
+        if sample:
+            # mutmut's own generation (the names are deterministic for the module's code), then a random draw
+            gen = subprocess.run([sys.executable, "-c", _GENERATE, str(work / "mutants" / (module + ".meta"))],
+                                 cwd=work, env=env, capture_output=True, text=True)
+            if gen.returncode != 0:
+                return {"module": module, "error": "mutant generation: " + gen.stderr.strip().splitlines()[-1],
+                        "seconds": time.perf_counter() - t0}
+            names = [n for n in json.loads(gen.stdout.strip().splitlines()[-1])
+                     if not scope or any(fnmatch.fnmatchcase(n, pat) for pat in scope)]
+            population = len(names)
+            scope = tuple(sorted(random.Random(seed).sample(names, min(sample, len(names)))))
         r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *scope],
                            cwd=work, env=env, capture_output=True, text=True)
         if log is not None:
@@ -657,11 +704,16 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
         counts[key] = counts.get(key, 0) + 1
     n_eq = counts.get("survived:equivalent", 0)
     score = counts.get("killed", 0) / max(len(mutants) - n_eq, 1)
-    label = module + (" (scoped)" if scope else "") + (" (lower bound: slowest owner tests left out)"
-                                                         if module in LEFT_OUT else "")
-    return {"module": label, "tests": list(OWNERS[module]), "left_out": list(LEFT_OUT.get(module, ())),
-            "mutants": len(mutants), "counts": counts,
-            "score": score, "seconds": time.perf_counter() - t0, "verdicts": mutants}
+    label = module + (f" (random sample of {len(mutants)} of {population}, seed {seed})" if population is not None
+                      else " (scoped)" if scope else "") + (" (lower bound: slowest owner tests left out)"
+                                                            if module in LEFT_OUT else "")
+    out = {"module": label, "tests": list(OWNERS[module]), "left_out": list(LEFT_OUT.get(module, ())),
+           "mutants": len(mutants), "counts": counts,
+           "score": score, "seconds": time.perf_counter() - t0, "verdicts": mutants}
+    if population is not None:
+        out.update(population=population, seed=seed,
+                   interval=wilson(counts.get("killed", 0), len(mutants) - n_eq))
+    return out
 
 
 def table(rows: list[dict]) -> str:
@@ -677,7 +729,8 @@ def table(rows: list[dict]) -> str:
         lines.append(f"| `{r['module']}` | {', '.join(pathlib.Path(t).name for t in r['tests'])} | {r['mutants']} | "
                      f"{c.get('killed', 0)} | {sum(surv)} ({surv[0]} / {surv[1]} / {surv[2]}) | "
                      f"{c.get('timeout', 0)} | {c.get('no tests', 0)} | {c.get('survived:equivalent', 0)} | "
-                     f"{100 * r['score']:.0f} % |")
+                     f"{100 * r['score']:.0f} %" + (" (95 %: {:.0f}-{:.0f} %)".format(*(100 * x for x in r["interval"]))
+                                                     if "interval" in r else "") + " |")
     return "\n".join(lines)
 
 
@@ -706,7 +759,14 @@ def main(argv=None) -> int:
                     help="only these mutants (mutmut names or fnmatch patterns): recheck survivors of a scan of "
                          "the same code after new tests; the module's score is then the earlier scan's kills plus "
                          "these")
+    ap.add_argument("--sample", type=int, default=0, metavar="N",
+                    help="judge N mutants drawn at random from each module's (scoped) mutants: its score is then an "
+                         "estimate with a 95 %% interval (for a module whose full scan takes hours)")
+    ap.add_argument("--seed", type=int, default=0, help="the random draw of --sample (default 0)")
     args = ap.parse_args(argv)
+    if args.sample < 0 or (args.sample and args.only):
+        print("mutation_scan: --sample N needs N >= 1 and no --only", file=sys.stderr)
+        return 2
     if args.list:
         for mod, tests in OWNERS.items():
             print(f"{mod:42s} {' '.join(tests)}")
@@ -729,7 +789,7 @@ def main(argv=None) -> int:
         only = tuple(n for n in args.only if n.startswith(_dotted(mod) + "."))
         if args.only and not only:
             continue
-        r = scan(mod, args.max_children, log, whole=args.whole, only=only)
+        r = scan(mod, args.max_children, log, whole=args.whole, only=only, sample=args.sample, seed=args.seed)
         rows.append(r)
         print(f"{mod}: " + (f"error {r['error']}" if "error" in r else
                             f"{r['counts'].get('killed', 0)} of {r['mutants']} killed, score {100 * r['score']:.0f} %"

@@ -41,7 +41,10 @@ def test_scan_owner_map_names_existing_modules_and_tests():
     """benchmarks/mutation_scan.py's module -> owner tests map stays true as files move (issue 32)."""
     for module, tests in mutation_scan.OWNERS.items():
         assert (ROOT / module).is_file(), module
-        assert tests and all((ROOT / t).is_file() for t in tests), (module, tests)
+        assert tests and all((ROOT / t.split("::")[0]).is_file() for t in tests), (module, tests)
+        for node in (t for t in tests if "::" in t):  # one test of a file, by its pytest node id
+            path, name = node.split("::")
+            assert f"def {name}(" in (ROOT / path).read_text(), node
 
 
 _dotted = mutation_scan._dotted
