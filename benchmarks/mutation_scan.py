@@ -55,8 +55,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 OWNERS: dict[str, tuple[str, ...]] = {
     # module: the test files that own it (the tests a maintainer runs first after editing it)
-    "flycas/periodic/orbit_continuation.py": ("tests/test_continuation_options.py", "tests/test_continuation.py",
-                                              "tests/test_edges.py"),
+    "flycas/periodic/orbit_continuation.py": ("tests/test_continuation_options.py", "tests/test_branch_data.py",
+                                              "tests/test_continuation.py", "tests/test_edges.py"),
     # the test functions and the counting, on given multipliers (the branches of test_continuation.py and
     # test_edges.py exercise them too, at a minute per surviving mutant)
     "flycas/periodic/bifurcation.py": ("tests/test_bifurcation_functions.py",),
@@ -376,6 +376,10 @@ EQUIVALENT: dict[str, str] = {
     "flycas.control.beat_map.x_linearise_beat__mutmut_59":
         "carry_to's step map at actuation phase 1.0 instead of 0.0: the actuator is at rest (u = 0, 0), so the command "
         "u_prev + (u_cur - u_prev) step(s) is 0 at every phase and the pause's warp t - 0 b is t: the phase is unread",
+    # flycas/periodic/system.py
+    **dict.fromkeys([f"flycas.periodic.system.xǁSystemInputsǁto_dict__mutmut_{i}" for i in (1, 5, 6, 7)],
+                    "T_scale through np.asarray(v, dtype=float).tolist() instead of float(v): for a scalar that is "
+                    "the same Python float"),
     # flycas/schema.py
     **dict.fromkeys([f"flycas.schema.x_validate_table__mutmut_{i}" for i in (14, 15, 17)],
                     "get_close_matches' n = 1 dropped or 2, or cutoff = 0.6 dropped (its default): only close[0], the "
