@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from flycas.errors import FlycasError
-from flycas.periodic import (Collocation, ContinuationOptions, Newton, PeriodicODE, continuation,
+from flycas.periodic import (Collocation, ContinuationOptions, MultipleShooting, Newton, PeriodicODE, continuation,
                              continue_bifurcation, solve_periodic, switch_period_doubling)
 
 BACKEND = "vm"
@@ -496,6 +496,68 @@ def test_detect_restricts_the_reported_kinds(hopf_branch):
     assert br.success and br.status == "hopf", br.message
     assert br.bifurcations == []
     assert abs(np.min(br.values("mu")) + 0.25) <= 1e-3 and abs(br.end["value"]) <= 1e-8
+
+
+def test_a_hopf_end_is_located_on_the_equilibria_or_else_bracketed(hopf_branch, monkeypatch):
+    """The inner branch ends at the Hopf point mu = 0 of the normal form, located on the equilibria with its
+    frequency omega = 2 pi.  Without the locator (a test double that fails) the end is the turning point of mu on
+    the last step, where the orbit is smallest: the step passes through the zero-amplitude orbit (mu from -1.7e-4
+    down to -3.8e-3 on its mirror image), so mu's range over the step includes that turning point, not only its
+    ends (the midpoint of the ends was 2e-3 off the Hopf point, outside their bracket).  Measured: 3e-8 off."""
+    from flycas.periodic import hopf
+
+    ode, full = hopf_branch
+    assert full.end["status"] == "hopf" and abs(full.end["value"]) <= 1e-8 and "bracket" not in full.end
+    assert abs(full.end["omega"] - 2 * math.pi) <= 1e-8 and "located on the equilibria" in full.message
+    start = full.points[-4]
+    assert start.params["mu"] < 0 and _r2(start) < 0.5  # on the inner branch, a few steps before its end
+
+    def no_locator(*args, **kwargs):
+        raise RuntimeError("no locator (test double)")
+
+    monkeypatch.setattr(hopf, "locate_hopf_from_orbit", no_locator)
+    br = continuation(ode, start, "mu", stop=1.0, max_steps=20)
+    assert br.success and br.status == "hopf", br.message
+    lo, hi = br.end["bracket"]
+    value = br.end["value"]
+    assert lo <= value <= hi and hi - lo <= 0.01 and abs(value) <= 1e-6, (lo, value, hi)
+    assert value == br.points[-1].params["mu"] and "omega" not in br.end and br.end["parameter"] == "mu"
+    assert f"a Hopf point near mu = {value:.8g}, not located on the equilibria" in br.message
+    assert f"spans {lo:.8g} to {hi:.8g}" in br.message
+
+
+@pytest.mark.parametrize("tr", [MultipleShooting(4, 5, (0.0, 0.1, 0.5, 0.7, 1.0)),
+                                Collocation(4, 3, "radau", (0.0, 0.1, 0.5, 0.7, 1.0), adapt=False, tol=1e-7,
+                                            max_intervals=6),
+                                MultipleShooting(3, 5), Collocation(3, 4), Collocation(1200, 4)])
+def test_the_doubled_transcription_repeats_the_mesh_at_half_scale(tr):
+    """The period-2 orbit's transcription: twice the intervals with the same steps or degree and scheme, each
+    interval the same fraction of one period as before (the mesh m twice: m / 2, then 1/2 + m / 2); a uniform mesh
+    stays uniform (None).  A collocation keeps its adaptation choice and tolerance, and its interval cap doubles
+    with its intervals (1200 intervals under the default cap of 2000 could not be doubled under it)."""
+    from flycas.periodic.curves import doubled_transcription
+
+    two = doubled_transcription(tr)
+    assert type(two) is type(tr) and two.intervals == 2 * tr.intervals
+    if isinstance(tr, MultipleShooting):
+        assert two.steps == tr.steps
+    else:
+        assert (two.degree, two.scheme, two.adapt, two.tol) == (tr.degree, tr.scheme, tr.adapt, tr.tol)
+        assert two.max_intervals == 2 * tr.max_intervals
+    if tr.mesh is None:
+        assert two.mesh is None
+    else:
+        m = np.asarray(tr.mesh)
+        assert np.allclose(two.mesh, np.r_[m / 2, 0.5 + m[1:] / 2], rtol=0, atol=1e-15)
+        assert np.allclose(np.diff(two.mesh), np.r_[np.diff(m), np.diff(m)] / 2, rtol=0, atol=1e-15)
+
+
+def test_a_transcription_of_another_kind_cannot_be_doubled():
+    """doubled_transcription refuses what is neither multiple shooting nor collocation, naming it."""
+    from flycas.periodic.curves import doubled_transcription
+
+    with pytest.raises(FlycasError, match=r"transcription 'rk4': cannot be doubled"):
+        doubled_transcription("rk4")
 
 
 # --- the model fly ----------------------------------------------------------------------------------------------

@@ -32,6 +32,7 @@ is 2T-periodic too).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from typing import Mapping, Sequence
@@ -241,14 +242,14 @@ def doubled_ode(ode: PeriodicODE) -> PeriodicODE:
 
 
 def doubled_transcription(tr):
-    """The transcription of the doubled period: twice the intervals, each the same fraction of one period."""
-    m = np.linspace(0.0, 1.0, tr.intervals + 1) if tr.mesh is None else np.asarray(tr.mesh)
-    mesh = None if tr.mesh is None else tuple(np.r_[m / 2, 0.5 + m[1:] / 2])
-    if isinstance(tr, MultipleShooting):
-        return MultipleShooting(2 * tr.intervals, tr.steps, mesh)
+    """The transcription of the doubled period: twice the intervals, each the same fraction of one period, and every
+    other setting kept (a collocation's adaptation, tolerance, and its interval cap doubled with the intervals)."""
+    if not isinstance(tr, (MultipleShooting, Collocation)):
+        raise FlycasError(f"transcription {tr!r}: cannot be doubled")
+    mesh = None if tr.mesh is None else tuple(np.r_[np.asarray(tr.mesh) / 2, 0.5 + np.asarray(tr.mesh)[1:] / 2])
     if isinstance(tr, Collocation):
-        return Collocation(2 * tr.intervals, tr.degree, tr.scheme, mesh)
-    raise FlycasError(f"transcription {tr!r}: cannot be doubled")
+        return dataclasses.replace(tr, intervals=2 * tr.intervals, mesh=mesh, max_intervals=2 * tr.max_intervals)
+    return dataclasses.replace(tr, intervals=2 * tr.intervals, mesh=mesh)
 
 
 def switch_period_doubling(ode: PeriodicODE, bifurcation, stop: float | None = None, max_steps: int = 100, *,

@@ -794,9 +794,14 @@ def run_track(track: Track, start: Point, names: Sequence[str], max_steps: int, 
 
 def _hopf_end(track: Track, a: Point, b: Point, pt: Point, names, amp0: float):
     """The end of a branch at a Hopf point: located on the equilibria when a locator is available (the Hopf point
-    of the equilibrium branch), else bracketed between the last two points of the orbit branch."""
+    of the equilibrium branch), else estimated by the turning point ``pt`` of lambda on the last step, where the orbit
+    is smallest (within O(amplitude^2) of the Hopf point), and bracketed by the range of lambda over that step.
+
+    The step may pass through the zero-amplitude orbit onto its mirror image, so that lambda turns back inside it:
+    the range of lambda over the step is then not spanned by its two ends, and the turning point is its extremum."""
     lam_a, lam_b = float(track.free_values(a.u)[0]), float(track.free_values(b.u)[0])
-    lo, hi = min(lam_a, lam_b), max(lam_a, lam_b)
+    lam_t = float(track.free_values(pt.u)[0])
+    lo, hi = min(lam_a, lam_b, lam_t), max(lam_a, lam_b, lam_t)
     located = _locate_hopf(track, pt)
     if located is not None:
         val = located["value"]
@@ -805,8 +810,9 @@ def _hopf_end(track: Track, a: Point, b: Point, pt: Point, names, amp0: float):
         info = {"parameter": names[0], "value": val, "status": "hopf", "omega": located["omega"]}
     else:
         msg = (f"the orbit shrank to an equilibrium (amplitude {track.amplitude(pt.u):.1e} of {amp0:.1e} at the "
-               f"start): a Hopf point between {names[0]} = {lo:.8g} and {hi:.8g}")
-        info = {"parameter": names[0], "value": 0.5 * (lo + hi), "status": "hopf", "bracket": (lo, hi)}
+               f"start): a Hopf point near {names[0]} = {lam_t:.8g}, not located on the equilibria (the turning "
+               f"point of {names[0]} on the last step, which spans {lo:.8g} to {hi:.8g})")
+        info = {"parameter": names[0], "value": lam_t, "status": "hopf", "bracket": (lo, hi)}
     return (pt, "hopf", msg, info)
 
 
