@@ -201,6 +201,28 @@ def test_rossler_first_period_doubling(rossler_branch):
     assert abs(pd.value - c_ref) <= 1e-8, (pd.value, c_ref, pd.value - c_ref)
 
 
+def test_branch_switching_refuses_bad_arguments_naming_them(rossler_branch):
+    """switch_period_doubling checks its arguments before any work: the amplitude in (0, 1] (1 itself allowed),
+    finite, bounds that bracket the bifurcation and a finite stop, each refusal naming the argument, its value and
+    the parameter."""
+    ode, br = rossler_branch
+    pd = br.bifurcations[0]
+    c = pd.params["c"]
+    for amp in (0.0, -1e-3, 1.0 + 1e-12):
+        with pytest.raises(FlycasError, match=rf"^amplitude = {amp!r}: expected a number in \(0, 1\]$"):
+            switch_period_doubling(ode, pd, amplitude=amp)
+    with pytest.raises(FlycasError, match=r"^amplitude = nan: expected a finite value of the orbit$"):
+        switch_period_doubling(ode, pd, amplitude=float("nan"))
+    with pytest.raises(FlycasError, match=rf"^bounds = \({c + 0.1:g}, {c + 1:g}\): expected lo < c = {c:.10g} < hi$"):
+        switch_period_doubling(ode, pd, bounds=(c + 0.1, c + 1))
+    with pytest.raises(FlycasError, match=r"^bounds = nan: expected a finite value of c$"):
+        switch_period_doubling(ode, pd, bounds=(float("nan"), 4.0))
+    with pytest.raises(FlycasError, match=r"^stop = inf: expected a finite value of c$"):
+        switch_period_doubling(ode, pd, stop=float("inf"))
+    one = switch_period_doubling(ode, pd, amplitude=1.0, stop=3.5, max_steps=1)  # the closed end of (0, 1]
+    assert one.status in ("max_steps", "stop", "failed") and len(one) >= 1
+
+
 def test_rossler_branch_switching_gives_the_period_two_branch(rossler_branch):
     ode, br = rossler_branch
     pd = br.bifurcations[0]

@@ -16,18 +16,18 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from flycas.periodic import Collocation, MultipleShooting, Newton, PeriodicODE, solve_periodic
+from flycas.periodic import Collocation, MultipleShooting, Newton, PeriodicODE, PoincarePhase, solve_periodic
 from flycas.periodic.system import INPUT_NAMES, SystemInputs
 
 BACKEND = "vm"
 
 
-def _vdp() -> PeriodicODE:
+def _vdp(state_scale=None) -> PeriodicODE:
     """Van der Pol, x'' - mu (1 - x^2) x' + x = 0, with the mean of x^2 as an average (an integral condition)."""
     x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
     f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
     g = ca.Function("avg", [x, mu], [x[0] ** 2])
-    return PeriodicODE.autonomous(f, ["x", "y"], ["mu"], averages=g, average_names=["x2"])
+    return PeriodicODE.autonomous(f, ["x", "y"], ["mu"], averages=g, average_names=["x2"], state_scale=state_scale)
 
 
 def _guess(n=48):
@@ -169,6 +169,20 @@ def test_inputs_round_trip_through_json_and_pickle(solved):
     assert all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(again.args(), inputs.args()))
 
 
+def test_inputs_are_floats_in_and_out_whatever_the_dtype_given():
+    """Integer arrays (a hand-written file, a caller's np.arange) come back from from_dict and go out of to_dict
+    as floats: the system's Functions take float inputs, and a JSON file reads the same whichever way it was
+    written."""
+    ints = SystemInputs(np.array([1]), np.array([2, 3]), np.zeros(0, dtype=int), np.zeros(0, dtype=int), 1,
+                        np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.arange(3))
+    d = ints.to_dict()
+    assert all(type(x) is float for k, v in d.items() if k != "T_scale" for x in v) and type(d["T_scale"]) is float
+    back = SystemInputs.from_dict({"p": [1], "target": [2, 3], "ref": [], "qref": [], "T_scale": 1, "tangent": [],
+                                   "predictor": [], "mesh": [0, 1, 2]})
+    assert all(v.dtype == np.float64 for v in back.args() if isinstance(v, np.ndarray))
+    assert type(back.T_scale) is float and np.array_equal(back.mesh, [0.0, 1.0, 2.0])
+
+
 def test_inputs_of_the_wrong_size_are_refused_naming_the_input(solved):
     """system.inputs checks each input's size against the system and names the input, its size and the size
     expected."""
@@ -187,3 +201,28 @@ def test_an_orbit_system_has_no_eigen_reference(solved):
     """eigen_reference is empty for a system without the eigen extension (its gauge has nothing to refer to)."""
     assert solved.system.extension is None and solved.system.eigen_reference(solved.w).size == 0
     assert solved.system.n_qref == 0 and math.isfinite(solved.residual)
+
+
+# --- the Poincare phase condition -------------------------------------------------------------------------------
+@pytest.mark.parametrize("state_scale", [None, (2.0, 5.0)], ids=["unscaled", "scaled"])
+def test_a_poincare_phase_starts_the_orbit_on_the_reference_section(state_scale):
+    """PoincarePhase: (x(0) - x_r) . f(x_r) = 0 in scaled states, x_r the reference orbit's x(0).  Solved again
+    from a guess a tenth of a period later with that orbit as reference, the orbit starts on the section through
+    the reference's start, which the discrete orbit crosses there and nowhere near: at x_r itself, to the solves'
+    tolerance (1e-7 for Newton's 1e-10 residual); with state scales (2, 5) too, so that a scale applied the wrong
+    way moves the section."""
+    ode, tr = _vdp(state_scale), MultipleShooting(12, 6)
+    # a reference start off the axes: x . f(x) = mu (1 - x^2) y^2 is not 0 there, so the section through x_r does
+    # not also pass through the origin (as it does for a start on the x-axis, where x_r . f(x_r) = 0)
+    ref = solve_periodic(ode, {"mu": 1.0}, guess=np.roll(_guess(), -5, axis=0), period=6.66, transcription=tr,
+                         solver=Newton(), phase=PoincarePhase(), backend=BACKEND)
+    assert ref.success, ref.message
+    xr = ref.evaluate([0.0])[0]
+    assert abs(xr[1]) > 0.5 and abs(abs(xr[0]) - 1) > 0.2, xr
+    later = ref.evaluate(np.arange(48) / 48 + 0.1)
+    sol = solve_periodic(ode, {"mu": 1.0}, guess=later, period=ref.period, transcription=tr, solver=Newton(),
+                         phase=PoincarePhase(), reference=ref, backend=BACKEND)
+    assert sol.success, sol.message
+    x0 = sol.evaluate([0.0])[0]
+    assert np.max(np.abs(later[0] - xr)) > 0.5  # the guess starts far from the section
+    assert np.max(np.abs(x0 - xr)) <= 1e-7, (x0, xr)
