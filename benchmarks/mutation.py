@@ -774,8 +774,8 @@ MUTANTS = [
            '"error": abs(logp - integral)', '"error": abs(np.exp(logp) - np.exp(integral))',
            ("tests/test_periodic.py::test_liouville_checks_flag_a_one_percent_corruption_of_a_strongly_contracting_orbit",)),
     Mutant("doubled shooting problem with twice the steps per interval [i32e]", "flycas/periodic/curves.py",
-           "return MultipleShooting(2 * tr.intervals, tr.steps, mesh)",
-           "return MultipleShooting(2 * tr.intervals, 2 * tr.steps, mesh)",
+           "return dataclasses.replace(tr, intervals=2 * tr.intervals, mesh=mesh)\n",
+           "return dataclasses.replace(tr, intervals=2 * tr.intervals, steps=2 * tr.steps, mesh=mesh)\n",
            ("tests/test_continuation.py::test_rossler_period_doubling_and_branch_switching_on_multiple_shooting",)),
     Mutant("eigen extension twisted the other way [i32e]", "flycas/periodic/system.py",
            "c, s = ca.cos(theta), ca.sin(theta)", "c, s = ca.cos(theta), -ca.sin(theta)",
@@ -866,6 +866,22 @@ MUTANTS = [
            "flycas/control/beat_map.py", "    s = carry_to(s0, grid, actuation_phase, step_map)\n",
            "    s = np.asarray(s0, dtype=float).ravel()\n",
            ("tests/test_control.py::test_state_carried_to_a_grid_point_is_the_fixed_point_and_a_similar_to_the_monodromy",)),
+    # issue 32, the engine's continuation modules and the square system (the scan's gaps closed by owner tests)
+    Mutant("Hopf end without a locator bracketed by the last step's ends only (the bug the scan found) [scanoc]",
+           "flycas/periodic/orbit_continuation.py",
+           "lo, hi = min(lam_a, lam_b, lam_t), max(lam_a, lam_b, lam_t)",
+           "lo, hi = min(lam_a, lam_b), max(lam_a, lam_b)",
+           ("tests/test_continuation.py::test_a_hopf_end_is_located_on_the_equilibria_or_else_bracketed",)),
+    Mutant("doubled collocation rebuilt with the default adaptation and interval cap [scanoc]",
+           "flycas/periodic/curves.py",
+           "return dataclasses.replace(tr, intervals=2 * tr.intervals, mesh=mesh, max_intervals=2 * tr.max_intervals)",
+           "return Collocation(2 * tr.intervals, tr.degree, tr.scheme, mesh)",
+           ("tests/test_continuation.py::test_the_doubled_transcription_repeats_the_mesh_at_half_scale",)),
+    Mutant("Poincare section through the origin's mirror of the reference (x0 + x_ref) [scanoc]",
+           "flycas/periodic/system.py",
+           "return ca.dot((x0 - xr) / sc, fr / sc) / ca.norm_2(fr / sc)",
+           "return ca.dot((x0 + xr) / sc, fr / sc) / ca.norm_2(fr / sc)",
+           ("tests/test_system.py::test_a_poincare_phase_starts_the_orbit_on_the_reference_section",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (

@@ -6,6 +6,7 @@ Usage::
     python benchmarks/mutation_scan.py flycas/measured_kinematics.py
     python benchmarks/mutation_scan.py --list           # the module -> owner tests map
     python benchmarks/mutation_scan.py MODULE... --json scan.json --survivors survivors.txt
+    python benchmarks/mutation_scan.py flycas/periodic/orbit_continuation.py --sample 150 --seed 1
 
 The mutants are written by `mutmut <https://mutmut.readthedocs.io>`_ (3.x), not by us: operators, comparisons,
 constants, string literals, arguments, return values.  For each module the script copies the repository's tracked
@@ -30,6 +31,15 @@ with its diff (``--survivors``) and tagged by what it changes:
     only a string literal elsewhere (a key, a name, a format);
 ``code``
     anything else (an operator, a number, a condition, an argument): a test is missing or the code is dead.
+
+mutmut runs a mutant against the tests it saw call the mutated function; a module-scoped fixture (a branch built
+once, checked by ten tests) runs inside the first test that uses it, so the others are not attributed to the
+functions it called.  Every survivor and every mutant without tests is therefore run once more against all the owner
+tests (:func:`_rerun`; ``--no-rerun`` skips it), and a kill there counts ("on the rerun" in the report).
+
+``--sample N`` judges N mutants drawn at random from a module's (scoped) mutants: for the modules whose owner tests
+run continuations (a surviving mutant costs minutes) a complete scan takes hours on two cores, and the score of a
+random sample estimates the module's score with a 95 % interval (Wilson), printed with it.  A sampled row says so.
 
 The hand-written catalogue ``benchmarks/mutation.py`` stays: it holds the physics mutants a tool cannot write
 (a wrong sign convention, a missing term) and must stay at 100 %.
@@ -83,16 +93,25 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/schema.py": ("tests/test_schema.py", "tests/test_problems.py", "tests/test_equilibrium_problems.py"),
 }
 
+_SLOW_EDGES = (
+    "tests/test_edges.py::test_canard_explosion_planar_counts_and_liouville",  # 72 s
+    "tests/test_edges.py::test_relaxation_mu100_by_simulation_meets_its_tolerance",  # 23 s
+    "tests/test_edges.py::test_relaxation_mu10_from_a_circle_meets_its_tolerance",  # a 15 s fixture
+    "tests/test_edges.py::test_relaxation_error_estimate_is_the_size_of_the_actual_error",  # the same fixture
+)
+_SLOW_FLY = (
+    # the model fly's Neimark-Sacker point and curve (a 6 s fixture and 4 s): the engine on the fly, which the small
+    # models of the same file cover
+    "tests/test_continuation.py::test_fly_neimark_sacker_at_70deg_agrees_with_the_sweep",
+    "tests/test_continuation.py::test_fly_neimark_sacker_curve_through_sweep_crossings",
+)
+
 LEFT_OUT: dict[str, tuple[str, ...]] = {
     # module: owner tests (pytest node ids) the scan deselects because one run of them costs more than a minute;
     # a survivor is run against every remaining owner test, so leaving tests out can only lower the score (the
     # module's row is then a lower bound, marked "lower bound" in the report)
-    **dict.fromkeys(["flycas/periodic/orbit_continuation.py", "flycas/periodic/curves.py",
-                     "flycas/periodic/solve.py"], (
-        "tests/test_edges.py::test_canard_explosion_planar_counts_and_liouville",  # 72 s
-        "tests/test_edges.py::test_relaxation_mu100_by_simulation_meets_its_tolerance",  # 23 s
-        "tests/test_edges.py::test_relaxation_mu10_from_a_circle_meets_its_tolerance",  # a 15 s fixture
-    )),
+    **{m: _SLOW_EDGES + (_SLOW_FLY if m != "flycas/periodic/solve.py" else ())
+       for m in ("flycas/periodic/orbit_continuation.py", "flycas/periodic/curves.py", "flycas/periodic/solve.py")},
 }
 
 SCOPES: dict[str, tuple[str, ...]] = {
@@ -651,13 +670,55 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+RERUN_TIMEOUT_S = 1800.0
+"""Wall-clock limit of one rerun of a survivor against all its owner tests (:func:`_rerun`) [s]."""
+
+
+def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict) -> None:
+    """Run every survivor and every mutant without tests once more, against all of the module's owner tests (in
+    place: a kill on this rerun becomes status 'killed' with ``"rerun": True``).
+
+    mutmut runs a mutant against the tests it saw call the mutated function while it collected its statistics.  A
+    module-scoped fixture runs inside the first test that uses it, so the tests that use its result later are not
+    attributed to the functions it called: a mutant of such a function (a branch built once and checked by ten
+    tests) was judged by one test, or by none ("no tests").  The rerun runs pytest on the owner tests with the
+    mutant switched on by mutmut's own ``MUTANT_UNDER_TEST``, after one clean run that must pass (else an
+    environment fault would count as kills, and nothing is rerun)."""
+    todo = [n for n, m in verdicts.items() if m["status"] in ("survived", "no tests")]
+    if not todo:
+        return
+    deselect = [a for t in LEFT_OUT.get(module, ()) for a in ("--deselect", t)]
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:xdist", "-o", "addopts=",
+           *OWNERS[module], *deselect]
+
+    def run(name: str) -> str:
+        try:
+            r = subprocess.run(cmd, cwd=mutants_dir, env={**env, "MUTANT_UNDER_TEST": name}, capture_output=True,
+                               text=True, timeout=RERUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            return "timeout"
+        return {0: "survived", 1: "killed", 2: "killed"}.get(r.returncode, f"pytest exit {r.returncode}")
+
+    clean = run("")
+    if clean != "survived":
+        for n in todo:
+            verdicts[n]["rerun"] = f"not rerun: the clean run of the owner tests gave {clean!r}"
+        return
+    for n in todo:
+        got = run(n)
+        verdicts[n]["rerun"] = got
+        if got == "killed":
+            verdicts[n].update(status="killed", diff="")
+
+
 def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole: bool = False,
-         only: tuple[str, ...] = (), sample: int = 0, seed: int = 0) -> dict:
+         only: tuple[str, ...] = (), sample: int = 0, seed: int = 0, rerun: bool = True) -> dict:
     """Run mutmut on ``module`` with its owner tests in a scratch copy; the per-mutant verdicts and the counts.
     Only the functions of :data:`SCOPES` when the module has one, unless ``whole``; only the mutants named by the
     patterns ``only`` if given (a recheck of an earlier scan's survivors on the current tests); only ``sample``
     mutants drawn at random (``random.Random(seed)``, uniformly, without replacement) from those if ``sample`` --
-    the score is then an estimate with its 95 % interval (:func:`wilson`)."""
+    the score is then an estimate with its 95 % interval (:func:`wilson`).  ``rerun``: every survivor and every
+    mutant without tests is run again against all the owner tests (:func:`_rerun`)."""
     scope = tuple(only) if only else () if whole else SCOPES.get(module, ())
     if module not in OWNERS:
         raise SystemExit(f"module {module!r} has no owner tests in OWNERS (benchmarks/mutation_scan.py)")
@@ -695,8 +756,10 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
         rep = subprocess.run([sys.executable, "-c", _REPORT, str(meta), str(work / "mutants" / module)], cwd=work,
                              env=env, capture_output=True, text=True, check=True)
         mutants = json.loads(rep.stdout)
-    if scope:
-        mutants = {k: m for k, m in mutants.items() if any(fnmatch.fnmatchcase(k, pat) for pat in scope)}
+        if scope:
+            mutants = {k: m for k, m in mutants.items() if any(fnmatch.fnmatchcase(k, pat) for pat in scope)}
+        if rerun:
+            _rerun(module, work / "mutants", env, mutants)
     for name, m in mutants.items():
         if m["status"] == "survived":
             m["kind"] = "equivalent" if name in EQUIVALENT else classify(m["diff"])
@@ -706,6 +769,9 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
     for m in mutants.values():
         key = m["status"] if m["status"] != "survived" else f"survived:{m['kind']}"
         counts[key] = counts.get(key, 0) + 1
+    n_rerun = sum(m.get("rerun") == "killed" for m in mutants.values())
+    if n_rerun:
+        counts["rerun"] = n_rerun
     n_eq = counts.get("survived:equivalent", 0)
     score = counts.get("killed", 0) / max(len(mutants) - n_eq, 1)
     label = module + (f" (random sample of {len(mutants)} of {population}, seed {seed})" if population is not None
@@ -731,7 +797,8 @@ def table(rows: list[dict]) -> str:
         c = r["counts"]
         surv = [c.get(f"survived:{k}", 0) for k in ("code", "literal", "message")]
         lines.append(f"| `{r['module']}` | {', '.join(pathlib.Path(t).name for t in r['tests'])} | {r['mutants']} | "
-                     f"{c.get('killed', 0)} | {sum(surv)} ({surv[0]} / {surv[1]} / {surv[2]}) | "
+                     f"{c.get('killed', 0)}" + (f" ({c['rerun']} on the rerun)" if c.get("rerun") else "") +
+                     f" | {sum(surv)} ({surv[0]} / {surv[1]} / {surv[2]}) | "
                      f"{c.get('timeout', 0)} | {c.get('no tests', 0)} | {c.get('survived:equivalent', 0)} | "
                      f"{100 * r['score']:.0f} %" + (" (95 %: {:.0f}-{:.0f} %)".format(*(100 * x for x in r["interval"]))
                                                      if "interval" in r else "") + " |")
@@ -767,6 +834,9 @@ def main(argv=None) -> int:
                     help="judge N mutants drawn at random from each module's (scoped) mutants: its score is then an "
                          "estimate with a 95 %% interval (for a module whose full scan takes hours)")
     ap.add_argument("--seed", type=int, default=0, help="the random draw of --sample (default 0)")
+    ap.add_argument("--no-rerun", action="store_true",
+                    help="do not run survivors again against all owner tests (mutmut runs only the tests it saw "
+                         "call the mutated function, which misses tests that use a shared fixture)")
     args = ap.parse_args(argv)
     if args.sample < 0 or (args.sample and args.only):
         print("mutation_scan: --sample N needs N >= 1 and no --only", file=sys.stderr)
@@ -793,7 +863,8 @@ def main(argv=None) -> int:
         only = tuple(n for n in args.only if n.startswith(_dotted(mod) + "."))
         if args.only and not only:
             continue
-        r = scan(mod, args.max_children, log, whole=args.whole, only=only, sample=args.sample, seed=args.seed)
+        r = scan(mod, args.max_children, log, whole=args.whole, only=only, sample=args.sample, seed=args.seed,
+                 rerun=not args.no_rerun)
         rows.append(r)
         print(f"{mod}: " + (f"error {r['error']}" if "error" in r else
                             f"{r['counts'].get('killed', 0)} of {r['mutants']} killed, score {100 * r['score']:.0f} %"
