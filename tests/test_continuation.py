@@ -125,6 +125,33 @@ def test_fold_curve_of_the_hopf_normal_form_is_analytic(hopf_branch):
     assert abs(curve.points[0].params["mu"] - fold.value) <= 1e-10  # the extended system re-solves the fold
 
 
+def test_fold_curve_of_a_non_isochronous_normal_form_is_analytic():
+    """With omega = 2 pi (1 + r^2 / 2) the period changes along the branch, so the Jordan vector's kappa (dT / T
+    along the fold's null vector) is not 0, as it is for the isochronous normal form: the fold curve is still
+    mu = -nu^2 / 4, r^2 = nu / 2, and its period T = 1 / (1 + nu / 4) analytic.  The start is the located fold's
+    tangent (kappa T = dT): the corrector accepts it in at most two iterations (a start off by a factor in kappa took
+    five)."""
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 2)
+    r2 = x[0] ** 2 + x[1] ** 2
+    g, om = p[0] + p[1] * r2 - r2 ** 2, 2 * math.pi * (1 + 0.5 * r2)
+    f = ca.Function("hopf_b", [x, p], [ca.vertcat(g * x[0] - om * x[1], om * x[0] + g * x[1])])
+    ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu", "nu"])
+    r0 = math.sqrt(_outer_r2(0.5))
+    sol = solve_periodic(ode, {"mu": 0.5, "nu": 1.0}, guess=1.05 * circle(r0), period=1 / (1 + 0.5 * r0 ** 2),
+                         transcription=Collocation(20, 4), solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    br = continuation(ode, sol, "mu", stop=-1.0, max_steps=200)
+    fold = [b for b in br.bifurcations if b.kind == "fold"][0]
+    assert abs(fold.value + 0.25) <= 1e-8 and abs(fold.period - 0.8) <= 1e-9
+    curve = continue_bifurcation(ode, fold, "nu", stop=1.5, max_steps=50)
+    assert curve.success and curve.status == "stop" and curve.kind == "fold", curve.message
+    assert curve.points[0].iterations <= 2, curve.points[0].iterations
+    for q in curve.points:
+        nu, mu = q.params["nu"], q.params["mu"]
+        assert abs(mu + nu ** 2 / 4) <= 1e-8 and abs(_r2(q) - nu / 2) <= 1e-8, (nu, mu + nu ** 2 / 4)
+        assert abs(q.period - 1 / (1 + nu / 4)) <= 1e-9, (nu, q.period - 1 / (1 + nu / 4))
+
+
 # --- the Rossler system: period doubling, branch switching, the period-doubling curve -------------------------
 def rossler_ode() -> PeriodicODE:
     x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 3)
