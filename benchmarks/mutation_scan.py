@@ -76,11 +76,14 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/periodic/diagnostics.py": ("tests/test_periodic.py",),  # liouville_check, PeriodicSolution.liouville
     "flycas/periodic/tangent.py": ("tests/test_results_data.py", "tests/test_periodic.py"),
     "flycas/periodic/solve.py": ("tests/test_periodic.py", "tests/test_edges.py"),
-    # the chord functions, the unknowns' rebuild and the inputs (test_system.py); the eigen extension's twist and gauge
-    # reference on the analytic Neimark-Sacker curve (a node id: one test of test_continuation.py, about a second)
+    # the chord functions, the unknowns' rebuild, the inputs, the Poincare section (test_system.py); the eigen and
+    # Jordan extensions on the analytic Neimark-Sacker and fold curves, with and without state scales (node ids: two
+    # tests of test_continuation.py, a few seconds)
     "flycas/periodic/system.py": ("tests/test_system.py", "tests/test_periodic.py",
                                   "tests/test_continuation.py::"
-                                  "test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic"),
+                                  "test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic",
+                                  "tests/test_continuation.py::"
+                                  "test_fold_curve_of_a_non_isochronous_normal_form_is_analytic"),
     "flycas/control/beat_map.py": ("tests/test_control.py", "tests/test_control3d.py"),
     "flycas/control/controller.py": ("tests/test_control.py",),
     "flycas/control/closed_loop.py": ("tests/test_control.py", "tests/test_control3d.py"),  # 3-D: augmented_matrix

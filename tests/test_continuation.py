@@ -125,17 +125,18 @@ def test_fold_curve_of_the_hopf_normal_form_is_analytic(hopf_branch):
     assert abs(curve.points[0].params["mu"] - fold.value) <= 1e-10  # the extended system re-solves the fold
 
 
-def test_fold_curve_of_a_non_isochronous_normal_form_is_analytic():
+@pytest.mark.parametrize("state_scale", [None, (3.0, 0.5)], ids=["unscaled", "scaled"])
+def test_fold_curve_of_a_non_isochronous_normal_form_is_analytic(state_scale):
     """With omega = 2 pi (1 + r^2 / 2) the period changes along the branch, so the Jordan vector's kappa (dT / T
     along the fold's null vector) is not 0, as it is for the isochronous normal form: the fold curve is still
     mu = -nu^2 / 4, r^2 = nu / 2, and its period T = 1 / (1 + nu / 4) analytic.  The start is the located fold's
     tangent (kappa T = dT): the corrector accepts it in at most two iterations (a start off by a factor in kappa took
-    five)."""
+    five).  The same with unequal state scales (3 and 1/2)."""
     x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 2)
     r2 = x[0] ** 2 + x[1] ** 2
     g, om = p[0] + p[1] * r2 - r2 ** 2, 2 * math.pi * (1 + 0.5 * r2)
     f = ca.Function("hopf_b", [x, p], [ca.vertcat(g * x[0] - om * x[1], om * x[0] + g * x[1])])
-    ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu", "nu"])
+    ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu", "nu"], state_scale=state_scale)
     r0 = math.sqrt(_outer_r2(0.5))
     sol = solve_periodic(ode, {"mu": 0.5, "nu": 1.0}, guess=1.05 * circle(r0), period=1 / (1 + 0.5 * r0 ** 2),
                          transcription=Collocation(20, 4), solver=Newton(), backend=BACKEND)
@@ -332,7 +333,7 @@ def test_rossler_period_doubling_and_branch_switching_on_multiple_shooting():
 
 
 # --- a Neimark-Sacker curve on a small model ----------------------------------------------------------------------
-def torus_ode() -> PeriodicODE:
+def torus_ode(state_scale=None) -> PeriodicODE:
     """A Stuart-Landau cycle of period 1 with a decoupled focus (lambda - nu^2) +- i 2 pi (1.3 + 0.1 nu): the focus's
     multipliers e^{lambda - nu^2} e^{+-i 2 pi (1.3 + 0.1 nu)} cross the unit circle on the Neimark-Sacker curve
     lambda = nu^2, with theta = 2 pi (0.3 + 0.1 nu) (mod 2 pi, in (0, pi) for nu in [0, 1])."""
@@ -343,18 +344,21 @@ def torus_ode() -> PeriodicODE:
     om = (1.3 + 0.1 * nu) * w
     f = ca.vertcat((1 - r2) * x[0] - w * x[1], w * x[0] + (1 - r2) * x[1],
                    (lam - nu ** 2) * x[2] - om * x[3], om * x[2] + (lam - nu ** 2) * x[3])
-    return PeriodicODE.autonomous(ca.Function("torus", [x, p], [f]), param_names=["lam", "nu"])
+    return PeriodicODE.autonomous(ca.Function("torus", [x, p], [f]), param_names=["lam", "nu"],
+                                  state_scale=state_scale)
 
 
-def test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic():
+@pytest.mark.parametrize("state_scale", [None, (1.0, 1.0, 4.0, 0.25)], ids=["unscaled", "scaled"])
+def test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic(state_scale):
     """The Neimark-Sacker point at lambda = 0 (nu = 0) and its curve to nu = 1 on the eigen extension: lambda = nu^2
     and theta = 2 pi (0.3 + 0.1 nu) on every point -- theta's value and sign (the twist of the eigenfunction's
     boundary condition) against the analytic rotation.  Multiple shooting 20 x 8 (RK4, h = 1/160, h omega <= 0.055):
     RK4's factor per step for the focus errs by (h omega)^5 / 120 in phase and (h omega)^6 / 144 in log modulus,
-    7e-7 in theta and 3e-8 in lambda over the 160 steps -- the tolerances below (2e-6, 1e-7)."""
+    7e-7 in theta and 3e-8 in lambda over the 160 steps -- the tolerances below (2e-6, 1e-7).  The same with
+    unequal state scales on the focus (4 and 1/4): the answer does not depend on the scaling of the unknowns."""
     from flycas.periodic import MultipleShooting
 
-    ode = torus_ode()
+    ode = torus_ode(state_scale)
     t = 2 * np.pi * np.arange(64) / 64
     sol = solve_periodic(ode, {"lam": -0.3, "nu": 0.0}, guess=np.c_[np.cos(t), np.sin(t), np.zeros((64, 2))],
                          period=1.0, transcription=MultipleShooting(20, 8), solver=Newton(), backend=BACKEND)
