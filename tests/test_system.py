@@ -108,17 +108,16 @@ def test_FJ_nonzeros_map_onto_the_newton_jacobian(solved, with_free):
             assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want)), np.max(np.abs(got - want))
 
 
-def test_a_missing_FJ_entry_maps_to_zero(solved):
-    """An entry of dF/du's sparsity that FJ's Jacobian does not store is a structural zero: the map gives 0 there,
-    never another entry's value (the index -1 is the appended zero)."""
-    system = solved.system
-    nnz_fj = system.FJ.sparsity_out(1).nnz()
-    marked = np.arange(1, nnz_fj + 1, dtype=float)  # every FJ entry distinct and non-zero
-    got = system.jacobian_nz_from_fj(marked)
-    assert np.all((got == 0) | np.isin(got, marked))
-    # each FJ entry lands at most once (the map is injective on FJ's entries)
-    hit = got[got != 0]
-    assert len(np.unique(hit)) == len(hit) and len(hit) > 0
+def test_every_newton_entry_is_one_of_FJs_once(solved, with_free):
+    """Each nonzero of dF/du's sparsity is mapped to its own entry of FJ's Jacobian (the chord iteration reads dF/du
+    from FJ: distinct entries, none missing), for both transcriptions, with and without globals."""
+    for sol in (solved, with_free):
+        system = sol.system
+        nnz_fj = system.FJ.sparsity_out(1).nnz()
+        marked = np.arange(1, nnz_fj + 1, dtype=float)  # every FJ entry distinct and non-zero
+        got = system.jacobian_nz_from_fj(marked)
+        assert len(got) == system.jacobian_sparsity.nnz() and np.all(got > 0)
+        assert len(np.unique(got)) == len(got)
 
 
 # --- unknowns, y-space points, inputs ---------------------------------------------------------------------------
@@ -201,6 +200,21 @@ def test_an_orbit_system_has_no_eigen_reference(solved):
     """eigen_reference is empty for a system without the eigen extension (its gauge has nothing to refer to)."""
     assert solved.system.extension is None and solved.system.eigen_reference(solved.w).size == 0
     assert solved.system.n_qref == 0 and math.isfinite(solved.residual)
+
+
+def test_a_forced_orbit_has_no_phase_reference():
+    """A forced orbit's phase is fixed by the forcing: no phase condition, an empty phase reference (the input
+    the system expects has size 0), and the orbit of x' = -x + cos(2 pi t) is the analytic one."""
+    x, t, p = ca.SX.sym("x"), ca.SX.sym("t"), ca.SX.sym("p", 0)
+    ode = PeriodicODE.forced(ca.Function("lin", [x, t, p], [-x + ca.cos(2 * math.pi * t)]), 1.0)
+    sol = solve_periodic(ode, {}, transcription=MultipleShooting(10, 10), solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    system = sol.system
+    assert system.phase is None and system.n_ref == 0
+    ref = system.phase_reference(sol.w, sol.param_vector, 1.0, sol.inputs.mesh)
+    assert isinstance(ref, np.ndarray) and ref.shape == (0,)
+    w = 2 * math.pi  # x(t) = (cos w t + w sin w t) / (1 + w^2)
+    assert abs(sol.x0[0] - 1 / (1 + w ** 2)) <= 1e-6
 
 
 # --- the Poincare phase condition -------------------------------------------------------------------------------
