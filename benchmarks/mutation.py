@@ -882,6 +882,9 @@ MUTANTS = [
            "return ca.dot((x0 - xr) / sc, fr / sc) / ca.norm_2(fr / sc)",
            "return ca.dot((x0 + xr) / sc, fr / sc) / ca.norm_2(fr / sc)",
            ("tests/test_system.py::test_a_poincare_phase_starts_the_orbit_on_the_reference_section",)),
+    Mutant("an unlocated bifurcation continued or switched from as if it were located [scanoc]",
+           "flycas/periodic/curves.py", "    if not bif.located:\n", "    if False:\n",
+           ("tests/test_continuation.py::test_an_unlocated_bifurcation_is_neither_continued_nor_switched_from",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (

@@ -402,7 +402,9 @@ def load(path):
 
 
 def _select(bifs, kind: str):
-    cand = [b for b in bifs if b.kind == kind]
+    """The located point of ``kind`` to continue as a curve: the first that changes the orbit's stability, else the
+    first (an unlocated record holds the bracket's end, not the point, and is never chosen)."""
+    cand = [b for b in bifs if b.kind == kind and b.located]
     for b in cand:
         if _changes_stability(b):
             return b

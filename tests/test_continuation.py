@@ -229,6 +229,26 @@ def test_rossler_first_period_doubling(rossler_branch):
     assert abs(pd.value - c_ref) <= 1e-8, (pd.value, c_ref, pd.value - c_ref)
 
 
+def test_an_unlocated_bifurcation_is_neither_continued_nor_switched_from(rossler_branch, hopf_branch):
+    """An unlocated record holds the bracket's nearer end, not the bifurcation: continue_bifurcation and
+    switch_period_doubling refuse it, naming its kind, its bracket and why it was not located (before, the switch
+    from an unlocated period doubling ran from the bracket's end as if it were the bifurcation)."""
+    import dataclasses
+
+    ode, br = rossler_branch
+    pd = dataclasses.replace(br.bifurcations[0], status="unlocated", bracket=(2.81, 2.85), reason="test double",
+                             tangent=None)
+    for call in (lambda: switch_period_doubling(ode, pd), lambda: continue_bifurcation(ode, pd, "b")):
+        with pytest.raises(FlycasError, match=r"the period_doubling between c = 2.81 and 2.85 was not located "
+                                              r"\(test double\); only a located point"):
+            call()
+    hode, hbr = hopf_branch
+    fold = [b for b in hbr.bifurcations if b.kind == "fold"][0]
+    with pytest.raises(FlycasError, match=r"the fold between mu = .* was not located"):
+        continue_bifurcation(hode, dataclasses.replace(fold, status="unlocated", bracket=(-0.3, -0.2), tangent=None),
+                             "nu")
+
+
 def test_branch_switching_refuses_bad_arguments_naming_them(rossler_branch):
     """switch_period_doubling checks its arguments before any work: the amplitude in (0, 1] (1 itself allowed),
     finite, bounds that bracket the bifurcation and a finite stop, each refusal naming the argument, its value and

@@ -154,3 +154,22 @@ def test_continue_cli_overrides_and_their_errors(capsys):
     assert "curve's second parameter" in capsys.readouterr().err
     assert main(["continue", "continue_h", "--stop", "100"]) == 2
     assert "outside the allowed range" in capsys.readouterr().err
+
+
+def test_the_curve_starts_from_a_located_point_only():
+    """`flycas continue` with a curve picks the located point of the kind that changes stability, else the first
+    located one, never an unlocated record (which holds the bracket's end, not the point): with only unlocated
+    records there is no curve to continue (the run's message says so) instead of a refusal from the engine."""
+    from flycas.branches import _select
+
+    def rec(kind, located, crit, mu):
+        sol = types.SimpleNamespace(nontrivial_multipliers=np.array(mu))
+        return types.SimpleNamespace(kind=kind, located=located, critical=np.array(crit), solution=sol)
+
+    unl = rec("neimark_sacker", False, [1.0, 1.0], [1.0, 1.0, 0.5])
+    quiet = rec("neimark_sacker", True, [1.0, 1.0], [1.2, 1.0, 1.0])  # another multiplier is larger: no change
+    change = rec("neimark_sacker", True, [1.0, 1.0], [1.0, 1.0, 0.5])
+    fold = rec("fold", True, [1.0], [1.0, 0.3])
+    assert _select([unl, quiet, change], "neimark_sacker") is change
+    assert _select([unl, quiet], "neimark_sacker") is quiet
+    assert _select([unl, fold], "neimark_sacker") is None and _select([unl, fold], "fold") is fold

@@ -70,6 +70,13 @@ def _check_bifurcation(ode, bif) -> None:
         raise FlycasError(f"bifurcation: expected a Bifurcation (from branch.bifurcations), got {type(bif).__name__}")
     if bif.solution.ode != ode:
         raise FlycasError("bifurcation: located on a branch of a different ODE")
+    if not bif.located:
+        # its solution is the bracket's nearer end, not the bifurcation: a curve or a switch from there would start
+        # off the bifurcation as if it were on it
+        lo, hi = bif.bracket if bif.bracket is not None else (float("nan"), float("nan"))
+        raise FlycasError(f"bifurcation: the {bif.kind} between {bif.parameter} = {lo:.8g} and {hi:.8g} was not "
+                          f"located ({bif.reason or 'no reason recorded'}); only a located point can be continued or "
+                          "switched from")
 
 
 def _propagate(sol, v0: np.ndarray, n_periods: int) -> np.ndarray:
