@@ -271,6 +271,25 @@ def test_branch_switching_refuses_bad_arguments_naming_them(rossler_branch):
     assert one.status in ("max_steps", "stop", "failed") and len(one) >= 1
 
 
+def test_branch_switching_ends_at_its_bound(rossler_branch):
+    """bounds=(lo, hi) for the period-2 branch: it ends on hi exactly, before stop, with status 'bounds'."""
+    ode, br = rossler_branch
+    pd = br.bifurcations[0]
+    hi = pd.value + 0.05
+    two = switch_period_doubling(ode, pd, stop=3.5, max_steps=30, bounds=(pd.value - 0.1, hi))
+    assert two.success and two.status == "bounds", two.message
+    assert two.values("c")[-1] == hi and two.end == {"parameter": "c", "value": hi, "status": "bounds"}
+    assert np.all(two.values("c")[1:] <= hi)
+
+
+def test_the_step_budgets_default_to_100_steps():
+    """continuation, continue_bifurcation and switch_period_doubling document one default, max_steps = 100."""
+    import inspect
+
+    for fn in (continuation, continue_bifurcation, switch_period_doubling):
+        assert inspect.signature(fn).parameters["max_steps"].default == 100, fn.__name__
+
+
 def test_rossler_branch_switching_gives_the_period_two_branch(rossler_branch):
     ode, br = rossler_branch
     pd = br.bifurcations[0]
