@@ -72,7 +72,9 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
     "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),
     "flycas/params.py": ("tests/test_params.py",),
-    "flycas/sweep.py": ("tests/test_sweep.py", "tests/test_sweep_code.py"),
+    # the checkpoint identity (SCOPES), on hand-made checkpoints: no orbit solved (test_sweep.py and
+    # test_sweep_code.py run real sweeps, 40 s and more, at minutes per surviving mutant)
+    "flycas/sweep.py": ("tests/test_sweep_identity.py",),
     "flycas/cli.py": ("tests/test_cli_exits.py",),  # the exit paths (SCOPES); the commands are test_cli.py's
     "flycas/schema.py": ("tests/test_problems.py", "tests/test_equilibrium_problems.py"),
 }
