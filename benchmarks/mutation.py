@@ -866,6 +866,18 @@ MUTANTS = [
            "flycas/control/beat_map.py", "    s = carry_to(s0, grid, actuation_phase, step_map)\n",
            "    s = np.asarray(s0, dtype=float).ravel()\n",
            ("tests/test_control.py::test_state_carried_to_a_grid_point_is_the_fixed_point_and_a_similar_to_the_monodromy",)),
+    # issue 32, flycas/sweep.py's checkpoint identity (gaps closed by tests/test_sweep_identity.py)
+    Mutant("sweep spec rebuilt without its controller: a worker's chains run open loop [sweepid]", "flycas/sweep.py",
+           'controller=None if d.get("controller") is None else Controller.from_dict(d["controller"]))',
+           "controller=None)", ("tests/test_sweep_identity.py::test_a_spec_survives_its_dictionary_and_json",)),
+    Mutant("code identity of the sources' names only, not their bytes: an edited model resumes [sweepid]",
+           "flycas/sweep.py", 'h.update(rel.encode() + b"\\0" + path.read_bytes() + b"\\0")',
+           'h.update(rel.encode() + b"\\0")',
+           ("tests/test_sweep_identity.py::test_sources_digest_changes_with_every_numeric_source",)),
+    Mutant("checkpoint checksum of the line's key order, not of the record's content [sweepid]", "flycas/sweep.py",
+           '        body = json.dumps(d["data"], sort_keys=True, allow_nan=True)\n',
+           '        body = json.dumps(d["data"], allow_nan=True)\n',
+           ("tests/test_sweep_identity.py::test_the_checksum_is_of_the_content_not_the_formatting",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (
