@@ -372,6 +372,20 @@ EQUIVALENT: dict[str, str] = {
     "flycas.control.beat_map.x_linearise_beat__mutmut_59":
         "carry_to's step map at actuation phase 1.0 instead of 0.0: the actuator is at rest (u = 0, 0), so the command "
         "u_prev + (u_cur - u_prev) step(s) is 0 at every phase and the pause's warp t - 0 b is t: the phase is unread",
+    # flycas/sweep.py
+    **dict.fromkeys(["flycas.sweep.x__line__mutmut_7", "flycas.sweep.x__line__mutmut_14",
+                     "flycas.sweep.x__parse_line__mutmut_9"],
+                    "json.dumps without allow_nan=True: True is json.dumps's default (the allow_nan=False mutants are "
+                    "killed by the NaN of a failed point)"),
+    "flycas.sweep.x_read_checkpoint__mutmut_60": (
+        "break for continue after the warning about a torn line: it is reached only for the last line (if last), "
+        "where the loop ends either way"),
+    **dict.fromkeys([f"flycas.sweep.xǁSweepSpecǁdigest__mutmut_{i}" for i in (3, 5, 6)],
+                    "the spec's digest of unsorted keys: every dict of to_dict is built in an order fixed by the code "
+                    "(SPECS, CONTROLLER_SPECS, dataclass fields, describe(); no field holds a user-ordered mapping), so "
+                    "equal specs give equal digests and different ones different digests: the same identity. Sorting "
+                    "would matter only between two releases that order a table differently, whose checkpoints are "
+                    "refused either way (as a different sweep, or as other code)"),
 }
 
 UNTESTED: dict[str, str] = {

@@ -416,6 +416,12 @@ def _refusal(path, then, now) -> str:
             "resume with the code that wrote it")
 
 
+def _recorded(record: dict, code: dict | None) -> dict:
+    """``record`` with the code record ``code`` (None: none, as before flycas recorded its code)."""
+    out = {k: v for k, v in record.items() if k != "code"}
+    return out if code is None else {**out, "code": code}
+
+
 def test_other_code_in_the_header_or_in_a_chain_is_refused_naming_both(tmp_path):
     """A header or any one chain written by other code (a version, the sources, the backend, or no record at
     all) raises CodeChangedError carrying both records, its message naming the file, both codes (version, the
@@ -426,16 +432,9 @@ def test_other_code_in_the_header_or_in_a_chain_is_refused_naming_both(tmp_path)
               dict(now, backend="c"), None]
     for then in others:
         for where in ("header", "chain 1"):
-            head = then if where == "header" else now
-            chains = [_chain(0, now), _chain(1, then if where == "chain 1" else now)]
-            _write(ck, header_code=head, chains=chains)
-            if then is None and where == "header":  # a header from before flycas recorded its code
-                h = S._header(SPEC, now)
-                del h["code"]
-                ck.write_text(S._line(h) + "".join(S._line(c) for c in chains))
-            if then is None and where == "chain 1":
-                del chains[1]["code"]
-                ck.write_text(S._line(S._header(SPEC, now)) + "".join(S._line(c) for c in chains))
+            header = _recorded(S._header(SPEC, now), then if where == "header" else now)
+            chains = [_chain(0, now), _recorded(_chain(1, now), then if where == "chain 1" else now)]
+            ck.write_text(S._line(header) + "".join(S._line(c) for c in chains))
             with pytest.raises(CodeChangedError) as err:
                 S.read_checkpoint(ck, SPEC, code=now)
             assert err.value.then == then and err.value.now == now, (then, where)
