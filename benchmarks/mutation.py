@@ -885,6 +885,18 @@ MUTANTS = [
     Mutant("an unlocated bifurcation continued or switched from as if it were located [scanoc]",
            "flycas/periodic/curves.py", "    if not bif.located:\n", "    if False:\n",
            ("tests/test_continuation.py::test_an_unlocated_bifurcation_is_neither_continued_nor_switched_from",)),
+    # issue 32, flycas/sweep.py's checkpoint identity (gaps closed by tests/test_sweep_identity.py)
+    Mutant("sweep spec rebuilt without its controller: a worker's chains run open loop [sweepid]", "flycas/sweep.py",
+           'controller=None if d.get("controller") is None else Controller.from_dict(d["controller"]))',
+           "controller=None)", ("tests/test_sweep_identity.py::test_a_spec_survives_its_dictionary_and_json",)),
+    Mutant("code identity of the sources' names only, not their bytes: an edited model resumes [sweepid]",
+           "flycas/sweep.py", 'h.update(rel.encode() + b"\\0" + path.read_bytes() + b"\\0")',
+           'h.update(rel.encode() + b"\\0")',
+           ("tests/test_sweep_identity.py::test_sources_digest_changes_with_every_numeric_source",)),
+    Mutant("checkpoint checksum of the line's key order, not of the record's content [sweepid]", "flycas/sweep.py",
+           '        body = json.dumps(d["data"], sort_keys=True, allow_nan=True)\n',
+           '        body = json.dumps(d["data"], allow_nan=True)\n',
+           ("tests/test_sweep_identity.py::test_the_checksum_is_of_the_content_not_the_formatting",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (

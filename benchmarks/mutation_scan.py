@@ -91,7 +91,9 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
     "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),
     "flycas/params.py": ("tests/test_params.py",),
-    "flycas/sweep.py": ("tests/test_sweep.py", "tests/test_sweep_code.py"),
+    # the checkpoint identity (SCOPES), on hand-made checkpoints: no orbit solved (test_sweep.py and
+    # test_sweep_code.py run real sweeps, 40 s and more, at minutes per surviving mutant)
+    "flycas/sweep.py": ("tests/test_sweep_identity.py",),
     "flycas/cli.py": ("tests/test_cli_exits.py",),  # the exit paths (SCOPES); the commands are test_cli.py's
     "flycas/schema.py": ("tests/test_schema.py", "tests/test_problems.py", "tests/test_equilibrium_problems.py"),
 }
@@ -406,6 +408,20 @@ EQUIVALENT: dict[str, str] = {
     **dict.fromkeys([f"flycas.schema.x_validate_table__mutmut_{i}" for i in (14, 15, 17)],
                     "get_close_matches' n = 1 dropped or 2, or cutoff = 0.6 dropped (its default): only close[0], the "
                     "best match, is read, and it is the same for every n >= 1"),
+    # flycas/sweep.py
+    **dict.fromkeys(["flycas.sweep.x__line__mutmut_7", "flycas.sweep.x__line__mutmut_14",
+                     "flycas.sweep.x__parse_line__mutmut_9"],
+                    "json.dumps without allow_nan=True: True is json.dumps's default (the allow_nan=False mutants are "
+                    "killed by the NaN of a failed point)"),
+    "flycas.sweep.x_read_checkpoint__mutmut_60": (
+        "break for continue after the warning about a torn line: it is reached only for the last line (if last), "
+        "where the loop ends either way"),
+    **dict.fromkeys([f"flycas.sweep.xǁSweepSpecǁdigest__mutmut_{i}" for i in (3, 5, 6)],
+                    "the spec's digest of unsorted keys: every dict of to_dict is built in an order fixed by the code "
+                    "(SPECS, CONTROLLER_SPECS, dataclass fields, describe(); no field holds a user-ordered mapping), so "
+                    "equal specs give equal digests and different ones different digests: the same identity. Sorting "
+                    "would matter only between two releases that order a table differently, whose checkpoints are "
+                    "refused either way (as a different sweep, or as other code)"),
 }
 
 UNTESTED: dict[str, str] = {
