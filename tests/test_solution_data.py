@@ -47,14 +47,28 @@ CASES = {
     "forced, Newton, collocation": lambda: solve_periodic(
         _forced(), {"F": 0.5, "T": 5.0}, transcription=Collocation(10, 3, adapt=False), solver=Newton(),
         backend=BACKEND),
+    "a failed solve (Newton stopped after one iteration)": lambda: solve_periodic(
+        _vdp(), {"mu": 1.0}, guess=_circle(), period=6.0, transcription=MultipleShooting(12, 6),
+        solver=Newton(max_iter=1), backend=BACKEND),
 }
+
+KEYS = {"success", "status", "message", "kind", "period", "state_names", "x0", "multipliers", "trivial_index",
+        "max_abs_multiplier", "stable", "residual", "tol", "solver_success", "solver_status", "params", "averages",
+        "free", "conditions", "iterations", "solve_time_s", "transcription", "solver", "backend", "floquet_method",
+        "mesh", "w", "error_estimate", "evaluations"}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
 def case(request):
     sol = CASES[request.param]()
-    assert sol.success, sol.message
+    assert sol.success == (not request.param.startswith("a failed")), sol.message
     return sol
+
+
+def test_the_dictionary_has_the_documented_keys(case):
+    """The keys a stored solution has (the JSON files of `flycas solve --json` and the branch files are read by
+    other programs): exactly these."""
+    assert set(case.to_dict()) == KEYS
 
 
 def _json(d):
@@ -67,7 +81,7 @@ def test_a_solution_round_trips_through_json_field_for_field(case):
     d = _json(case.to_dict())
     back = PeriodicSolution.from_dict(d, case.ode)
     assert _json(back.to_dict()) == d
-    assert back.success is True and back.status == case.status and back.message == case.message
+    assert back.success is case.success and back.status == case.status and back.message == case.message
     assert back.period == case.period and np.array_equal(back.w, case.w) and np.array_equal(back.x0, case.x0)
     assert back.multipliers.dtype == complex and np.array_equal(back.multipliers, case.multipliers)
     assert back.params == case.params and back.averages == case.averages
