@@ -143,3 +143,26 @@ def test_a_simulated_start_needs_a_finite_state_and_a_period(kwargs, message):
     with pytest.raises(FlycasError, match=message):
         solve_periodic(_vdp(), {"mu": 1.0}, transcription=MultipleShooting(12, 6), solver=Newton(),
                        backend=BACKEND, start="simulate", **kwargs)
+
+
+@pytest.mark.parametrize("which", ["autonomous", "forced"])
+def test_a_simulated_start_finds_the_orbit_of_a_good_guess(which):
+    """start='simulate' settles a trajectory from a state off the orbit (for the guessed period, or the forcing's)
+    and solves from it on the trajectory's arclength mesh: the orbit of a good guess on the uniform mesh, to the
+    transcription's error (multiple shooting 40 x 10, RK4: Van der Pol's period within 1e-6 of the published
+    T(1) = 6.6632868593 on both meshes)."""
+    if which == "autonomous":
+        ode, p, kw = _vdp(), {"mu": 1.0}, {"period": 6.6}
+        good = solve_periodic(ode, p, guess=_circle(), transcription=MultipleShooting(40, 10), solver=Newton(),
+                              backend=BACKEND, **kw)
+        sim = solve_periodic(ode, p, guess=[0.5, 0.0], transcription=MultipleShooting(40, 10), solver=Newton(),
+                             backend=BACKEND, start="simulate", **kw)
+        assert abs(good.period - 6.6632868593) <= 1e-6 and abs(sim.period - 6.6632868593) <= 1e-6
+    else:
+        ode, p = _forced(), {"F": 0.5, "T": 5.0}
+        good = solve_periodic(ode, p, transcription=MultipleShooting(40, 10), solver=Newton(), backend=BACKEND)
+        sim = solve_periodic(ode, p, guess=[3.0, -1.0], transcription=MultipleShooting(40, 10), solver=Newton(),
+                             backend=BACKEND, start="simulate")
+    assert good.success and sim.success, (good.message, sim.message)
+    assert abs(sim.period - good.period) <= 2e-6 * good.period
+    assert np.allclose(np.sort(np.abs(sim.multipliers)), np.sort(np.abs(good.multipliers)), rtol=1e-4, atol=1e-8)
