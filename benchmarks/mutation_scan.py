@@ -86,7 +86,10 @@ OWNERS: dict[str, tuple[str, ...]] = {
                                   "test_fold_curve_of_a_non_isochronous_normal_form_is_analytic"),
     "flycas/control/beat_map.py": ("tests/test_control.py", "tests/test_control3d.py"),
     "flycas/control/controller.py": ("tests/test_control.py",),
-    "flycas/control/closed_loop.py": ("tests/test_control.py", "tests/test_control3d.py"),  # 3-D: augmented_matrix
+    # the augmented matrix against hand-built matrices and the law stepped directly, the orbit plumbing on one coarse
+    # orbit (seconds); the cross-checks against the nonlinear fly are test_control.py's and test_control3d.py's
+    # (a minute and more per surviving mutant)
+    "flycas/control/closed_loop.py": ("tests/test_closed_loop.py",),
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
     "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),

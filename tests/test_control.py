@@ -868,68 +868,7 @@ def test_pause_straddling_the_start_of_the_beat_is_refused_before_any_work():
     assert grid.dtype == float and np.array_equal(grid, [0.0, 0.5])
 
 
-# --- the closed-loop map: the augmented matrix against the delayed law stepped directly ------------------------------
-def _step_delayed_law(A, B0, B1, H, G0, G1, K, K_I, d, T, s, E, queue, u_prev):
-    """One beat of the delayed PID loop written out from closed_loop's module docstring (no augmented matrix):
-    u_k = K y_{k-d} + K_I (E_k + T y_{k-d}), E_{k+1} = E_k + T y_{k-d}, s_{k+1} = A s_k + B0 u_{k-1} + B1 u_k and the
-    sensed y_k = H s_k + G0 u_{k-1} + G1 u_k joining the queue (y_{k-1}, ..., y_{k-d}); d = 0 senses y_k = H s_k."""
-    y_old = H @ s if d == 0 else queue[-1]
-    u = K @ y_old + K_I @ (E + T * y_old)
-    E_next = E + T * y_old
-    s_next = A @ s + B0 @ u_prev + B1 @ u
-    queue = [H @ s + G0 @ u_prev + G1 @ u] + queue[:-1] if d else []
-    return s_next, E_next, queue, u
-
-
-@pytest.mark.parametrize("d", [0, 1, 3])
-def test_augmented_matrix_steps_the_delayed_pid_loop_exactly(d):
-    """x_{k+1} = M x_k on x = (s, E, y_{k-1}, ..., y_{k-d}, u_{k-1}) for random A, B, H, G, K and a K_I with one zero
-    column (so one integrator state), over five beats, against the law stepped directly: equal to round-off."""
-    from flycas.control.closed_loop import augmented_matrix
-
-    rng = np.random.default_rng(7 + d)
-    n, m, ny, T = 3, 2, 2, 0.7
-    A, B0, B1 = rng.normal(size=(n, n)) / 2, rng.normal(size=(n, m)), rng.normal(size=(n, m))
-    H, G0, G1 = rng.normal(size=(ny, n)), rng.normal(size=(ny, m)), rng.normal(size=(ny, m))
-    K = rng.normal(size=(m, ny))
-    K_I = np.zeros((m, ny))
-    K_I[:, 0] = rng.normal(size=m)  # integrates y_0 only
-    M = augmented_matrix(A, B0, B1, H, G0, G1, K, K_I, d, T)
-    assert M.shape == (n + 1 + ny * d + m,) * 2
-    s, E, queue, u = rng.normal(size=n), rng.normal(size=ny), [rng.normal(size=ny) for _ in range(d)], rng.normal(size=m)
-    E[1] = 0.0  # not a state: K_I's column 1 is zero, so E_1 never acts
-    x = np.concatenate([s, E[:1], *queue, u])
-    for _ in range(5):
-        s, E, queue, u = _step_delayed_law(A, B0, B1, H, G0, G1, K, K_I, d, T, s, E, queue, u)
-        x = M @ x
-        direct = np.concatenate([s, E[:1], *queue, u])
-        assert x == pytest.approx(direct, rel=1e-12, abs=1e-12 * np.max(np.abs(direct)))
-
-
-def test_closed_loop_state_names_label_the_matrix_entries():
-    """The augmented state's names (module docstring) for L = 2 with an integrator: the entry named theta_b[k-1] is
-    fed theta_b = s[2] (SENSED_INDEX), omega_y[k-1] s[3], v_x[k-1] s[0]; the integral row keeps itself and the last
-    entry is u[k-1]; a law without K_I has no integral entry.  A linearisation at another phase is refused."""
-    from flycas.control.beat_map import BeatLinearisation
-    from flycas.control.closed_loop import closed_loop_matrix, closed_loop_state_names
-
-    law = Controller(gain_pitch=0.3, gain_pitch_integral=0.01, latency_beats=2).law()
-    names = closed_loop_state_names(law)
-    assert names == ["v_x", "v_z", "theta_b", "omega_y", "integral_theta_b", "theta_b[k-1]", "omega_y[k-1]",
-                     "v_x[k-1]", "theta_b[k-2]", "omega_y[k-2]", "v_x[k-2]", "u[k-1]"]
-    z = np.zeros(4)
-    lin = BeatLinearisation(np.eye(4) * 0.5, z + 1.0, z + 2.0, np.eye(4), z, z, z, z, 0.0, 0.0, 4.0, 8, 0.0,
-                            "stroke_mean")
-    M = closed_loop_matrix(lin, law)
-    assert M.shape == (len(names),) * 2
-    for q, i in (("theta_b", 2), ("omega_y", 3), ("v_x", 0)):
-        assert np.array_equal(M[names.index(f"{q}[k-1]"), :4], np.eye(4)[i])
-    assert M[4, 4] == 1.0 and M[-1, names.index("theta_b[k-2]")] == pytest.approx(law.K[0] + 4.0 * law.K_I)
-    assert "integral_theta_b" not in closed_loop_state_names(Controller(gain_pitch=0.3).law())
-    with pytest.raises(FlycasError, match=r"actuation phase 0 / sensing offset 0, the law needs 0.25 / 0.75"):
-        closed_loop_matrix(lin, Controller(latency_beats=1.25).law())
-
-
+# --- controlled_orbit (the augmented matrix itself, without a fly: tests/test_closed_loop.py) -----------------------
 def test_controlled_orbit_refuses_what_it_cannot_close_and_fails_with_a_failed_orbit(ascent):
     """controlled_orbit needs the open-loop orbit of the longitudinal fly and a longitudinal controller (each refusal
     names the way out); a failed orbit gives a failed, unstable ControlledOrbit whose multipliers are NaN, one per
