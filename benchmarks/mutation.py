@@ -897,6 +897,20 @@ MUTANTS = [
            '        body = json.dumps(d["data"], sort_keys=True, allow_nan=True)\n',
            '        body = json.dumps(d["data"], allow_nan=True)\n',
            ("tests/test_sweep_identity.py::test_the_checksum_is_of_the_content_not_the_formatting",)),
+    # issue 32, flycas/control/closed_loop.py (the scan's gaps closed by owner tests)
+    Mutant("integrator only for a sensed quantity every actuator integrates (a 3-D law's K_I column with a zero) "
+           "[closedloop]", "flycas/control/closed_loop.py",
+           "integ = [c for c in range(ny) if np.any(K_I[:, c] != 0.0)]",
+           "integ = [c for c in range(ny) if np.all(K_I[:, c] != 0.0)]",
+           ("tests/test_closed_loop.py::test_integrators_of_later_sensed_quantities_and_partly_zero_gain_columns",)),
+    Mutant("integrator row fed the delayed quantity of its own index j, not its quantity c [closedloop]",
+           "flycas/control/closed_loop.py", "M[n + j, Y(d).start + c] += period", "M[n + j, Y(d).start + j] += period",
+           ("tests/test_closed_loop.py::test_integrators_of_later_sensed_quantities_and_partly_zero_gain_columns",)),
+    Mutant("linearisation at another sensing offset accepted when the actuation phase agrees [closedloop]",
+           "flycas/control/closed_loop.py",
+           "if abs(lin.actuation_phase - law.actuation_phase) > 1e-12 or abs(",
+           "if abs(lin.actuation_phase - law.actuation_phase) > 1e-12 and abs(",
+           ("tests/test_closed_loop.py::test_closed_loop_matrix_refuses_a_linearisation_at_other_timing_and_names_both",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (
