@@ -425,6 +425,41 @@ EQUIVALENT: dict[str, str] = {
                     "equal specs give equal digests and different ones different digests: the same identity. Sorting "
                     "would matter only between two releases that order a table differently, whose checkpoints are "
                     "refused either way (as a different sweep, or as other code)"),
+    # flycas/control/closed_loop.py
+    **dict.fromkeys(["flycas.control.closed_loop.x_augmented_matrix__mutmut_4",
+                     "flycas.control.closed_loop.x_augmented_matrix__mutmut_6",
+                     "flycas.control.closed_loop.x_closed_loop_matrix__mutmut_39",
+                     "flycas.control.closed_loop.x_closed_loop_matrix__mutmut_41"],
+                    "np.asarray without dtype=float: no input array is modified or kept; each enters the float64 "
+                    "arrays M, R_u and K_eff by assignment, @ or +, which convert integer or boolean entries themselves "
+                    "(closed_loop_matrix's K goes through augmented_matrix's own conversion)"),
+    "flycas.control.closed_loop.x_augmented_matrix__mutmut_8":
+        "n = A.shape[1] for A.shape[0]: the same for a square A; a non-square A fails in M[S, S] = A either way",
+    **dict.fromkeys(["flycas.control.closed_loop.x_augmented_matrix__mutmut_24",
+                     "flycas.control.closed_loop.x_augmented_matrix__mutmut_26"],
+                    "slice(None, n) and slice(n) are slice(0, n)"),
+    "flycas.control.closed_loop.x_augmented_matrix__mutmut_30":
+        "slice(N - m, None) for slice(N - m, N): M and R_u have N rows and columns, so both end at N",
+    "flycas.control.closed_loop.x_augmented_matrix__mutmut_56":
+        "R_u[:, n + j] = K_I[:, c] for +=: column n + j of R_u is zero before (R_u[:, S] fills columns < n, "
+        "R_u[:, Y(d)] columns >= n + nE) and each integrator j is written once",
+    **dict.fromkeys(["flycas.control.closed_loop.x_augmented_matrix__mutmut_72",
+                     "flycas.control.closed_loop.x_augmented_matrix__mutmut_76"],
+                    "= for += in integrator row n + j: the row is zero there before (only its diagonal, column n + j, "
+                    "is set, outside S and Y(d)) and each integrator j is written once"),
+    **dict.fromkeys(["flycas.control.closed_loop.x_controlled_orbit__mutmut_42",
+                     "flycas.control.closed_loop.x_controlled_orbit__mutmut_48"],
+                    "np.nan - 0j is complex(nan, 0.0), the value of np.nan + 0j (0.0 - 0.0 = +0.0)"),
+    "flycas.control.closed_loop.x_orbit_grid__mutmut_7":
+        "transcription_grid without DEFAULT_STEPS: its own default steps_per_period is 200, DEFAULT_STEPS",
+    "flycas.control.closed_loop.x_solve_controlled_orbit__mutmut_5":
+        "transcription None instead of MultipleShooting(): solve_orbit's default is MultipleShooting() for a fly "
+        "without a wing-pitch state (transcription_from(None)); with one, controlled_orbit refuses the orbit either way",
+    **dict.fromkeys(["flycas.control.closed_loop.x_solve_controlled_orbit__mutmut_24",
+                     "flycas.control.closed_loop.x_solve_controlled_orbit__mutmut_28"],
+                    "controlled_orbit without the backend: it defaults to the orbit's backend, which is the one "
+                    "solve_orbit was given (resolve_backend: the name given, or default_backend() for None), so "
+                    "backend or orbit.backend names the same backend"),
 }
 
 UNTESTED: dict[str, str] = {
@@ -586,6 +621,20 @@ UNTESTED: dict[str, str] = {
         "at six beat evaluations instead of one to three: cost only",
     "flycas.control.beat_map.x_linearise_beat__mutmut_113":
         "Newton's stopping test open (<): differs only for a residual of exactly FIXED_POINT_TOL to the last bit",
+    # flycas/control/closed_loop.py
+    **dict.fromkeys(["flycas.control.closed_loop.x_closed_loop_matrix__mutmut_4",
+                     "flycas.control.closed_loop.x_closed_loop_matrix__mutmut_8"],
+                    "the timing check's round-off tolerance closed (>= 1e-12): differs only for a linearisation whose "
+                    "phase or offset is off by exactly 1e-12 to the last bit (each refusal alone, and acceptance at "
+                    "5.6e-17, are tested)"),
+    "flycas.control.closed_loop.x_controlled_orbit__mutmut_91":
+        "stable for max |mu| <= 1: differs only for a closed-loop spectral radius of exactly 1.0 to the last bit "
+        "(both verdicts, 0.983 and 1.010, are tested)",
+    **dict.fromkeys(["flycas.control.closed_loop.x_controlled_orbit__mutmut_2",
+                     "flycas.control.closed_loop.x_controlled_orbit__mutmut_8",
+                     "flycas.control.closed_loop.x_controlled_orbit__mutmut_10"],
+                    "pure wording: the asserted parts (needs the open-loop orbit, got a ControlledOrbit; wing pitch "
+                    "prescribed ... (flycas.wing_pitch) are not implemented) are kept, only wrapped in XX"),
 }
 
 MUTMUT_CONFIG = """

@@ -112,15 +112,20 @@ def _check_steps(A, B0, B1, H, G0, G1, K, K_I, d, T, rng, beats=5):
         assert x == pytest.approx(direct, rel=1e-12, abs=1e-12 * np.max(np.abs(direct)))
 
 
+def _random_loop(rng, n, m, ny):
+    """Random A (n, n), B0, B1 (n, m), H (ny, n), G0, G1 (ny, m) and gains K (m, ny)."""
+    A, B0, B1 = rng.normal(size=(n, n)) / 2, rng.normal(size=(n, m)), rng.normal(size=(n, m))
+    H, G0, G1 = rng.normal(size=(ny, n)), rng.normal(size=(ny, m)), rng.normal(size=(ny, m))
+    return A, B0, B1, H, G0, G1, rng.normal(size=(m, ny))
+
+
 @pytest.mark.parametrize("d", [0, 1, 3])
 def test_augmented_matrix_steps_the_delayed_pid_loop_exactly(d):
     """x_{k+1} = M x_k on x = (s, E, y_{k-1}, ..., y_{k-d}, u_{k-1}) for random A, B, H, G, K and a K_I with one zero
     column (so one integrator state), over five beats, against the law stepped directly: equal to round-off."""
     rng = np.random.default_rng(7 + d)
     n, m, ny, T = 3, 2, 2, 0.7
-    A, B0, B1 = rng.normal(size=(n, n)) / 2, rng.normal(size=(n, m)), rng.normal(size=(n, m))
-    H, G0, G1 = rng.normal(size=(ny, n)), rng.normal(size=(ny, m)), rng.normal(size=(ny, m))
-    K = rng.normal(size=(m, ny))
+    A, B0, B1, H, G0, G1, K = _random_loop(rng, n, m, ny)
     K_I = np.zeros((m, ny))
     K_I[:, 0] = rng.normal(size=m)  # integrates y_0 only
     _check_steps(A, B0, B1, H, G0, G1, K, K_I, d, T, rng)
@@ -133,9 +138,7 @@ def test_integrators_of_later_sensed_quantities_and_partly_zero_gain_columns(d):
     integrator), n = 4 states, m = 2 actuators: the matrix steps the law exactly."""
     rng = np.random.default_rng(31 + d)
     n, m, ny, T = 4, 2, 3, 1.3
-    A, B0, B1 = rng.normal(size=(n, n)) / 2, rng.normal(size=(n, m)), rng.normal(size=(n, m))
-    H, G0, G1 = rng.normal(size=(ny, n)), rng.normal(size=(ny, m)), rng.normal(size=(ny, m))
-    K = rng.normal(size=(m, ny))
+    A, B0, B1, H, G0, G1, K = _random_loop(rng, n, m, ny)
     K_I = np.zeros((m, ny))
     K_I[:, 1] = rng.normal(size=m)
     K_I[1, 2] = 0.4  # the actuator 0 does not integrate quantity 2, the actuator 1 does
@@ -257,13 +260,16 @@ def test_orbit_grid_is_the_transcriptions_own_rk4_grid_or_a_uniform_one(coarse):
 def test_orbit_linearisation_asks_for_the_controllers_actuator_timing_pause_grid_and_backend(coarse, monkeypatch):
     """orbit_linearisation linearises the controller's actuated family about the orbit's own state and parameters,
     at the law's actuation phase and sensing offset (L = 1.25: 0.25 and 0.75), with the pause's centre and
-    half-width in radians, on the orbit's grid, with the backend asked for (through controlled_orbit too) or else
-    the orbit's own; once per content (a second controller differing only in its gains reuses the result)."""
+    half-width in radians, wrapping the orbit's own kinematics family, on the orbit's grid, with the backend asked
+    for (through controlled_orbit too) or else the orbit's own; once per content (a second controller differing
+    only in its gains reuses the result)."""
     calls = []
     real = closed_loop.linearise_beat
 
     def spy(s0, params, model, kinematics, tau_a, offset, **kw):
         calls.append(dict(s0=s0, params=params, model=model, kinematics=kinematics, tau_a=tau_a, offset=offset, **kw))
+        if kinematics.base != coarse.model_options.kinematics:
+            return None  # a family without an orbit here: only the request is checked
         return real(s0, params, model, kinematics, tau_a, offset, **{**kw, "backend": VM})  # VM: nothing to compile
 
     monkeypatch.setattr(closed_loop, "linearise_beat", spy)
@@ -276,10 +282,13 @@ def test_orbit_linearisation_asks_for_the_controllers_actuator_timing_pause_grid
         assert controlled_orbit(orbit, c.with_values(controller_gain_pitch=0.2), backend=VM).linearisation is lin
         orbit_linearisation(orbit, c)
         orbit_linearisation(orbit, c, steps=12, backend=VM)
+        fourier = dataclasses.replace(coarse, model={**coarse.model, "kinematics": {"family": "fourier"}})
+        orbit_linearisation(fourier, c, backend=VM)
     finally:
         closed_loop._cached_linearisation.cache_clear()
-    assert len(calls) == 3
-    first, default, uniform = calls
+    assert len(calls) == 4
+    first, default, uniform, other = calls
+    assert other["kinematics"].base == fourier.model_options.kinematics and other["kinematics"].actuator == "pause"
     assert np.array_equal(first["s0"], coarse.s0) and first["params"] == coarse.params
     assert first["model"] == coarse.model_options
     assert first["kinematics"].actuator == "pause" and first["kinematics"].base == coarse.model_options.kinematics
