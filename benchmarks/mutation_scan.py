@@ -450,6 +450,7 @@ EQUIVALENT: dict[str, str] = {
     **dict.fromkeys(["flycas.control.closed_loop.x_controlled_orbit__mutmut_42",
                      "flycas.control.closed_loop.x_controlled_orbit__mutmut_48"],
                     "np.nan - 0j is complex(nan, 0.0), the value of np.nan + 0j (0.0 - 0.0 = +0.0)"),
+    "flycas.control.closed_loop.x_controlled_orbit__mutmut_52": "float('NAN') is NaN: Python parses it case-insensitively",
     "flycas.control.closed_loop.x_orbit_grid__mutmut_7":
         "transcription_grid without DEFAULT_STEPS: its own default steps_per_period is 200, DEFAULT_STEPS",
     "flycas.control.closed_loop.x_solve_controlled_orbit__mutmut_5":

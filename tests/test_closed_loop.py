@@ -392,10 +392,11 @@ def test_controlled_orbit_refuses_what_it_cannot_close_and_says_what_to_use():
 
 
 def test_failed_orbit_gives_a_failed_controlled_orbit_with_nan_multipliers(coarse):
-    """A failed orbit: no linearisation, unstable, one NaN + 0j multiplier per augmented entry (as the engine's failed
+    """A failed orbit: no linearisation, not stable, one NaN + 0j multiplier per augmented entry (as the engine's failed
     solutions), a NaN eigenvector matrix and max |mu|; the open loop's numbers and the state names kept."""
     c = Controller(**GAINS, gain_pitch_integral=1e-4, latency_beats=2)
-    failed = controlled_orbit(dataclasses.replace(coarse, success=False), c, backend=VM)
+    # a failed solve may carry the verdict of its last iterate: the closed loop of a failed orbit is never stable
+    failed = controlled_orbit(dataclasses.replace(coarse, success=False, stable=True), c, backend=VM)
     names = closed_loop_state_names(c.law())
     assert not failed.success and failed.stable is False and failed.linearisation is None and failed.controller == c
     assert failed.closed_loop_state_names == names and failed.multipliers.shape == (12,)
