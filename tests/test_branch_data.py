@@ -90,13 +90,14 @@ def test_the_user_points_keep_their_solutions(branch):
 
 def test_an_unlocated_record_and_a_curve_read_back(branch):
     """An unlocated record keeps its bracket (a tuple) and reason, and an index past the last point refers to the
-    last one; a curve keeps its kind and theta (an array)."""
+    last one; a curve keeps its kind and theta (an array); rejected steps and notes are kept."""
     ode, br = branch
     d = _json(br.to_dict())
     rec = dict(d["bifurcations"][0], status="unlocated", bracket=[0.01, 0.02], reason="the location failed",
                index=len(d["points"]) + 3)
     n = len(d["points"])
-    d.update(bifurcations=[d["bifurcations"][0], rec], kind="neimark_sacker", theta=list(np.linspace(1.0, 2.0, n)))
+    d.update(bifurcations=[d["bifurcations"][0], rec], kind="neimark_sacker", theta=list(np.linspace(1.0, 2.0, n)),
+             rejected=3, rejected_by_counts=1, notes=["a note"])
     back = Branch.from_dict(d, ode)
     loc, unl = back.bifurcations
     assert loc.status == "located" and unl.status == "unlocated" and not unl.located
@@ -104,6 +105,7 @@ def test_an_unlocated_record_and_a_curve_read_back(branch):
     assert unl.solution is back.points[-1] and back.unlocated == [unl]
     assert back.kind == "neimark_sacker" and isinstance(back.theta, np.ndarray)
     assert np.array_equal(back.theta, np.linspace(1.0, 2.0, n))
+    assert (back.rejected, back.rejected_by_counts, back.notes) == (3, 1, ["a note"])
     assert _json(back.to_dict()) == d
 
 

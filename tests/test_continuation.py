@@ -153,6 +153,26 @@ def test_fold_curve_of_a_non_isochronous_normal_form_is_analytic(state_scale):
         assert abs(q.period - 1 / (1 + nu / 4)) <= 1e-9, (nu, q.period - 1 / (1 + nu / 4))
 
 
+def test_adaptive_collocation_keeps_every_point_equidistributed():
+    """On adaptive collocation every accepted point whose mesh no longer equidistributes its orbit is carried to
+    the equidistributing one (re-solved there): Van der Pol from mu = 0.5 to 4, whose orbit steepens, ends with
+    every point's mesh within EQUIDISTRIBUTION (1.5) of its own orbit's monitor, on meshes that changed on the way."""
+    from flycas.periodic import discretisation
+    from flycas.periodic.mesh import EQUIDISTRIBUTION, adapted_mesh
+
+    x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
+    ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
+    sol = solve_periodic(ode, {"mu": 0.5}, guess=[2.0, 0.0], period=6.4, transcription=Collocation(20, 4),
+                         solver=Newton(), backend=BACKEND)
+    br = continuation(ode, sol, "mu", stop=4.0, max_steps=60)
+    assert br.success and br.status == "stop", br.message
+    quality = [adapted_mesh(discretisation(ode, p.transcription, BACKEND).with_mesh(p.mesh), p.w)[1]
+               for p in br.points]
+    assert max(quality) <= EQUIDISTRIBUTION, np.round(quality, 2)
+    assert len({tuple(np.round(p.mesh, 12)) for p in br.points}) >= 2
+
+
 # --- the Rossler system: period doubling, branch switching, the period-doubling curve -------------------------
 def rossler_ode() -> PeriodicODE:
     x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 3)
@@ -272,12 +292,17 @@ def test_branch_switching_refuses_bad_arguments_naming_them(rossler_branch):
 
 
 def test_branch_switching_ends_at_its_bound(rossler_branch):
-    """bounds=(lo, hi) for the period-2 branch: it ends on hi exactly, before stop, with status 'bounds'."""
+    """bounds=(lo, hi) for the period-2 branch: it ends on hi exactly, before stop, with status 'bounds'; the
+    callback sees every point after the first, and the branch's ODE is the doubled one (for an autonomous ODE, the
+    ODE itself)."""
     ode, br = rossler_branch
     pd = br.bifurcations[0]
     hi = pd.value + 0.05
-    two = switch_period_doubling(ode, pd, stop=3.5, max_steps=30, bounds=(pd.value - 0.1, hi))
+    seen = []
+    two = switch_period_doubling(ode, pd, stop=3.5, max_steps=30, bounds=(pd.value - 0.1, hi),
+                                 callback=lambda pt: seen.append(pt.solution.params["c"]))
     assert two.success and two.status == "bounds", two.message
+    assert seen == list(two.values("c")[1:]) and two.ode is ode
     assert two.values("c")[-1] == hi and two.end == {"parameter": "c", "value": hi, "status": "bounds"}
     assert np.all(two.values("c")[1:] <= hi)
 
