@@ -408,6 +408,19 @@ EQUIVALENT: dict[str, str] = {
     **dict.fromkeys([f"flycas.periodic.system.xǁSystemInputsǁto_dict__mutmut_{i}" for i in (1, 5, 6, 7)],
                     "T_scale through np.asarray(v, dtype=float).tolist() instead of float(v): for a scalar that is "
                     "the same Python float"),
+    "flycas.periodic.system.xǁPeriodicSystemǁ__init____mutmut_133": "a CasADi symbol's display name ('qref')",
+    **dict.fromkeys([f"flycas.periodic.system.xǁPeriodicSystemǁ_chain_rule__mutmut_{i}"
+                     for i in (55, 72, 139, 143, 149, 158)],
+                    "a CasADi symbol's or Function's display name in the chain rule's graph"),
+    "flycas.periodic.system.xǁPeriodicSystemǁ__init____mutmut_221": (
+        "the running sums' Function built also when there are none (ni = 0): unknowns() calls it only if ni"),
+    "flycas.periodic.system.xǁPeriodicSystemǁfrom_y__mutmut_5": (
+        "y without dtype=float: it is only sliced, and unknowns() converts w, the period and z to float itself"),
+    "flycas.periodic.system.xǁPeriodicSystemǁjacobian_nz_from_fj__mutmut_53": (
+        "FJ's nonzeros without dtype=float: they come from a CasADi DM (float64), and are only indexed"),
+    "flycas.periodic.system.xǁPeriodicSystemǁphase_reference__mutmut_92": (
+        "the time argument 1.0 for 0.0 of f in the Poincare reference: a phase condition exists only for an "
+        "autonomous ODE (periodic_system drops it for a forced one), whose f does not read t"),
     # flycas/schema.py
     **dict.fromkeys([f"flycas.schema.x_validate_table__mutmut_{i}" for i in (14, 15, 17)],
                     "get_close_matches' n = 1 dropped or 2, or cutoff = 0.6 dropped (its default): only close[0], the "
@@ -637,6 +650,20 @@ UNTESTED: dict[str, str] = {
                      "flycas.control.closed_loop.x_controlled_orbit__mutmut_10"],
                     "pure wording: the asserted parts (needs the open-loop orbit, got a ControlledOrbit; wing pitch "
                     "prescribed ... (flycas.wing_pitch) are not implemented) are kept, only wrapped in XX"),
+    # flycas/periodic/system.py
+    **dict.fromkeys([f"flycas.periodic.system.xǁPeriodicSystemǁeigen_reference__mutmut_{i}" for i in (17, 22)],
+                    "the eigen extension's gauge reference raveled in C order: the gauge condition is then another "
+                    "linear functional, which still fixes the eigenfunction's free complex phase; the curve (its "
+                    "parameters, theta, the multipliers) is the same, only the unreported phase of v differs"),
+    "flycas.periodic.system.xǁPeriodicSystemǁ_contributions__mutmut_88": (
+        "the Jordan vector's orthogonality to the flow weighted by the scales the other way: another choice of the "
+        "free multiple of the flow in q; the fold curve (parameters, period, multipliers) is the same"),
+    "flycas.periodic.system.xǁPeriodicSystemǁphase_reference__mutmut_61": (
+        "the integral phase row's normaliser summed over all points at once: a positive constant factor on one "
+        "equation, whose solution is unchanged (only the residual's weighting of that row differs)"),
+    "flycas.periodic.system.xǁPeriodicSystemǁjacobian_nz_from_fj__mutmut_44": (
+        "the default index for a Newton entry FJ lacks: every Newton entry is one of FJ's (both from the same "
+        "graph; test_every_newton_entry_is_one_of_FJs_once), so the default is never taken"),
 }
 
 MUTMUT_CONFIG = """

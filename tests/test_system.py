@@ -22,12 +22,13 @@ from flycas.periodic.system import INPUT_NAMES, SystemInputs
 BACKEND = "vm"
 
 
-def _vdp(state_scale=None) -> PeriodicODE:
+def _vdp(state_scale=None, param_scale=None) -> PeriodicODE:
     """Van der Pol, x'' - mu (1 - x^2) x' + x = 0, with the mean of x^2 as an average (an integral condition)."""
     x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
     f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
     g = ca.Function("avg", [x, mu], [x[0] ** 2])
-    return PeriodicODE.autonomous(f, ["x", "y"], ["mu"], averages=g, average_names=["x2"], state_scale=state_scale)
+    return PeriodicODE.autonomous(f, ["x", "y"], ["mu"], averages=g, average_names=["x2"], state_scale=state_scale,
+                                  param_scale=param_scale)
 
 
 def _guess(n=48):
@@ -47,8 +48,10 @@ def solved(request):
 
 @pytest.fixture(scope="module")
 def with_free():
-    """mu free with the mean of x^2 as its condition: a system with globals and running sums (ni > 0)."""
-    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=_guess(), period=6.66, transcription=MultipleShooting(12, 6),
+    """mu free with the mean of x^2 as its condition: a system with globals and running sums (ni > 0); mu's unknown
+    scaled by 10 (the unknown is mu / 10), so that a scale applied the wrong way shows."""
+    sol = solve_periodic(_vdp(param_scale=[10.0]), {"mu": 1.0}, guess=_guess(), period=6.66,
+                         transcription=MultipleShooting(12, 6),
                          solver=Newton(), free=["mu"], conditions={"x2": 2.0}, backend=BACKEND)
     assert sol.success, sol.message
     return sol
@@ -192,6 +195,10 @@ def test_inputs_of_the_wrong_size_are_refused_naming_the_input(solved):
         system.inputs([1.0, 2.0], good.target, good.ref, mesh=good.mesh)
     with pytest.raises(AssertionError, match=rf"system input mesh: 3 values for {system.N + 1}"):
         system.inputs(good.p, good.target, good.ref, mesh=[0.0, 0.5, 1.0])
+    with pytest.raises(AssertionError, match=rf"system input target: 1 values for {len(system.cond_names)}"):
+        system.inputs(good.p, [1.0], good.ref, mesh=good.mesh)
+    with pytest.raises(AssertionError, match=rf"system input ref: 2 values for {system.n_ref}"):
+        system.inputs(good.p, good.target, [1.0, 2.0], mesh=good.mesh)
     uniform = system.inputs(good.p, good.target, good.ref)
     assert np.allclose(uniform.mesh, np.linspace(0.0, 1.0, system.N + 1), rtol=0, atol=1e-15)
 
