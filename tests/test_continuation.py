@@ -147,6 +147,7 @@ def test_fold_curve_of_a_non_isochronous_normal_form_is_analytic(state_scale):
     curve = continue_bifurcation(ode, fold, "nu", stop=1.5, max_steps=50)
     assert curve.success and curve.status == "stop" and curve.kind == "fold", curve.message
     assert curve.points[0].iterations <= 2, curve.points[0].iterations
+    assert np.array_equal(curve.theta, np.zeros(len(curve)))  # the critical multiplier +1: its argument is 0
     for q in curve.points:
         nu, mu = q.params["nu"], q.params["mu"]
         assert abs(mu + nu ** 2 / 4) <= 1e-8 and abs(_r2(q) - nu / 2) <= 1e-8, (nu, mu + nu ** 2 / 4)
@@ -247,6 +248,42 @@ def test_rossler_first_period_doubling(rossler_branch):
     assert abs(pd.critical[0] + 1.0) <= 1e-8 and pd.critical[0].imag == 0, pd.critical
     c_ref = rossler_pd_by_cvodes()
     assert abs(pd.value - c_ref) <= 1e-8, (pd.value, c_ref, pd.value - c_ref)
+
+
+def test_a_curve_refuses_bad_arguments_naming_them(hopf_branch):
+    """continue_bifurcation checks its arguments before any work, each refusal naming the argument, its value and
+    what is allowed: the second parameter (with a suggestion), free parameters that are continued ones, stop, the
+    direction (+1 or -1, both allowed), bounds and user values of the two continued parameters only."""
+    ode, br = hopf_branch
+    fold = [b for b in br.bifurcations if b.kind == "fold"][0]
+    cases = [
+        ({"parameter": "nuu"}, r"^parameter: unknown parameter 'nuu'; did you mean 'nu'\? \(parameters: mu, nu\)$"),
+        ({"free": ["nu"]}, r"^free: 'nu' is a continued parameter$"),
+        ({"stop": float("nan")}, r"^stop = nan: expected a finite value of nu$"),
+        ({"stop": 1.0}, r"^stop = 1: the curve starts there$"),
+        ({"direction": 2}, r"^direction = 2: expected \+1 or -1$"),
+        ({"bounds": {"x": (0, 1)}}, r"^bounds: 'x' is not a continued parameter \(mu, nu\)$"),
+        ({"bounds": {"nu": (float("nan"), 2.0)}}, r"^bounds\['nu'\] = nan: expected a finite value of nu$"),
+        ({"bounds": {"nu": (2.0, 3.0)}}, r"^bounds\['nu'\] = \(2, 3\): expected lo < hi around the start 1$"),
+        ({"user_values": {"x": [1.0]}}, r"^user_values: 'x' is not a continued parameter \(mu, nu\)$"),
+    ]
+    for kwargs, message in cases:
+        kw = {"parameter": "nu", **kwargs}
+        with pytest.raises(FlycasError, match=message):
+            continue_bifurcation(ode, fold, kw.pop("parameter"), **kw)
+
+
+def test_a_curve_goes_towards_its_stop_or_the_direction_asked(hopf_branch):
+    """Without a direction the curve heads for stop: down from nu = 1 to 0.9 (mu = -nu^2 / 4 on the way); with
+    direction=-1 and no stop it heads down too (the documented default is +1, up)."""
+    ode, br = hopf_branch
+    fold = [b for b in br.bifurcations if b.kind == "fold"][0]
+    down = continue_bifurcation(ode, fold, "nu", stop=0.9, max_steps=20)
+    assert down.success and down.status == "stop" and down.values("nu")[-1] == 0.9, down.message
+    assert np.all(np.diff(down.values("nu")) < 0)
+    neg = continue_bifurcation(ode, fold, "nu", direction=-1, max_steps=2)
+    pos = continue_bifurcation(ode, fold, "nu", max_steps=2)
+    assert np.all(np.diff(neg.values("nu")) < 0) and np.all(np.diff(pos.values("nu")) > 0)
 
 
 def test_an_unlocated_bifurcation_is_neither_continued_nor_switched_from(rossler_branch, hopf_branch):
@@ -434,6 +471,9 @@ def test_neimark_sacker_point_and_curve_of_a_small_model_are_analytic(state_scal
     assert abs(ns.value) <= 1e-7 and abs(ns.theta - 2 * math.pi * 0.3) <= 1e-6, (ns.value, ns.theta)
     curve = continue_bifurcation(ode, ns, "nu", stop=1.0, max_steps=40)
     assert curve.success and curve.status == "stop" and curve.kind == "neimark_sacker", curve.message
+    # the start is the critical eigenfunction in its Floquet form at the located point: accepted at once (a start
+    # whose Floquet exponential or imaginary part was off took five to seven iterations)
+    assert curve.points[0].iterations <= 2, curve.points[0].iterations
     nu, lam = curve.values("nu"), curve.values("lam")
     assert len(curve) >= 5 and abs(nu[-1] - 1.0) <= 1e-12
     assert np.max(np.abs(lam - nu ** 2)) <= 1e-7, np.max(np.abs(lam - nu ** 2))
