@@ -421,6 +421,21 @@ EQUIVALENT: dict[str, str] = {
     "flycas.periodic.system.xǁPeriodicSystemǁphase_reference__mutmut_92": (
         "the time argument 1.0 for 0.0 of f in the Poincare reference: a phase condition exists only for an "
         "autonomous ODE (periodic_system drops it for a forced one), whose f does not read t"),
+    # flycas/periodic/curves.py
+    **dict.fromkeys(["flycas.periodic.curves.x_switch_period_doubling__mutmut_110",
+                     "flycas.periodic.curves.x_continue_bifurcation__mutmut_134"],
+                    "the period scale of a forced ODE (2 T or 2.0 for 1.0): a forced system has no period unknown, "
+                    "and T_scale is read only for autonomous ones (Track.period, the system's globals, the Jordan "
+                    "start)"),
+    "flycas.periodic.curves.x_switch_period_doubling__mutmut_155": (
+        "np.asarray(sol.w) without dtype=float: a solution's w is a float64 array already"),
+    "flycas.periodic.curves.x_switch_period_doubling__mutmut_279": (
+        "the secant orientation multiplied by its norm instead of divided: Track.point reads only the sign of "
+        "orient . W t"),
+    "flycas.periodic.curves.x__propagate__mutmut_5": (
+        "v0 without dtype=complex: the eigen start's eigenvector is complex already, and the switch's real v0 "
+        "propagates to the same real values (of which it takes the real part)"),
+    "flycas.periodic.curves.x_continue_bifurcation__mutmut_277": "detect=() dropped: run_track's default is ()",
     # flycas/schema.py
     **dict.fromkeys([f"flycas.schema.x_validate_table__mutmut_{i}" for i in (14, 15, 17)],
                     "get_close_matches' n = 1 dropped or 2, or cutoff = 0.6 dropped (its default): only close[0], the "
@@ -664,6 +679,19 @@ UNTESTED: dict[str, str] = {
     "flycas.periodic.system.xǁPeriodicSystemǁjacobian_nz_from_fj__mutmut_44": (
         "the default index for a Newton entry FJ lacks: every Newton entry is one of FJ's (both from the same "
         "graph; test_every_newton_entry_is_one_of_FJs_once), so the default is never taken"),
+    # flycas/periodic/curves.py
+    **dict.fromkeys(["flycas.periodic.curves.x_switch_period_doubling__mutmut_140",
+                     "flycas.periodic.curves.x_continue_bifurcation__mutmut_52"],
+                    "the conditions of a curve or a switch with free parameters: no tested curve or switch has free "
+                    "parameters (the small models have no averages to condition on)"),
+    **dict.fromkeys([f"flycas.periodic.curves.x_switch_period_doubling__mutmut_{i}" for i in (263, 272)],
+                    "the guard against a corrector that returned to the period-1 orbit: on the hyperplane at distance "
+                    "amplitude along the antiperiodic phi no period-1 orbit lies (its phi-component is 0), so no "
+                    "tested switch reaches it"),
+    "flycas.periodic.curves.x__eigen_start__mutmut_22": (
+        "argmin(None) = 0: the eigenvector of the largest multiplier, which at the tested Neimark-Sacker point is a "
+        "critical one"),
+    "flycas.periodic.curves.x_continue_bifurcation__mutmut_11": "pure wording of the branch-point refusal",
 }
 
 MUTMUT_CONFIG = """
