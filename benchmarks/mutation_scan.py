@@ -421,6 +421,8 @@ EQUIVALENT: dict[str, str] = {
     "flycas.periodic.system.xǁPeriodicSystemǁphase_reference__mutmut_92": (
         "the time argument 1.0 for 0.0 of f in the Poincare reference: a phase condition exists only for an "
         "autonomous ODE (periodic_system drops it for a forced one), whose f does not read t"),
+    "flycas.periodic.system.xǁPeriodicSystemǁ_equations__mutmut_79": (
+        "ca.reshape(..., -2, 1) for (..., -1, 1): CasADi infers any negative dimension (the same 12 x 1 from 3 x 4)"),
     # flycas/periodic/curves.py
     **dict.fromkeys(["flycas.periodic.curves.x_switch_period_doubling__mutmut_110",
                      "flycas.periodic.curves.x_continue_bifurcation__mutmut_134"],
@@ -692,6 +694,10 @@ UNTESTED: dict[str, str] = {
         "argmin(None) = 0: the eigenvector of the largest multiplier, which at the tested Neimark-Sacker point is a "
         "critical one"),
     "flycas.periodic.curves.x_continue_bifurcation__mutmut_11": "pure wording of the branch-point refusal",
+    "flycas.periodic.curves.x_switch_period_doubling__mutmut_1": (
+        "the default step budget 101 for 100: test_the_step_budgets_default_to_100_steps asserts it by "
+        "inspect.signature, which under mutmut sees the trampoline's original signature; a run of 100 steps to see "
+        "it is not an owner test"),
 }
 
 MUTMUT_CONFIG = """
