@@ -810,7 +810,8 @@ RERUN_TIMEOUT_S = 1800.0
 
 def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict) -> None:
     """Run every survivor and every mutant without tests once more, against all of the module's owner tests (in
-    place: a kill on this rerun becomes status 'killed' with ``"rerun": True``).
+    place: a kill on this rerun becomes status 'killed' with ``"rerun": "killed"``), except those listed as
+    equivalent.
 
     mutmut runs a mutant against the tests it saw call the mutated function while it collected its statistics.  A
     module-scoped fixture runs inside the first test that uses it, so the tests that use its result later are not
@@ -818,7 +819,7 @@ def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict) ->
     tests) was judged by one test, or by none ("no tests").  The rerun runs pytest on the owner tests with the
     mutant switched on by mutmut's own ``MUTANT_UNDER_TEST``, after one clean run that must pass (else an
     environment fault would count as kills, and nothing is rerun)."""
-    todo = [n for n, m in verdicts.items() if m["status"] in ("survived", "no tests")]
+    todo = [n for n, m in verdicts.items() if m["status"] in ("survived", "no tests") and n not in EQUIVALENT]
     if not todo:
         return
     deselect = [a for t in LEFT_OUT.get(module, ()) for a in ("--deselect", t)]
