@@ -271,6 +271,10 @@ def test_a_curve_refuses_bad_arguments_naming_them(hopf_branch):
         kw = {"parameter": "nu", **kwargs}
         with pytest.raises(FlycasError, match=message):
             continue_bifurcation(ode, fold, kw.pop("parameter"), **kw)
+    for call in (continue_bifurcation, switch_period_doubling):  # not a record of branch.bifurcations
+        with pytest.raises(FlycasError, match=r"^bifurcation: expected a Bifurcation \(from branch.bifurcations\), "
+                                              r"got str$"):
+            call(ode, "fold", "nu") if call is continue_bifurcation else call(ode, "fold")
 
 
 def test_a_curve_goes_towards_its_stop_or_the_direction_asked(hopf_branch):
