@@ -775,6 +775,8 @@ from mutmut.stats import status_by_exit_code
 meta = json.loads(Path(sys.argv[1]).read_text())
 out = {}
 for name, code in meta["exit_code_by_key"].items():
+    if code is None:  # not run (outside the scope, the --only names or the sample)
+        continue
     status = status_by_exit_code[code]
     out[name] = {"status": status, "diff": get_diff_for_mutant(name, path=sys.argv[2]) if status != "killed" else ""}
 print(json.dumps(out))
