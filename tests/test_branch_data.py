@@ -7,31 +7,19 @@ are added to its dictionary by hand.
 """
 
 import json
-import math
 
-import casadi as ca
 import numpy as np
 import pytest
 
-from flycas.periodic import MultipleShooting, Newton, PeriodicODE, continuation, solve_periodic
+from flycas.periodic import MultipleShooting, Newton, continuation, solve_periodic
 from flycas.periodic.orbit_continuation import Branch
 
-
-def _torus_ode() -> PeriodicODE:
-    """A Stuart-Landau cycle of period 1 with a decoupled focus (lambda - nu^2) +- i 2 pi (1.3 + 0.1 nu)."""
-    x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 2)
-    lam, nu = p[0], p[1]
-    r2 = x[0] ** 2 + x[1] ** 2
-    w = 2 * math.pi
-    om = (1.3 + 0.1 * nu) * w
-    f = ca.vertcat((1 - r2) * x[0] - w * x[1], w * x[0] + (1 - r2) * x[1],
-                   (lam - nu ** 2) * x[2] - om * x[3], om * x[2] + (lam - nu ** 2) * x[3])
-    return PeriodicODE.autonomous(ca.Function("torus", [x, p], [f]), param_names=["lam", "nu"])
+from .test_continuation import torus_ode
 
 
 @pytest.fixture(scope="module")
 def branch():
-    ode = _torus_ode()
+    ode = torus_ode()
     t = 2 * np.pi * np.arange(32) / 32
     sol = solve_periodic(ode, {"lam": -0.2, "nu": 0.0}, guess=np.c_[np.cos(t), np.sin(t), np.zeros((32, 2))],
                          period=1.0, transcription=MultipleShooting(10, 8), solver=Newton(), backend="vm")
