@@ -15,6 +15,8 @@ from flycas.errors import FlycasError
 from flycas.periodic import Collocation, Ipopt, MultipleShooting, Newton, PeriodicODE, PeriodicSolution, solve_periodic
 from flycas.periodic.solvers import RESIDUAL_TOL
 
+from .test_periodic import VDP_PERIOD
+
 BACKEND = "vm"
 
 
@@ -157,7 +159,7 @@ def test_a_simulated_start_finds_the_orbit_of_a_good_guess(which):
                               backend=BACKEND, **kw)
         sim = solve_periodic(ode, p, guess=[0.5, 0.0], transcription=MultipleShooting(40, 10), solver=Newton(),
                              backend=BACKEND, start="simulate", **kw)
-        assert abs(good.period - 6.6632868593) <= 1e-6 and abs(sim.period - 6.6632868593) <= 1e-6
+        assert abs(good.period - VDP_PERIOD[1.0]) <= 1e-6 and abs(sim.period - VDP_PERIOD[1.0]) <= 1e-6
     else:
         ode, p = _forced(), {"F": 0.5, "T": 5.0}
         good = solve_periodic(ode, p, transcription=MultipleShooting(40, 10), solver=Newton(), backend=BACKEND)

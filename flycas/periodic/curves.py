@@ -253,7 +253,8 @@ def doubled_transcription(tr):
     other setting kept (a collocation's adaptation, tolerance, and its interval cap doubled with the intervals)."""
     if not isinstance(tr, (MultipleShooting, Collocation)):
         raise FlycasError(f"transcription {tr!r}: cannot be doubled")
-    mesh = None if tr.mesh is None else tuple(np.r_[np.asarray(tr.mesh) / 2, 0.5 + np.asarray(tr.mesh)[1:] / 2])
+    m = None if tr.mesh is None else np.asarray(tr.mesh)
+    mesh = None if m is None else tuple(np.r_[m / 2, 0.5 + m[1:] / 2])
     if isinstance(tr, Collocation):
         return dataclasses.replace(tr, intervals=2 * tr.intervals, mesh=mesh, max_intervals=2 * tr.max_intervals)
     return dataclasses.replace(tr, intervals=2 * tr.intervals, mesh=mesh)
