@@ -6,7 +6,8 @@ Usage::
     python benchmarks/mutation_scan.py flycas/measured_kinematics.py
     python benchmarks/mutation_scan.py --list           # the module -> owner tests map
     python benchmarks/mutation_scan.py MODULE... --json scan.json --survivors survivors.txt
-    python benchmarks/mutation_scan.py flycas/periodic/orbit_continuation.py --sample 150 --seed 1
+    python benchmarks/mutation_scan.py flycas/periodic/orbit_continuation.py --sample 150 --seed 1 --save-meta oc.meta
+    python benchmarks/mutation_scan.py flycas/periodic/orbit_continuation.py --sample 150 --seed 1 --resume oc.meta
 
 The mutants are written by `mutmut <https://mutmut.readthedocs.io>`_ (3.x), not by us: operators, comparisons,
 constants, string literals, arguments, return values.  For each module the script copies the repository's tracked
@@ -848,14 +849,44 @@ def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict) ->
             verdicts[n].update(status="killed", diff="")
 
 
+def _resumed(resume: pathlib.Path, generated: str, sample: tuple[str, ...]) -> tuple[dict, tuple[str, ...]]:
+    """Split a sample into the mutants an earlier run's record ``resume`` (mutmut's ``.meta``) judged killed -- as
+    verdicts -- and the rest, still to run.  The record must name exactly the mutants generated now (``generated``:
+    their JSON list): another mutant set means other code, whose mutant names mean other mutations."""
+    try:
+        recorded = json.loads(resume.read_text())["exit_code_by_key"]
+    except (OSError, ValueError, KeyError) as e:
+        raise SystemExit(f"mutation_scan: --resume {resume}: not a mutmut record ({e})")
+    if sorted(recorded) != sorted(json.loads(generated)):
+        raise SystemExit(f"mutation_scan: --resume {resume}: its mutants are not the ones generated from the code now "
+                         "(the module changed since that run)")
+    kept = {n: {"status": "killed", "diff": "", "resumed": "killed"} for n in sample if recorded[n] == 1}
+    return kept, tuple(n for n in sample if n not in kept)
+
+
+def _save_record(meta: pathlib.Path, dest: pathlib.Path, kept: dict) -> None:
+    """Copy mutmut's record ``meta`` to ``dest``, with the kills ``kept`` from a resumed record written in (so a
+    run resumed from ``dest`` again keeps them too)."""
+    record = json.loads(meta.read_text())
+    record["exit_code_by_key"].update({n: 1 for n in kept})
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest.write_text(json.dumps(record))
+
+
 def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole: bool = False,
-         only: tuple[str, ...] = (), sample: int = 0, seed: int = 0, rerun: bool = True) -> dict:
+         only: tuple[str, ...] = (), sample: int = 0, seed: int = 0, rerun: bool = True,
+         resume: pathlib.Path | None = None, save_meta: pathlib.Path | None = None) -> dict:
     """Run mutmut on ``module`` with its owner tests in a scratch copy; the per-mutant verdicts and the counts.
     Only the functions of :data:`SCOPES` when the module has one, unless ``whole``; only the mutants named by the
     patterns ``only`` if given (a recheck of an earlier scan's survivors on the current tests); only ``sample``
     mutants drawn at random (``random.Random(seed)``, uniformly, without replacement) from those if ``sample`` --
     the score is then an estimate with its 95 % interval (:func:`wilson`).  ``rerun``: every survivor and every
-    mutant without tests is run again against all the owner tests (:func:`_rerun`)."""
+    mutant without tests is run again against all the owner tests (:func:`_rerun`).
+
+    ``resume``: mutmut's record (``.meta``) of an earlier, stopped run of the same sample on the same code; the
+    sample's mutants it records as killed keep that verdict (``"resumed": "killed"``: a kill stands as long as the
+    code is the same and the owner tests have only grown) and only the others are run.  ``save_meta``: where to
+    copy this run's record, also when the run is interrupted (the scratch directory is deleted)."""
     scope = tuple(only) if only else () if whole else SCOPES.get(module, ())
     if module not in OWNERS:
         raise SystemExit(f"module {module!r} has no owner tests in OWNERS (benchmarks/mutation_scan.py)")
@@ -870,7 +901,7 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
         (work / "mutmut_preload.txt").write_text(PRELOAD)
         env_cache = work / ".flycas-cache"
         env = {**os.environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
-        population = None
+        population, kept = None, {}
         if sample:
             # mutmut's own generation (the names are deterministic for the module's code), then a random draw
             gen = subprocess.run([sys.executable, "-c", _GENERATE, str(work / "mutants" / (module + ".meta"))],
@@ -882,21 +913,32 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
                      if not scope or any(fnmatch.fnmatchcase(n, pat) for pat in scope)]
             population = len(names)
             scope = tuple(sorted(random.Random(seed).sample(names, min(sample, len(names)))))
-        r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *scope],
-                           cwd=work, env=env, capture_output=True, text=True)
-        if log is not None:
-            log.write_text(r.stdout[-20000:] + "\n" + r.stderr[-20000:])
+            if resume is not None:
+                kept, scope = _resumed(resume, gen.stdout.strip().splitlines()[-1], scope)
         meta = work / "mutants" / (module + ".meta")
-        if r.returncode != 0 or not meta.exists():
-            tail = (r.stdout + r.stderr).strip().splitlines()[-5:]
-            return {"module": module, "error": " | ".join(tail), "seconds": time.perf_counter() - t0}
-        rep = subprocess.run([sys.executable, "-c", _REPORT, str(meta), str(work / "mutants" / module)], cwd=work,
-                             env=env, capture_output=True, text=True, check=True)
-        mutants = json.loads(rep.stdout)
-        if scope:
-            mutants = {k: m for k, m in mutants.items() if any(fnmatch.fnmatchcase(k, pat) for pat in scope)}
+        if scope or not sample:  # (a resumed sample may have nothing left to run)
+            try:
+                r = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
+                                    *scope], cwd=work, env=env, capture_output=True, text=True)
+            finally:
+                if save_meta is not None and meta.exists():
+                    _save_record(meta, save_meta, kept)
+            if log is not None:
+                log.write_text(r.stdout[-20000:] + "\n" + r.stderr[-20000:])
+            if r.returncode != 0 or not meta.exists():
+                tail = (r.stdout + r.stderr).strip().splitlines()[-5:]
+                return {"module": module, "error": " | ".join(tail), "seconds": time.perf_counter() - t0}
+            rep = subprocess.run([sys.executable, "-c", _REPORT, str(meta), str(work / "mutants" / module)],
+                                 cwd=work, env=env, capture_output=True, text=True, check=True)
+            mutants = json.loads(rep.stdout)
+            if scope:
+                mutants = {k: m for k, m in mutants.items() if any(fnmatch.fnmatchcase(k, pat) for pat in scope)}
+        else:
+            mutants = {}
         if rerun:
             _rerun(module, work / "mutants", env, mutants)
+        if sample:
+            mutants.update(kept)
     for name, m in mutants.items():
         if m["status"] == "survived":
             m["kind"] = "equivalent" if name in EQUIVALENT else classify(m["diff"])
@@ -909,6 +951,8 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
     n_rerun = sum(m.get("rerun") == "killed" for m in mutants.values())
     if n_rerun:
         counts["rerun"] = n_rerun
+    if kept:
+        counts["resumed"] = len(kept)
     n_eq = counts.get("survived:equivalent", 0)
     score = counts.get("killed", 0) / max(len(mutants) - n_eq, 1)
     label = module + (f" (random sample of {len(mutants)} of {population}, seed {seed})" if population is not None
@@ -935,6 +979,7 @@ def table(rows: list[dict]) -> str:
         surv = [c.get(f"survived:{k}", 0) for k in ("code", "literal", "message")]
         lines.append(f"| `{r['module']}` | {', '.join(pathlib.Path(t).name for t in r['tests'])} | {r['mutants']} | "
                      f"{c.get('killed', 0)}" + (f" ({c['rerun']} on the rerun)" if c.get("rerun") else "") +
+                     (f" ({c['resumed']} from the resumed record)" if c.get("resumed") else "") +
                      f" | {sum(surv)} ({surv[0]} / {surv[1]} / {surv[2]}) | "
                      f"{c.get('timeout', 0)} | {c.get('no tests', 0)} | {c.get('survived:equivalent', 0)} | "
                      f"{100 * r['score']:.0f} %" + (" (95 %: {:.0f}-{:.0f} %)".format(*(100 * x for x in r["interval"]))
@@ -971,12 +1016,21 @@ def main(argv=None) -> int:
                     help="judge N mutants drawn at random from each module's (scoped) mutants: its score is then an "
                          "estimate with a 95 %% interval (for a module whose full scan takes hours)")
     ap.add_argument("--seed", type=int, default=0, help="the random draw of --sample (default 0)")
+    ap.add_argument("--resume", type=pathlib.Path, metavar="META",
+                    help="with --sample and one module: mutmut's record of a stopped run of the same sample (see "
+                         "--save-meta); the mutants it judged killed keep that verdict, the rest are run")
+    ap.add_argument("--save-meta", type=pathlib.Path, metavar="META",
+                    help="with one module: copy mutmut's record of this run here, also when it is interrupted (for "
+                         "--resume)")
     ap.add_argument("--no-rerun", action="store_true",
                     help="do not run survivors again against all owner tests (mutmut runs only the tests it saw "
                          "call the mutated function, which misses tests that use a shared fixture)")
     args = ap.parse_args(argv)
     if args.sample < 0 or (args.sample and args.only):
         print("mutation_scan: --sample N needs N >= 1 and no --only", file=sys.stderr)
+        return 2
+    if (args.resume or args.save_meta) and len(args.modules) != 1 or args.resume and not args.sample:
+        print("mutation_scan: --resume needs --sample, and --resume and --save-meta one module", file=sys.stderr)
         return 2
     if args.list:
         for mod, tests in OWNERS.items():
@@ -1001,7 +1055,7 @@ def main(argv=None) -> int:
         if args.only and not only:
             continue
         r = scan(mod, args.max_children, log, whole=args.whole, only=only, sample=args.sample, seed=args.seed,
-                 rerun=not args.no_rerun)
+                 rerun=not args.no_rerun, resume=args.resume, save_meta=args.save_meta)
         rows.append(r)
         print(f"{mod}: " + (f"error {r['error']}" if "error" in r else
                             f"{r['counts'].get('killed', 0)} of {r['mutants']} killed, score {100 * r['score']:.0f} %"

@@ -4,6 +4,7 @@ issue 16 moved the drag law into flycas/coefficients.py -- otherwise break the c
 the whole benchmark."""
 
 import importlib.util
+import json
 import pathlib
 import sys
 
@@ -85,3 +86,26 @@ def test_scan_tells_message_and_literal_survivors_from_code(old, new, kind):
     any other change is 'code' (it counts against the score whatever its tag: the tag says where a test is
     missing)."""
     assert mutation_scan.classify(_diff(old, new)) == kind
+
+
+def test_a_resumed_sample_keeps_the_recorded_kills_and_runs_the_rest(tmp_path):
+    """``--resume``: of a sample, the mutants an earlier record judged killed (mutmut's exit code 1) keep that
+    verdict; survivors (0), mutants without tests (33) and unjudged ones (None) run again.  A record of another
+    mutant set (the code changed, so the names mean other mutations) is refused."""
+    record = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 0, "m.x_f__mutmut_3": 33, "m.x_f__mutmut_4": None,
+              "m.x_f__mutmut_5": 1}
+    meta = tmp_path / "m.meta"
+    meta.write_text(json.dumps({"exit_code_by_key": record}))
+    sample = ("m.x_f__mutmut_1", "m.x_f__mutmut_2", "m.x_f__mutmut_3", "m.x_f__mutmut_4")
+    kept, todo = mutation_scan._resumed(meta, json.dumps(sorted(record)), sample)
+    assert set(kept) == {"m.x_f__mutmut_1"} and kept["m.x_f__mutmut_1"]["status"] == "killed"
+    assert todo == ("m.x_f__mutmut_2", "m.x_f__mutmut_3", "m.x_f__mutmut_4")
+    with pytest.raises(SystemExit, match="not the ones generated"):
+        mutation_scan._resumed(meta, json.dumps(sorted(record)[:-1]), sample)
+    # the record this run writes holds the kept kills too, so a second resume keeps them
+    run = tmp_path / "run.meta"  # this run's own record: the kept one not run
+    run.write_text(json.dumps({"exit_code_by_key": {**record, "m.x_f__mutmut_1": None, "m.x_f__mutmut_2": 1}}))
+    dest = tmp_path / "again.meta"
+    mutation_scan._save_record(run, dest, kept)
+    again = json.loads(dest.read_text())["exit_code_by_key"]
+    assert again["m.x_f__mutmut_1"] == 1 and again["m.x_f__mutmut_2"] == 1 and again["m.x_f__mutmut_3"] == 33
