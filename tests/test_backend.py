@@ -175,17 +175,27 @@ def test_exported_c_compiles_and_matches_python(tmp_path):
     assert np.allclose(vals[13:].reshape(13, 13, order="F"), np.asarray(Jf(x)), rtol=1e-12, atol=1e-14)
 
 
-def test_bench_reports_the_required_keys():
-    """The benchmark runs end to end (no timing is asserted: speed targets live in benchmarks/)."""
-    from flycas.bench import run_benchmarks
+def test_bench_reports_the_required_keys(monkeypatch):
+    """The benchmark runs end to end, its fresh-process measurements included (no timing is asserted: speed targets
+    live in benchmarks/).  The optimised 3-D build alone is left out (a stub): it is one more ``build_library`` call
+    with the default settings, which the compile tests above run, and the longest part of the section."""
+    import flycas.bench as bench
 
-    res = run_benchmarks(repeat=1, sweep=False, log=lambda *a: None, fresh=False)
+    monkeypatch.setattr(bench, "_optimised_3d_compile", lambda: 0.0)
+    res = bench.run_benchmarks(repeat=1, sweep=False, log=lambda *a: None)
     for k in ("rhs_speedup_c_vs_vm", "rhs_speedup_c_vs_numpy", "orbit_speedup_vs_scipy", "warm_orbit_s",
               "cold_trim_s", "rhs_instructions", "targets", "rhs_longitudinal_c_us", "warm_orbit_phases_s",
               "orbit_speedup_vs_scipy_same_rhs", "floors"):
         assert k in res
     assert {"warm_orbit_s", "scipy_orbit_s", "flycas_orbit_s"} <= set(res["floors"])
     assert res["orbit_agreement"] <= 1e-8  # flycas and the SciPy baseline find the same orbit
+    if res["c_available"]:  # the fresh processes: the cold main job, the README examples, the 3-D compile
+        for k in ("cold_main_job_s", "cold_vdp_s", "cold_hopf_continuation_s", "compile_3d_s", "graph_build_3d_s"):
+            assert res[k] > 0, k
+        assert res["orbit_phases_cold_s"]["success"] is True
+        assert {"cold_main_job_s", "compile_3d_s"} <= set(res["floors"])
+        assert {"cold_main_job_le_10s", "cold_vdp_le_2s", "cold_hopf_continuation_le_5s",
+                "compile_3d_le_15s"} <= set(res["targets"])
 
 
 @needs_cc
