@@ -1,0 +1,149 @@
+"""The rules of a periodic solve that its results report (:mod:`flycas.periodic.solve`), each checked against an
+independent route: the branch tangent by the order of the residual along it, the adaptive collocation's
+refinement rule against its documented formula, its re-mesh count against the solves it made, and the messages of
+the failures a user acts on (the tolerance missed after the polishing Newton step, a refinement that failed, an
+autonomous orbit without its period)."""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import flycas.periodic.solve as solve_module
+from flycas.errors import FlycasError
+from flycas.periodic import Collocation, Ipopt, MultipleShooting, Newton, PeriodicODE, solve_periodic
+from flycas.periodic.solve import solution_from_unknowns
+
+BACKEND = "vm"
+
+
+def _vdp() -> PeriodicODE:
+    x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
+    return PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
+
+
+def _circle(n=48):
+    t = 2 * np.pi * np.arange(n) / n
+    return np.c_[2 * np.cos(t), -2 * np.sin(t)]
+
+
+@pytest.mark.parametrize("tr", [MultipleShooting(12, 6), Collocation(10, 3, adapt=False)], ids=str)
+def test_the_tangent_is_the_derivative_of_the_unknowns_along_the_direction(tr):
+    """sol.tangent.tangent = du/ds along ``direction`` for the solve's square system F(u; p + s e) = 0 with its other
+    inputs (the phase reference) held fixed: then F(u + h t; p + h e) = O(h^2) (Taylor: F_u t + F_s = 0), and only
+    O(h) for another t -- measured as second-order convergence between h = 1e-3 and 1e-4 (ratio 100 +- 20 %),
+    with the step along t removing all but 1 % of F(u; p + h e)'s residual."""
+    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66, transcription=tr, solver=Newton(),
+                         direction={"mu": 1.0}, backend=BACKEND, error_estimate=False)
+    assert sol.success, sol.message
+    t, u, e = sol.tangent.tangent, sol.unknowns, sol.tangent.direction
+    assert t is not None and t.shape == u.shape and np.array_equal(e, [1.0])
+    F = sol.system.residual_fn()
+
+    def residual(h, along):
+        moved = sol.inputs.replace(p=sol.inputs.p + h * e)
+        return float(np.max(np.abs(np.asarray(F(u + h * along, *moved.args())).ravel())))
+
+    r3, r4 = residual(1e-3, t), residual(1e-4, t)
+    assert 80 <= r3 / r4 <= 120, (r3, r4)
+    assert r3 <= 1e-2 * residual(1e-3, 0 * t), (r3, residual(1e-3, 0 * t))
+
+
+def _counting(monkeypatch, fail_on=None):
+    """Record every solve_on_mesh call of the module (its transcription's intervals); ``fail_on``: the call number
+    (0-based) whose result is turned into a failure, as a solver failure would return it."""
+    calls = []
+    real = solve_module.solve_on_mesh
+
+    def wrapped(prob, tr, *args, **kwargs):
+        sol = real(prob, tr, *args, **kwargs)
+        calls.append(tr.intervals)
+        if fail_on is not None and len(calls) - 1 == fail_on:
+            sol.success, sol.status, sol.message = False, "stub_failure", "stopped by the test"
+        return sol
+
+    monkeypatch.setattr(solve_module, "solve_on_mesh", wrapped)
+    return calls
+
+
+TOL = 1e-8
+"""The adaptive tests' error tolerance on Van der Pol (mu = 3) from 16 intervals of degree 3 (order 6): the
+estimates 1.5e-2, 8.8e-5, 2.6e-6 and 4.8e-8 on 16 to 128 intervals ask for doubling three times, then for a factor
+1.2 (4.8)^(1/6) ~ 1.56: both branches of the refinement rule are taken."""
+
+
+@pytest.fixture(scope="module")
+def adapted():
+    return solve_periodic(_vdp(), {"mu": 3.0}, guess=_circle(), period=8.86,
+                          transcription=Collocation(16, 3, tol=TOL), solver=Newton(), backend=BACKEND)
+
+
+def test_the_adaptive_refinement_follows_its_documented_rule(adapted):
+    """Each step of ``accuracy_history`` [(N, estimate)] goes to N' = ceil(g N), g = min(2, max(1.25, 1.2 (err /
+    tol)^(1 / order))) -- or to 2 N (the estimate's refined solution as the start) when N' >= int(1.9 N) -- and the
+    last estimate is within the tolerance."""
+    sol = adapted
+    assert sol.success, sol.message
+    hist = sol.evaluations["accuracy_history"]
+    order = sol.transcription.order
+    assert len(hist) >= 3
+    steps = []
+    for (n, err), (n_next, _) in zip(hist, hist[1:]):
+        g = min(2.0, max(1.25, 1.2 * (err / TOL) ** (1.0 / order)))
+        want = math.ceil(g * n)
+        want = 2 * n if want >= int(1.9 * n) else want
+        assert n_next == want, (n, err, n_next, want)
+        steps.append(n_next / n)
+    assert any(s == 2 for s in steps) and any(s < 1.9 for s in steps), steps  # both branches taken
+    assert hist[-1][1] <= TOL and sol.evaluations["intervals"] == hist[-1][0] == sol.transcription.intervals
+
+
+def test_the_remesh_count_is_the_number_of_re_solves(monkeypatch):
+    """evaluations['remeshes'] counts the re-solves of the equidistribution (tol=None: no refinement), measured by
+    counting the solves the adaptation made: every solve after the first is one re-mesh."""
+    calls = _counting(monkeypatch)
+    sol = solve_periodic(_vdp(), {"mu": 3.0}, guess=_circle(), period=8.86, transcription=Collocation(24, 3),
+                         solver=Newton(), backend=BACKEND, error_estimate=False)
+    assert sol.success, sol.message
+    assert sol.evaluations["remeshes"] == len(calls) - 1 >= 1, (sol.evaluations["remeshes"], calls)
+
+
+def test_a_failed_refinement_is_reported_as_accuracy_not_reached(monkeypatch):
+    """A refinement solve that fails (here the first one after the equidistribution: the call that changes the number
+    of intervals) turns the result into a failure: status 'accuracy_not_reached', the message naming the number of
+    intervals, the tolerance and the estimate it started from."""
+    calls = _counting(monkeypatch)
+    sol = solve_periodic(_vdp(), {"mu": 3.0}, guess=_circle(), period=8.86, transcription=Collocation(16, 3, tol=TOL),
+                         solver=Newton(), backend=BACKEND)
+    first_refinement = next(i for i, n in enumerate(calls) if n != calls[0])
+    monkeypatch.undo()
+    calls = _counting(monkeypatch, fail_on=first_refinement)
+    failed = solve_periodic(_vdp(), {"mu": 3.0}, guess=_circle(), period=8.86,
+                            transcription=Collocation(16, 3, tol=TOL), solver=Newton(), backend=BACKEND)
+    assert sol.success and not failed.success
+    assert failed.status == "accuracy_not_reached", failed.status
+    n = calls[first_refinement]
+    assert f"the solve on {n} intervals (to reach the tolerance {TOL:g}" in failed.message, failed.message
+    assert "stopped by the test" in failed.message
+
+
+def test_a_residual_above_the_tolerance_after_the_polishing_step_says_so():
+    """IPOPT stopped at its own 1e-8 while the acceptance tolerance is 1e-20 (below round-off): the polishing Newton
+    step improves the residual but cannot reach it, and the message says the step was taken."""
+    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66, transcription=MultipleShooting(12, 6),
+                         solver=Ipopt(tol=1e-20, options={"tol": 1e-8, "constr_viol_tol": 1e-8}), backend=BACKEND)
+    assert not sol.success and sol.status == "residual_above_tol", (sol.status, sol.message)
+    assert sol.evaluations["polished"] is True
+    assert "exceeds 1e-20 after a Newton step with the exact Jacobian" in sol.message, sol.message
+
+
+def test_an_autonomous_solution_from_unknowns_needs_the_period():
+    """solution_from_unknowns cannot take an autonomous orbit's period from its parameters: it refuses, naming it."""
+    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66, transcription=MultipleShooting(12, 6),
+                         solver=Newton(), backend=BACKEND, error_estimate=False)
+    with pytest.raises(FlycasError, match="solution_from_unknowns: an autonomous ODE needs the period"):
+        solution_from_unknowns(sol.ode, sol.transcription, sol.w, sol.param_vector)
+    again = solution_from_unknowns(sol.ode, sol.transcription, sol.w, sol.param_vector, sol.period)
+    assert again.success and abs(again.period - sol.period) == 0
