@@ -15,6 +15,8 @@ from flycas.errors import FlycasError
 from flycas.periodic import Collocation, Ipopt, MultipleShooting, Newton, PeriodicODE, solve_periodic
 from flycas.periodic.solve import solution_from_unknowns
 
+from .test_periodic import VDP_PERIOD
+
 BACKEND = "vm"
 
 
@@ -147,3 +149,74 @@ def test_an_autonomous_solution_from_unknowns_needs_the_period():
         solution_from_unknowns(sol.ode, sol.transcription, sol.w, sol.param_vector)
     again = solution_from_unknowns(sol.ode, sol.transcription, sol.w, sol.param_vector, sol.period)
     assert again.success and abs(again.period - sol.period) == 0
+
+
+def _solved(**kw):
+    return solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66, transcription=MultipleShooting(12, 6),
+                          solver=Newton(), backend=BACKEND, error_estimate=False, **kw)
+
+
+def test_the_bounds_check_accepts_a_value_within_1e_9_relative_of_its_bound():
+    """solution_from_unknowns checks each bound with a relative slack of 1e-9 max(1, |bound|) (what a solver that
+    stops on a bound leaves): the period 0.5e-9 T outside a bound on either side is accepted, 3e-9 T outside is
+    reported as having left its bounds (T = 6.66: the slack scales with |bound|, not 1)."""
+    sol = _solved()
+    T = sol.period
+
+    def left(lo, hi):
+        """The bound problems reported (in the message of a solution that is then not a success)."""
+        s = solution_from_unknowns(sol.ode, sol.transcription, sol.w, sol.param_vector, T, bounds=[("period", lo, hi)])
+        found = [part for part in s.message.split("; ") if "left its bounds" in part]
+        assert s.success == (not found), s.message
+        return found
+
+    assert left(T * (1 + 0.5e-9), 2 * T) == [] and left(0.5 * T, T * (1 - 0.5e-9)) == []
+    assert left(T, 2 * T) == [] and left(0.5 * T, T) == []  # on the bound itself
+    for lo, hi in ((T * (1 + 3e-9), 2 * T), (0.5 * T, T * (1 - 3e-9))):
+        found = left(lo, hi)
+        assert len(found) == 1 and found[0].startswith(f"period = {T:.10g} left its bounds"), found
+
+
+def test_a_reference_from_another_transcription_is_interpolated_onto_the_mesh():
+    """The phase reference of a solve on Collocation(10, 4) may be a solution on Collocation(10, 3) -- the same mesh,
+    other unknowns: it is interpolated (not read as this transcription's w), and the period is the one degree 4 gives
+    from a cold start, to its discretisation error (against the published period)."""
+    three = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66,
+                           transcription=Collocation(10, 3, adapt=False), solver=Newton(), backend=BACKEND)
+    four = solve_periodic(_vdp(), {"mu": 1.0}, guess=three, reference=three,
+                          transcription=Collocation(10, 4, adapt=False), solver=Newton(), backend=BACKEND)
+    alone = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66,
+                           transcription=Collocation(10, 4, adapt=False), solver=Newton(), backend=BACKEND)
+    assert three.success and four.success and alone.success, four.message
+    # the period on a fixed mesh moves with the phase by less than its discretisation error (2.5e-5 here)
+    assert abs(four.period - alone.period) <= abs(alone.period - VDP_PERIOD[1.0]), (four.period, alone.period)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(guess=None), "an autonomous orbit needs a guess: a state near the cycle (ns,) or samples of one period "
+                       "(K, ns), e.g. from a simulation"),
+    (dict(floquet_method="qr"), "floquet_method = 'qr': expected one of"),
+])
+def test_a_bad_request_is_refused_naming_what_is_wrong(kwargs, message):
+    args = dict(guess=_circle(), period=6.66, transcription=MultipleShooting(12, 6), solver=Newton(), backend=BACKEND)
+    args.update(kwargs)
+    with pytest.raises(FlycasError) as err:
+        solve_periodic(_vdp(), {"mu": 1.0}, **args)
+    assert message in str(err.value), str(err.value)
+
+
+def test_a_forced_orbit_refuses_a_phase_condition():
+    from flycas.periodic import IntegralPhase
+
+    from .test_solution_data import _forced
+
+    with pytest.raises(FlycasError, match=r"phase: a forced ODE has no phase condition \(its phase is fixed by the "
+                                          r"forcing\)"):
+        solve_periodic(_forced(), {"F": 0.5, "T": 5.0}, phase=IntegralPhase(), backend=BACKEND)
+
+
+@pytest.mark.parametrize("solver, plugin", [(Newton(), "newton"), (Ipopt(), "ipopt")])
+def test_the_evaluations_name_the_solver_that_ran(solver, plugin):
+    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66, transcription=MultipleShooting(12, 6),
+                         solver=solver, backend=BACKEND, error_estimate=False)
+    assert sol.success and sol.evaluations["solver"] == plugin, sol.evaluations
