@@ -49,6 +49,7 @@ The hand-written catalogue ``benchmarks/mutation.py`` stays: it holds the physic
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import fnmatch
 import json
 import math
@@ -811,7 +812,7 @@ RERUN_TIMEOUT_S = 1800.0
 """Wall-clock limit of one rerun of a survivor against all its owner tests (:func:`_rerun`) [s]."""
 
 
-def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict) -> None:
+def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict, workers: int = 1) -> None:
     """Run every survivor and every mutant without tests once more, against all of the module's owner tests (in
     place: a kill on this rerun becomes status 'killed' with ``"rerun": "killed"``), except those listed as
     equivalent.
@@ -821,7 +822,7 @@ def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict) ->
     attributed to the functions it called: a mutant of such a function (a branch built once and checked by ten
     tests) was judged by one test, or by none ("no tests").  The rerun runs pytest on the owner tests with the
     mutant switched on by mutmut's own ``MUTANT_UNDER_TEST``, after one clean run that must pass (else an
-    environment fault would count as kills, and nothing is rerun)."""
+    environment fault would count as kills, and nothing is rerun).  ``workers`` pytest processes at a time."""
     todo = [n for n, m in verdicts.items() if m["status"] in ("survived", "no tests") and n not in EQUIVALENT]
     if not todo:
         return
@@ -842,11 +843,12 @@ def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict) ->
         for n in todo:
             verdicts[n]["rerun"] = f"not rerun: the clean run of the owner tests gave {clean!r}"
         return
-    for n in todo:
-        got = run(n)
-        verdicts[n]["rerun"] = got
-        if got == "killed":
-            verdicts[n].update(status="killed", diff="")
+    # threads only wait for the pytest processes (CasADi runs in those, one per process)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        for n, got in zip(todo, pool.map(run, todo)):
+            verdicts[n]["rerun"] = got
+            if got == "killed":
+                verdicts[n].update(status="killed", diff="")
 
 
 def _resumed(resume: pathlib.Path, generated: str, sample: tuple[str, ...]) -> tuple[dict, tuple[str, ...]]:
@@ -936,7 +938,7 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
         else:
             mutants = {}
         if rerun:
-            _rerun(module, work / "mutants", env, mutants)
+            _rerun(module, work / "mutants", env, mutants, workers=max_children)
         if sample:
             mutants.update(kept)
     for name, m in mutants.items():
