@@ -67,7 +67,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 OWNERS: dict[str, tuple[str, ...]] = {
     # module: the test files that own it (the tests a maintainer runs first after editing it)
-    "flycas/periodic/orbit_continuation.py": ("tests/test_continuation_options.py", "tests/test_branch_data.py",
+    "flycas/periodic/orbit_continuation.py": ("tests/test_continuation_options.py", "tests/test_landing.py",
+                                              "tests/test_branch_data.py",
                                               "tests/test_continuation.py", "tests/test_edges.py"),
     # the test functions and the counting, on given multipliers (the branches of test_continuation.py and
     # test_edges.py exercise them too, at a minute per surviving mutant)

@@ -1,0 +1,72 @@
+"""Landing on a parameter value along a branch (:func:`flycas.periodic.orbit_continuation._land_value`): the stop
+value and the user values are reached exactly, by the direct landing (one Newton solve on the hyperplane z_k =
+value) and, when that fails, by its fallback -- Brent's method on z_k - value and the snap onto z_k = value -- which
+must land on the same orbit.  Van der Pol from mu = 1, collocation 20 x 3 (a few seconds in all)."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import flycas.periodic.orbit_continuation as oc
+from flycas.periodic import Collocation, Newton, PeriodicODE, continuation, solve_periodic
+
+STOP, USER = 1.37, (1.11, 1.23)
+
+
+def _vdp() -> PeriodicODE:
+    x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
+    return PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
+
+
+@pytest.fixture(scope="module")
+def start():
+    t = 2 * np.pi * np.arange(48) / 48
+    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=np.c_[2 * np.cos(t), -2 * np.sin(t)], period=6.66,
+                         transcription=Collocation(20, 3, adapt=False), solver=Newton(), backend="vm")
+    assert sol.success, sol.message
+    return sol
+
+
+def _branch(sol):
+    return continuation(sol.ode, sol, "mu", stop=STOP, max_steps=40, user_values=USER)
+
+
+def _failing_direct_landings(monkeypatch):
+    """Make every direct landing's Newton solve fail (``_land_value`` calls ``Track.correct`` with ``polish=True``
+    from its own frame; the snap of the fallback keeps working), counting them."""
+    real, failed = oc.Track.correct, []
+
+    def correct(self, y_pred, inputs, previous_at=None, polish=False):
+        import inspect
+
+        # (a substring: a mutation scan runs the function under another name, e.g. x__land_value__mutmut_orig)
+        if polish and "_land_value" in inspect.currentframe().f_back.f_code.co_name:
+            failed.append(1)
+            return None
+        return real(self, y_pred, inputs, previous_at, polish)
+
+    monkeypatch.setattr(oc.Track, "correct", correct)
+    return failed
+
+
+def test_the_stop_and_the_user_values_are_landed_on_exactly(start):
+    br = _branch(start)
+    assert br.success and br.status == "stop", (br.status, br.message)
+    assert br.points[-1].params["mu"] == pytest.approx(STOP, rel=0, abs=1e-12)
+    assert [u["solution"].params["mu"] for u in br.user_points] == pytest.approx(list(USER), rel=0, abs=1e-12)
+
+
+def test_the_fallback_lands_on_the_same_orbits_when_the_direct_landing_fails(start, monkeypatch):
+    """Brent's method and the snap give the points of the direct landing: the same parameter values to round-off,
+    and the same periods to the corrector's tolerance (both are the orbit of one system at one value)."""
+    direct = _branch(start)
+    failed = _failing_direct_landings(monkeypatch)
+    br = _branch(start)
+    assert len(failed) == 1 + len(USER)  # every landing went through the fallback
+    assert br.success and br.status == "stop", (br.status, br.message)
+    ends = [[*(u["solution"] for u in b.user_points), b.points[-1]] for b in (direct, br)]
+    assert len(ends[0]) == len(ends[1]) == 1 + len(USER)
+    for a, b in zip(*ends):
+        assert b.params["mu"] == pytest.approx(a.params["mu"], rel=0, abs=1e-12)
+        assert b.period == pytest.approx(a.period, rel=1e-10)
