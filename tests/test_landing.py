@@ -70,3 +70,15 @@ def test_the_fallback_lands_on_the_same_orbits_when_the_direct_landing_fails(sta
     for a, b in zip(*ends):
         assert b.params["mu"] == pytest.approx(a.params["mu"], rel=0, abs=1e-12)
         assert b.period == pytest.approx(a.period, rel=1e-10)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(stop=float("nan")), "stop = nan: expected a finite value of mu"),
+    (dict(user_values=[float("inf")]), "user_values = inf: expected a finite value of mu"),
+])
+def test_a_value_to_land_on_must_be_finite(start, kwargs, message):
+    from flycas.errors import FlycasError
+
+    with pytest.raises(FlycasError) as err:
+        continuation(start.ode, start, "mu", max_steps=3, **kwargs)
+    assert str(err.value) == message
