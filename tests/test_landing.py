@@ -82,3 +82,30 @@ def test_a_value_to_land_on_must_be_finite(start, kwargs, message):
     with pytest.raises(FlycasError) as err:
         continuation(start.ode, start, "mu", max_steps=3, **kwargs)
     assert str(err.value) == message
+
+
+def test_a_branch_with_a_free_parameter_holds_its_condition_and_says_so():
+    """Continued in a (x' = y, y' = mu (1 - x^2) y - a x) with mu free to hold the mean of x^2 at 2.19 (mu = 2 at
+    a = 1, rising with a): every point
+    meets the condition to the corrector's tolerance (its averages computed from its own orbit), and every point's
+    solution records the free parameter, the condition and its status 'continuation'."""
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 2)
+    f = ca.Function("vdp_a", [x, p], [ca.vertcat(x[1], p[0] * (1 - x[0] ** 2) * x[1] - p[1] * x[0])])
+    g = ca.Function("avg", [x, p], [x[0] ** 2])
+    ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu", "a"], averages=g, average_names=["x2"])
+    t = 2 * np.pi * np.arange(48) / 48
+    fixed = solve_periodic(ode, {"mu": 2.0, "a": 1.0}, guess=np.c_[2 * np.cos(t), -2 * np.sin(t)], period=7.6,
+                           transcription=Collocation(20, 3, adapt=False), solver=Newton(), backend="vm")
+    sol = solve_periodic(ode, {"mu": 2.0, "a": 1.0}, guess=fixed, solver=Newton(), free=["mu"],
+                         conditions={"x2": 2.19}, backend="vm")
+    assert sol.success and 1.9 < sol.params["mu"] < 2.0, (sol.message, sol.params)
+    br = continuation(ode, sol, "a", stop=1.3, max_steps=30, free=["mu"], conditions={"x2": 2.19})
+    assert br.success and br.status == "stop", br.message
+    mus = [p.params["mu"] for p in br.points]
+    assert np.ptp(mus) > 0.1  # mu does move to hold the condition
+    for p in br.points:
+        assert p.free == ("mu",) and p.conditions == {"x2": 2.19} and p.status == "continuation", (p.free, p.status)
+        assert abs(p.averages["x2"] - 2.19) <= 1e-9, p.averages
+        # the same mean from the orbit's samples (the trapezoidal rule on 2000 uniform phases of the collocation
+        # polynomials, whose derivatives jump at the 20 interval ends: measured 3e-6 from the Gauss quadrature)
+        assert abs(np.mean(p.sample(2000)[:, 0] ** 2) - 2.19) <= 1e-5
