@@ -220,3 +220,21 @@ def test_the_evaluations_name_the_solver_that_ran(solver, plugin):
     sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66, transcription=MultipleShooting(12, 6),
                          solver=solver, backend=BACKEND, error_estimate=False)
     assert sol.success and sol.evaluations["solver"] == plugin, sol.evaluations
+
+
+def test_a_transcription_is_read_from_its_name_an_instance_or_its_description():
+    """transcription_from: None / 'shooting' / 'collocation', an instance, or the dict of describe() (as result files
+    store it); anything else -- another type in the dict, another name -- is refused with the accepted forms."""
+    from flycas.periodic.solve import transcription_from
+
+    assert transcription_from(None) == MultipleShooting() == transcription_from("shooting")
+    assert transcription_from("collocation") == Collocation()
+    tr = Collocation(12, 4, mesh=tuple(np.linspace(0, 1, 13) ** 1.5), adapt=False)
+    assert transcription_from(tr) is tr and transcription_from(tr.describe()) == tr
+    assert transcription_from(MultipleShooting(7, 3).describe()) == MultipleShooting(7, 3)
+    for bad in ({"type": "Spectral", "intervals": 10}, "spline", 3.0):
+        with pytest.raises(FlycasError) as err:
+            transcription_from(bad)
+        assert str(err.value) == f"transcription {bad!r}: expected MultipleShooting(...) or Collocation(...)"
+    with pytest.raises(FlycasError, match=r"transcription \{'type': 'Collocation', 'nodes': 3\}: .*nodes"):
+        transcription_from({"type": "Collocation", "nodes": 3})
