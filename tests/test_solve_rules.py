@@ -53,15 +53,18 @@ def test_the_tangent_is_the_derivative_of_the_unknowns_along_the_direction(tr):
     assert r3 <= 1e-2 * residual(1e-3, 0 * t), (r3, residual(1e-3, 0 * t))
 
 
-def _counting(monkeypatch, fail_on=None):
-    """Record every solve_on_mesh call of the module (its transcription's intervals); ``fail_on``: the call number
-    (0-based) whose result is turned into a failure, as a solver failure would return it."""
+def _counting(monkeypatch, fail_on=None, meshes=None):
+    """Record every solve_on_mesh call of the module (its transcription's intervals, and in ``meshes`` its mesh);
+    ``fail_on``: the call number (0-based) whose result is turned into a failure, as a solver failure would return
+    it."""
     calls = []
     real = solve_module.solve_on_mesh
 
     def wrapped(prob, tr, *args, **kwargs):
         sol = real(prob, tr, *args, **kwargs)
         calls.append(tr.intervals)
+        if meshes is not None:
+            meshes.append(tr.mesh)
         if fail_on is not None and len(calls) - 1 == fail_on:
             sol.success, sol.status, sol.message = False, "stub_failure", "stopped by the test"
         return sol
@@ -110,6 +113,22 @@ def test_the_remesh_count_is_the_number_of_re_solves(monkeypatch):
                          solver=Newton(), backend=BACKEND, error_estimate=False)
     assert sol.success, sol.message
     assert sol.evaluations["remeshes"] == len(calls) - 1 >= 1, (sol.evaluations["remeshes"], calls)
+
+
+def test_every_solve_after_the_first_is_on_a_mesh_of_the_adaptation(monkeypatch):
+    """The adaptation's re-solves -- the equidistribution's, and each refinement's on the estimate's refined mesh
+    (at twice the intervals) or on the mesh adapted to the last solution -- are all on non-uniform meshes: none
+    falls back to the uniform mesh it would then have to re-mesh again (2 re-meshes in all here, at 16 and 32
+    intervals)."""
+    meshes = []
+    calls = _counting(monkeypatch, meshes=meshes)
+    sol = solve_periodic(_vdp(), {"mu": 3.0}, guess=_circle(), period=8.86, transcription=Collocation(16, 3, tol=TOL),
+                         solver=Newton(), backend=BACKEND)
+    assert sol.success, sol.message
+    assert meshes[0] is None and len(calls) >= 5
+    for n, mesh in zip(calls[1:], meshes[1:]):
+        assert mesh is not None and len(mesh) == n + 1 and np.ptp(np.diff(mesh)) > 0.1 / n, (n, mesh)
+    assert sol.evaluations["remeshes"] == len(calls) - len(sol.evaluations["accuracy_history"])
 
 
 def test_a_failed_refinement_is_reported_as_accuracy_not_reached(monkeypatch):
