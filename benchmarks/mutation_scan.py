@@ -441,6 +441,21 @@ EQUIVALENT: dict[str, str] = {
         "v0 without dtype=complex: the eigen start's eigenvector is complex already, and the switch's real v0 "
         "propagates to the same real values (of which it takes the real part)"),
     "flycas.periodic.curves.x_continue_bifurcation__mutmut_277": "detect=() dropped: run_track's default is ()",
+    # flycas/periodic/solve.py
+    "flycas.periodic.solve.xǁPeriodicSolutionǁ__getstate____mutmut_8": (
+        "(wanted and not computed) or success for (wanted and not computed and success): the two differ only for a "
+        "solution whose success was revoked after its estimate was wanted (accuracy not reached, a rejected cover), "
+        "whose estimate is then computed when it is pickled instead of when first asked for -- the same values"),
+    "flycas.periodic.solve.x_solve_on_mesh__mutmut_162": "_bounds_arrays(None, ...): its ode argument is never read",
+    "flycas.periodic.solve.x_solve_on_mesh__mutmut_176": (
+        "the guess's amplitude computed for a forced orbit too: finish reads it only for autonomous ones (the "
+        "equilibrium guard)"),
+    "flycas.periodic.solve.x_adaptive_solve__mutmut_57": (
+        "err < tol for err <= tol: they differ only for an estimate exactly equal to the tolerance"),
+    "flycas.periodic.solve.x_adaptive_solve__mutmut_142": (
+        "the refinement's solve without the previous period scale: its default is the start's period, and the scale "
+        "only scales the period unknown (T = T_scale T_s) -- the same orbit, residual and acceptance"),
+    "flycas.periodic.solve.x_solution_from_unknowns__mutmut_68": "float('NAN') is float('nan')",
     # flycas/schema.py
     **dict.fromkeys([f"flycas.schema.x_validate_table__mutmut_{i}" for i in (14, 15, 17)],
                     "get_close_matches' n = 1 dropped or 2, or cutoff = 0.6 dropped (its default): only close[0], the "
@@ -701,6 +716,14 @@ UNTESTED: dict[str, str] = {
         "the default step budget 101 for 100: test_the_step_budgets_default_to_100_steps asserts it by "
         "inspect.signature, which under mutmut sees the trampoline's original signature; a run of 100 steps to see "
         "it is not an owner test"),
+    # flycas/periodic/solve.py
+    "flycas.periodic.solve.x_finish__mutmut_112": (
+        "the wording of the result of a solver that reports success at a non-finite point or at one where the "
+        "Jacobian cannot be evaluated: Newton and IPOPT report failure first on every problem we could build"),
+    "flycas.periodic.solve.x__minimal_period__mutmut_46": (
+        "the k-fold cover's re-solve keeps a mesh the user gave (meant for k traversals) instead of the uniform one: "
+        "only with a given mesh and a guess that converges to a cover, and it converges to the same orbit (a mesh "
+        "only places the intervals)"),
 }
 
 MUTMUT_CONFIG = """
