@@ -321,6 +321,41 @@ def test_homoclinic_period_ratio_ends_the_branch_where_the_period_first_exceeds_
     assert br.homoclinic["slowest_speed"] < 1e-3 and br.bifurcations == []
 
 
+# --- towards a homoclinic orbit of a saddle: the equilibrium is found ---------------------------------------------
+def saddle_loop() -> PeriodicODE:
+    """x' = y, y' = x - x^2 + y (mu - H), H = y^2 / 2 - x^2 / 2 + x^3 / 3: dH/dt = y^2 (mu - H), so for mu in
+    (-1/6, 0) the level curve H = mu is the attracting cycle, which tends to the homoclinic loop H = 0 of the saddle
+    (0, 0) as mu -> 0-; near the saddle H ~ (y^2 - x^2) / 2, so the cycle passes it at the distance sqrt(2 |mu|)."""
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    H = x[1] ** 2 / 2 - x[0] ** 2 / 2 + x[0] ** 3 / 3
+    f = ca.vertcat(x[1], x[0] - x[0] ** 2 + x[1] * (p - H))
+    return PeriodicODE.autonomous(ca.Function("saddle_loop", [x, p], [f]), ["x", "y"], ["mu"])
+
+
+def test_branch_towards_the_homoclinic_loop_of_a_saddle_finds_the_saddle():
+    """From mu = -0.1 towards 0 with homoclinic_period_ratio = 3: the branch ends where the period first exceeds
+    three times the shortest, the orbit's slowest point near the saddle; Newton from there finds the saddle (0, 0)
+    to 1e-12, and the reported distance of the orbit from it is the analytic sqrt(2 |mu|) (to 1 %: the 1024
+    samples' spacing near the saddle and the cubic term)."""
+    from scipy.optimize import brentq
+
+    ode, mu0 = saddle_loop(), -0.1
+    x0 = brentq(lambda s: -s * s / 2 + s ** 3 / 3 - mu0, 1.0, 1.6)  # on H = mu0 at y = 0
+    sol = solve_periodic(ode, {"mu": mu0}, guess=[x0, 0.0], period=7.0, transcription=Collocation(40, 4),
+                         solver=Newton(), backend=BACKEND, start="simulate")
+    assert sol.success, sol.message
+    opts = ContinuationOptions(max_step=1.0, homoclinic_period_ratio=3.0)
+    br = continuation(ode, sol, "mu", stop=0.05, max_steps=300, options=opts)
+    assert br.status == "homoclinic" and br.success, br.message
+    T, mu = br.periods, br.values("mu")
+    assert T[-1] > 3.0 * T.min() >= T[-2] and mu[-1] < 0 and np.all(np.diff(mu) > 0)
+    hom = br.homoclinic
+    assert hom["value"] == mu[-1] and br.end["status"] == "homoclinic"
+    assert np.max(np.abs(hom["equilibrium"])) <= 1e-12, hom
+    assert abs(hom["distance"] - math.sqrt(2 * abs(mu[-1]))) <= 1e-2 * math.sqrt(2 * abs(mu[-1])), hom
+    assert hom["slowest_speed"] < 1e-3 and br.bifurcations == []
+
+
 # --- a canard explosion -----------------------------------------------------------------------------------------
 def fitzhugh_nagumo(eps=0.08, a=0.7, b=0.8) -> PeriodicODE:
     x, p = ca.SX.sym("x", 2), ca.SX.sym("I")
