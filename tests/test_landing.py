@@ -50,8 +50,18 @@ def _failing_direct_landings(monkeypatch):
     return failed
 
 
-def test_the_stop_and_the_user_values_are_landed_on_exactly(start):
+def test_the_stop_and_the_user_values_are_landed_on_exactly(start, monkeypatch):
+    """Each by the direct landing alone: the Brent search of the fallback is never entered for a value."""
+    real, searches = oc._land, []
+
+    def land(track, a, b, psi, tol, value=None):
+        if value is not None:
+            searches.append(value)
+        return real(track, a, b, psi, tol, value)
+
+    monkeypatch.setattr(oc, "_land", land)
     br = _branch(start)
+    assert searches == []
     assert br.success and br.status == "stop", (br.status, br.message)
     assert br.points[-1].params["mu"] == pytest.approx(STOP, rel=0, abs=1e-12)
     assert [u["solution"].params["mu"] for u in br.user_points] == pytest.approx(list(USER), rel=0, abs=1e-12)
