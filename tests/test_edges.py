@@ -354,6 +354,8 @@ def test_branch_towards_the_homoclinic_loop_of_a_saddle_finds_the_saddle():
     assert np.max(np.abs(hom["equilibrium"])) <= 1e-12, hom
     assert abs(hom["distance"] - math.sqrt(2 * abs(mu[-1]))) <= 1e-2 * math.sqrt(2 * abs(mu[-1])), hom
     assert hom["slowest_speed"] < 1e-3 and br.bifurcations == []
+    assert br.message.startswith(f"the period grew to {T[-1]:.6g} ") and "approached the equilibrium" in br.message
+    assert f"a homoclinic orbit near mu = {mu[-1]:.10g}" in br.message, br.message
 
 
 # --- a canard explosion -----------------------------------------------------------------------------------------

@@ -119,3 +119,13 @@ def test_a_branch_with_a_free_parameter_holds_its_condition_and_says_so():
         # the same mean from the orbit's samples (the trapezoidal rule on 2000 uniform phases of the collocation
         # polynomials, whose derivatives jump at the 20 interval ends: measured 3e-6 from the Gauss quadrature)
         assert abs(np.mean(p.sample(2000)[:, 0] ** 2) - 2.19) <= 1e-5
+
+
+def test_a_branch_that_cannot_land_on_its_stop_fails_saying_so(start, monkeypatch):
+    """Every landing failing (direct and fallback, as when the corrector fails near the value): the branch ends as
+    a failure naming the value it could not land on -- not as a branch that reached it."""
+    monkeypatch.setattr(oc, "_land_value", lambda *args: None)
+    br = continuation(start.ode, start, "mu", stop=STOP, max_steps=40)
+    assert not br.success and br.status == "failed", (br.status, br.message)
+    assert br.message.startswith(f"could not land on mu = {STOP:.10g}"), br.message
+    assert all(p.params["mu"] < STOP for p in br.points)
