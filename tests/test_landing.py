@@ -10,19 +10,14 @@ import pytest
 import flycas.periodic.orbit_continuation as oc
 from flycas.periodic import Collocation, Newton, PeriodicODE, continuation, solve_periodic
 
+from .test_solve_rules import _circle, _vdp
+
 STOP, USER = 1.37, (1.11, 1.23)
-
-
-def _vdp() -> PeriodicODE:
-    x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
-    f = ca.Function("vdp", [x, mu], [ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0])])
-    return PeriodicODE.autonomous(f, ["x", "y"], ["mu"])
 
 
 @pytest.fixture(scope="module")
 def start():
-    t = 2 * np.pi * np.arange(48) / 48
-    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=np.c_[2 * np.cos(t), -2 * np.sin(t)], period=6.66,
+    sol = solve_periodic(_vdp(), {"mu": 1.0}, guess=_circle(), period=6.66,
                          transcription=Collocation(20, 3, adapt=False), solver=Newton(), backend="vm")
     assert sol.success, sol.message
     return sol
@@ -103,8 +98,7 @@ def test_a_branch_with_a_free_parameter_holds_its_condition_and_says_so():
     f = ca.Function("vdp_a", [x, p], [ca.vertcat(x[1], p[0] * (1 - x[0] ** 2) * x[1] - p[1] * x[0])])
     g = ca.Function("avg", [x, p], [x[0] ** 2])
     ode = PeriodicODE.autonomous(f, ["x", "y"], ["mu", "a"], averages=g, average_names=["x2"])
-    t = 2 * np.pi * np.arange(48) / 48
-    fixed = solve_periodic(ode, {"mu": 2.0, "a": 1.0}, guess=np.c_[2 * np.cos(t), -2 * np.sin(t)], period=7.6,
+    fixed = solve_periodic(ode, {"mu": 2.0, "a": 1.0}, guess=_circle(), period=7.6,
                            transcription=Collocation(20, 3, adapt=False), solver=Newton(), backend="vm")
     sol = solve_periodic(ode, {"mu": 2.0, "a": 1.0}, guess=fixed, solver=Newton(), free=["mu"],
                          conditions={"x2": 2.19}, backend="vm")
