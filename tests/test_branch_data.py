@@ -113,3 +113,22 @@ def test_a_dictionary_from_before_the_optional_fields_reads_with_their_defaults(
     (b,) = back.bifurcations
     assert b.status == "located" and b.bracket is None and b.reason == ""
     assert back.success is True and len(back) == len(br)
+
+
+def test_a_bifurcation_the_locator_cannot_land_on_is_recorded_unlocated(branch, monkeypatch):
+    """The same branch with the locator failing without a reason (Brent's search returning nothing): the
+    Neimark-Sacker point is kept as an unlocated record -- the default reason, the bracket of the step that crossed
+    it around lambda = 0, the solution of that step's end -- with the branch's period scale, as the located one."""
+    import flycas.periodic.orbit_continuation as oc
+
+    ode, br = branch
+    real = oc._land
+    monkeypatch.setattr(oc, "_land", lambda track, a, b, psi, tol, value=None: (
+        (None, None) if value is None else real(track, a, b, psi, tol, value)))
+    again = continuation(ode, br.points[0], "lam", stop=0.15, max_steps=30, user_values=[0.1])
+    (loc,), (unl,) = br.bifurcations, again.bifurcations
+    assert unl.kind == "neimark_sacker" and unl.status == "unlocated" and not unl.located
+    assert unl.reason == "the location failed"
+    lo, hi = unl.bracket
+    assert lo < loc.value < hi and unl.value == 0.5 * (lo + hi) and unl.solution.params["lam"] == hi
+    assert unl.period_scale == loc.period_scale > 0
