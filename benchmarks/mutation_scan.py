@@ -441,6 +441,13 @@ EQUIVALENT: dict[str, str] = {
         "v0 without dtype=complex: the eigen start's eigenvector is complex already, and the switch's real v0 "
         "propagates to the same real values (of which it takes the real part)"),
     "flycas.periodic.curves.x_continue_bifurcation__mutmut_277": "detect=() dropped: run_track's default is ()",
+    # flycas/periodic/orbit_continuation.py
+    "flycas.periodic.orbit_continuation.xǁTrackǁremeshed__mutmut_61": (
+        "weights / t for weights * t in the inputs of remeshed's first from_y: that call only rebuilds the unknowns, "
+        "whose running sums (the integral conditions) do not involve the tangent row; the inputs the corrector "
+        "uses are built again afterwards, unchanged"),
+    "flycas.periodic.orbit_continuation.x__homoclinic__mutmut_142": (
+        "<= 1e-10 for < 1e-10 on the equilibrium's residual: they differ only at exactly 1e-10"),
     # flycas/periodic/solve.py
     "flycas.periodic.solve.xǁPeriodicSolutionǁ__getstate____mutmut_8": (
         "(wanted and not computed) or success for (wanted and not computed and success): the two differ only for a "
@@ -716,6 +723,37 @@ UNTESTED: dict[str, str] = {
         "the default step budget 101 for 100: test_the_step_budgets_default_to_100_steps asserts it by "
         "inspect.signature, which under mutmut sees the trampoline's original signature; a run of 100 steps to see "
         "it is not an owner test"),
+    # flycas/periodic/orbit_continuation.py
+    "flycas.periodic.orbit_continuation.xǁTrackǁcorrect__mutmut_37": (
+        "a corrector that took no Newton iteration counted as one: the step control treats both alike (the growth "
+        "threshold fast_iter is at least 1 by default), and no tested predictor is a solution already"),
+    "flycas.periodic.orbit_continuation.xǁTrackǁcorrect__mutmut_51": (
+        "the label of the captured CasADi output in the DEBUG log lines"),
+    **dict.fromkeys(["flycas.periodic.orbit_continuation.xǁTrackǁcorrect__mutmut_90",
+                     "flycas.periodic.orbit_continuation.xǁTrackǁcorrect__mutmut_111"],
+                    "the corrector's checks of a Jacobian that cannot be evaluated or factorised at a point the "
+                    "solver accepted (and after the polishing step): no small model produces one"),
+    "flycas.periodic.orbit_continuation.xǁTrackǁsolution__mutmut_51": (
+        "the point's averages recomputed from its orbit instead of taken from the solve: they agree to round-off "
+        "on every tested branch (test_landing's condition holds to 1e-9 either way); only the cost differs"),
+    "flycas.periodic.orbit_continuation.xǁTrackǁsnap__mutmut_3": (
+        "nT - k for nT + k: the same for k = 0, the continued parameter; k = 1 only for a curve's second parameter "
+        "landed on through the fallback, which no curve test reaches"),
+    "flycas.periodic.orbit_continuation.xǁTrackǁsnap__mutmut_27": (
+        "the snap skipped: Brent's method lands within one ulp of the value on the tested branches (measured "
+        "2.2e-16 on test_landing's), so the snap changes nothing a tolerance could see"),
+    "flycas.periodic.orbit_continuation.x__homoclinic__mutmut_14": (
+        "1024 samples over 1023/1025 of the period instead of all of it: the slowest of nearly the same phases, "
+        "from which Newton finds the same equilibrium"),
+    "flycas.periodic.orbit_continuation.x__homoclinic__mutmut_26": (
+        "the speeds multiplied by the state scales instead of divided: every tested homoclinic branch has unit "
+        "scales"),
+    **dict.fromkeys(["flycas.periodic.orbit_continuation.x_run_track__mutmut_111",
+                     "flycas.periodic.orbit_continuation.x_run_track__mutmut_116"],
+                    "a classification of the multipliers still ambiguous at the minimum step: no tested branch has "
+                    "one"),
+    "flycas.periodic.orbit_continuation.x_make_branch__mutmut_33": (
+        "the theta of a user point on a Neimark-Sacker curve: no tested curve has user values"),
     # flycas/periodic/solve.py
     "flycas.periodic.solve.x_finish__mutmut_112": (
         "the wording of the result of a solver that reports success at a non-finite point or at one where the "
