@@ -8,6 +8,7 @@ Usage::
     python benchmarks/mutation_scan.py MODULE... --json scan.json --survivors survivors.txt
     python benchmarks/mutation_scan.py flycas/periodic/orbit_continuation.py --sample 150 --seed 1 --save-meta oc.meta
     python benchmarks/mutation_scan.py flycas/periodic/orbit_continuation.py --sample 150 --seed 1 --resume oc.meta
+    python benchmarks/mutation_scan.py MODULE --rerun NAME... --tests tests/test_new.py   # survivors vs new tests
 
 The mutants are written by `mutmut <https://mutmut.readthedocs.io>`_ (3.x), not by us: operators, comparisons,
 constants, string literals, arguments, return values.  For each module the script copies the repository's tracked
@@ -874,7 +875,8 @@ RERUN_TIMEOUT_S = 1800.0
 """Wall-clock limit of one rerun of a survivor against all its owner tests (:func:`_rerun`) [s]."""
 
 
-def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict, workers: int = 1) -> None:
+def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict, workers: int = 1,
+           tests: tuple[str, ...] | None = None) -> None:
     """Run every survivor and every mutant without tests once more, against all of the module's owner tests (in
     place: a kill on this rerun becomes status 'killed' with ``"rerun": "killed"``), except those listed as
     equivalent.
@@ -884,13 +886,14 @@ def _rerun(module: str, mutants_dir: pathlib.Path, env: dict, verdicts: dict, wo
     attributed to the functions it called: a mutant of such a function (a branch built once and checked by ten
     tests) was judged by one test, or by none ("no tests").  The rerun runs pytest on the owner tests with the
     mutant switched on by mutmut's own ``MUTANT_UNDER_TEST``, after one clean run that must pass (else an
-    environment fault would count as kills, and nothing is rerun).  ``workers`` pytest processes at a time."""
+    environment fault would count as kills, and nothing is rerun).  ``workers`` pytest processes at a time;
+    ``tests``: these test files or node ids instead of all the owner tests."""
     todo = [n for n, m in verdicts.items() if m["status"] in ("survived", "no tests") and n not in EQUIVALENT]
     if not todo:
         return
     deselect = [a for t in LEFT_OUT.get(module, ()) for a in ("--deselect", t)]
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:xdist", "-o", "addopts=",
-           *OWNERS[module], *deselect]
+           *(OWNERS[module] if tests is None else tests), *deselect]
 
     def run(name: str) -> str:
         try:
@@ -1031,6 +1034,36 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
     return out
 
 
+def rerun_named(module: str, names: tuple[str, ...], tests: tuple[str, ...] | None, workers: int) -> dict:
+    """Only the rerun (:func:`_rerun`) of the named mutants against ``tests`` (default: all the owner tests), in a
+    scratch copy with mutmut's mutants generated: the way to judge the survivors of an earlier scan of the same code
+    by tests written since, without mutmut's statistics and clean run.  Every name counts as a survivor before it."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="flycas-scan-") as tmp:
+        work = pathlib.Path(tmp)
+        _tracked_copy(work)
+        with open(work / "pyproject.toml", "a") as fh:
+            fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module])),
+                                          also_copy=json.dumps(_data_paths()), deselect=""))
+        (work / "mutmut_preload.txt").write_text(PRELOAD)
+        env = {**os.environ, "FLYCAS_CACHE_DIR": str(work / ".flycas-cache"), "MPLBACKEND": "Agg"}
+        gen = subprocess.run([sys.executable, "-c", _GENERATE, str(work / "mutants" / (module + ".meta"))],
+                             cwd=work, env=env, capture_output=True, text=True)
+        if gen.returncode != 0:
+            return {"module": module, "error": "mutant generation: " + gen.stderr.strip().splitlines()[-1],
+                    "seconds": time.perf_counter() - t0}
+        known = set(json.loads(gen.stdout.strip().splitlines()[-1]))
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            return {"module": module, "error": f"not mutants of the code now: {unknown}",
+                    "seconds": time.perf_counter() - t0}
+        verdicts = {n: {"status": "survived", "diff": ""} for n in names}
+        _rerun(module, work / "mutants", env, verdicts, workers, tests)
+    killed = sum(m["status"] == "killed" for m in verdicts.values())
+    return {"module": module, "tests": list(tests or OWNERS[module]), "mutants": len(names), "killed": killed,
+            "seconds": time.perf_counter() - t0, "verdicts": verdicts}
+
+
 def table(rows: list[dict]) -> str:
     head = ("| module | owner tests | mutants | killed | survived (code / literal / message) | timeout | "
             "no tests | equivalent | score |\n|---|---|---|---|---|---|---|---|---|")
@@ -1086,6 +1119,11 @@ def main(argv=None) -> int:
     ap.add_argument("--save-meta", type=pathlib.Path, metavar="META",
                     help="with one module: copy mutmut's record of this run here, also when it is interrupted (for "
                          "--resume)")
+    ap.add_argument("--rerun", nargs="+", default=(), metavar="NAME",
+                    help="with one module: only rerun these mutants (full mutmut names) against --tests (default: "
+                         "all the owner tests) -- survivors of an earlier scan of the same code, after new tests")
+    ap.add_argument("--tests", nargs="+", default=None, metavar="TEST",
+                    help="with --rerun: the test files or node ids to run")
     ap.add_argument("--no-rerun", action="store_true",
                     help="do not run survivors again against all owner tests (mutmut runs only the tests it saw "
                          "call the mutated function, which misses tests that use a shared fixture)")
@@ -1095,6 +1133,10 @@ def main(argv=None) -> int:
         return 2
     if (args.resume or args.save_meta) and len(args.modules) != 1 or args.resume and not args.sample:
         print("mutation_scan: --resume needs --sample, and --resume and --save-meta one module", file=sys.stderr)
+        return 2
+    if (args.rerun or args.tests) and (len(args.modules) != 1 or not args.rerun or args.sample or args.only):
+        print("mutation_scan: --rerun needs one module and no --sample or --only; --tests needs --rerun",
+              file=sys.stderr)
         return 2
     if args.list:
         for mod, tests in OWNERS.items():
@@ -1110,6 +1152,18 @@ def main(argv=None) -> int:
     if unknown:
         print(f"mutation_scan: no owner tests for {unknown} (see --list)", file=sys.stderr)
         return 2
+    if args.rerun:
+        r = rerun_named(modules[0], tuple(args.rerun), None if args.tests is None else tuple(args.tests),
+                        args.max_children)
+        if "error" in r:
+            print(f"mutation_scan: {r['error']}", file=sys.stderr)
+            return 1
+        for name, m in sorted(r["verdicts"].items()):
+            print(f"{name}: {m.get('rerun', 'not rerun (equivalent)')}")
+        print(f"{modules[0]}: {r['killed']} of {r['mutants']} killed on the rerun ({r['seconds']:.0f} s)")
+        if args.json:
+            pathlib.Path(args.json).write_text(json.dumps(r, indent=1))
+        return 0
     rows = []
     for mod in modules:
         log = pathlib.Path(args.log_dir) / (mod.replace("/", "_") + ".log") if args.log_dir else None
