@@ -1,8 +1,10 @@
 """The rules of a periodic solve that its results report (:mod:`flycas.periodic.solve`), each checked against an
 independent route: the branch tangent by the order of the residual along it, the adaptive collocation's
-refinement rule against its documented formula, its re-mesh count against the solves it made, and the messages of
-the failures a user acts on (the tolerance missed after the polishing Newton step, a refinement that failed, an
-autonomous orbit without its period)."""
+refinement rule against its documented formula, its re-mesh count and meshes against the solves it made, the bounds
+check's relative slack on either side, a phase reference from another transcription against a cold start, the
+accepted forms of a transcription, and the messages of the failures and refusals a user acts on (the tolerance
+missed after the polishing Newton step, a refinement that failed, an autonomous orbit without its period or guess,
+an unknown Floquet method, a phase condition for a forced orbit)."""
 
 import math
 
