@@ -942,6 +942,29 @@ def _save_record(meta: pathlib.Path, dest: pathlib.Path, kept: dict) -> None:
     dest.write_text(json.dumps(record))
 
 
+def _prepare(work: pathlib.Path, module: str) -> dict:
+    """The scratch copy in ``work`` for scanning ``module``: the tracked files, mutmut's configuration (that module,
+    its owner tests, the slowest left out) and its preload list; returns the environment its runs use."""
+    _tracked_copy(work)
+    with open(work / "pyproject.toml", "a") as fh:
+        deselect = "".join(f', "--deselect", {json.dumps(t)}' for t in LEFT_OUT.get(module, ()))
+        fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module])),
+                                      also_copy=json.dumps(_data_paths()), deselect=deselect))
+    (work / "mutmut_preload.txt").write_text(PRELOAD)
+    return {**os.environ, "FLYCAS_CACHE_DIR": str(work / ".flycas-cache"), "MPLBACKEND": "Agg"}
+
+
+def _generated(work: pathlib.Path, module: str, env: dict) -> tuple[list[str] | None, str]:
+    """mutmut's own generation of the module's mutants in the scratch copy (their names are deterministic for the
+    module's code): (their names, their JSON list), or (None, the error)."""
+    gen = subprocess.run([sys.executable, "-c", _GENERATE, str(work / "mutants" / (module + ".meta"))],
+                         cwd=work, env=env, capture_output=True, text=True)
+    if gen.returncode != 0:
+        return None, "mutant generation: " + gen.stderr.strip().splitlines()[-1]
+    listing = gen.stdout.strip().splitlines()[-1]
+    return json.loads(listing), listing
+
+
 def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole: bool = False,
          only: tuple[str, ...] = (), sample: int = 0, seed: int = 0, rerun: bool = True,
          resume: pathlib.Path | None = None, save_meta: pathlib.Path | None = None) -> dict:
@@ -962,28 +985,18 @@ def scan(module: str, max_children: int, log: pathlib.Path | None = None, whole:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="flycas-scan-") as tmp:
         work = pathlib.Path(tmp)
-        _tracked_copy(work)
-        with open(work / "pyproject.toml", "a") as fh:
-            deselect = "".join(f', "--deselect", {json.dumps(t)}' for t in LEFT_OUT.get(module, ()))
-            fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module])),
-                                          also_copy=json.dumps(_data_paths()), deselect=deselect))
-        (work / "mutmut_preload.txt").write_text(PRELOAD)
-        env_cache = work / ".flycas-cache"
-        env = {**os.environ, "FLYCAS_CACHE_DIR": str(env_cache), "MPLBACKEND": "Agg"}
+        env = _prepare(work, module)
         population, kept = None, {}
         if sample:
-            # mutmut's own generation (the names are deterministic for the module's code), then a random draw
-            gen = subprocess.run([sys.executable, "-c", _GENERATE, str(work / "mutants" / (module + ".meta"))],
-                                 cwd=work, env=env, capture_output=True, text=True)
-            if gen.returncode != 0:
-                return {"module": module, "error": "mutant generation: " + gen.stderr.strip().splitlines()[-1],
-                        "seconds": time.perf_counter() - t0}
-            names = [n for n in json.loads(gen.stdout.strip().splitlines()[-1])
-                     if not scope or any(fnmatch.fnmatchcase(n, pat) for pat in scope)]
+            # mutmut's own generation, then a random draw
+            generated, listing = _generated(work, module, env)
+            if generated is None:
+                return {"module": module, "error": listing, "seconds": time.perf_counter() - t0}
+            names = [n for n in generated if not scope or any(fnmatch.fnmatchcase(n, pat) for pat in scope)]
             population = len(names)
             scope = tuple(sorted(random.Random(seed).sample(names, min(sample, len(names)))))
             if resume is not None:
-                kept, scope = _resumed(resume, gen.stdout.strip().splitlines()[-1], scope)
+                kept, scope = _resumed(resume, listing, scope)
         meta = work / "mutants" / (module + ".meta")
         if scope or not sample:  # (a resumed sample may have nothing left to run)
             try:
@@ -1043,19 +1056,11 @@ def rerun_named(module: str, names: tuple[str, ...], tests: tuple[str, ...] | No
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="flycas-scan-") as tmp:
         work = pathlib.Path(tmp)
-        _tracked_copy(work)
-        with open(work / "pyproject.toml", "a") as fh:
-            fh.write(MUTMUT_CONFIG.format(module=module, tests=json.dumps(list(OWNERS[module])),
-                                          also_copy=json.dumps(_data_paths()), deselect=""))
-        (work / "mutmut_preload.txt").write_text(PRELOAD)
-        env = {**os.environ, "FLYCAS_CACHE_DIR": str(work / ".flycas-cache"), "MPLBACKEND": "Agg"}
-        gen = subprocess.run([sys.executable, "-c", _GENERATE, str(work / "mutants" / (module + ".meta"))],
-                             cwd=work, env=env, capture_output=True, text=True)
-        if gen.returncode != 0:
-            return {"module": module, "error": "mutant generation: " + gen.stderr.strip().splitlines()[-1],
-                    "seconds": time.perf_counter() - t0}
-        known = set(json.loads(gen.stdout.strip().splitlines()[-1]))
-        unknown = [n for n in names if n not in known]
+        env = _prepare(work, module)
+        generated, error = _generated(work, module, env)
+        if generated is None:
+            return {"module": module, "error": error, "seconds": time.perf_counter() - t0}
+        unknown = [n for n in names if n not in set(generated)]
         if unknown:
             return {"module": module, "error": f"not mutants of the code now: {unknown}",
                     "seconds": time.perf_counter() - t0}
