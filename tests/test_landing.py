@@ -3,6 +3,8 @@ value and the user values are reached exactly, by the direct landing (one Newton
 value) and, when that fails, by its fallback -- Brent's method on z_k - value and the snap onto z_k = value -- which
 must land on the same orbit.  Van der Pol from mu = 1, collocation 20 x 3 (a few seconds in all)."""
 
+import inspect
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -33,8 +35,6 @@ def _failing_direct_landings(monkeypatch):
     real, failed = oc.Track.correct, []
 
     def correct(self, y_pred, inputs, previous_at=None, polish=False):
-        import inspect
-
         # (a substring: a mutation scan runs the function under another name, e.g. x__land_value__mutmut_orig)
         if polish and "_land_value" in inspect.currentframe().f_back.f_code.co_name:
             failed.append(1)

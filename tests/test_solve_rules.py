@@ -14,10 +14,11 @@ import pytest
 
 import flycas.periodic.solve as solve_module
 from flycas.errors import FlycasError
-from flycas.periodic import Collocation, Ipopt, MultipleShooting, Newton, PeriodicODE, solve_periodic
-from flycas.periodic.solve import solution_from_unknowns
+from flycas.periodic import Collocation, IntegralPhase, Ipopt, MultipleShooting, Newton, PeriodicODE, solve_periodic
+from flycas.periodic.solve import solution_from_unknowns, transcription_from
 
 from .test_periodic import VDP_PERIOD
+from .test_solution_data import _forced
 
 BACKEND = "vm"
 
@@ -227,10 +228,6 @@ def test_a_bad_request_is_refused_naming_what_is_wrong(kwargs, message):
 
 
 def test_a_forced_orbit_refuses_a_phase_condition():
-    from flycas.periodic import IntegralPhase
-
-    from .test_solution_data import _forced
-
     with pytest.raises(FlycasError, match=r"phase: a forced ODE has no phase condition \(its phase is fixed by the "
                                           r"forcing\)"):
         solve_periodic(_forced(), {"F": 0.5, "T": 5.0}, phase=IntegralPhase(), backend=BACKEND)
@@ -246,8 +243,6 @@ def test_the_evaluations_name_the_solver_that_ran(solver, plugin):
 def test_a_transcription_is_read_from_its_name_an_instance_or_its_description():
     """transcription_from: None / 'shooting' / 'collocation', an instance, or the dict of describe() (as result files
     store it); anything else -- another type in the dict, another name -- is refused with the accepted forms."""
-    from flycas.periodic.solve import transcription_from
-
     assert transcription_from(None) == MultipleShooting() == transcription_from("shooting")
     assert transcription_from("collocation") == Collocation()
     tr = Collocation(12, 4, mesh=tuple(np.linspace(0, 1, 13) ** 1.5), adapt=False)
