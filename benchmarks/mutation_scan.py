@@ -79,8 +79,8 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "flycas/periodic/floquet.py": ("tests/test_floquet.py",),
     "flycas/periodic/diagnostics.py": ("tests/test_periodic.py",),  # liouville_check, PeriodicSolution.liouville
     "flycas/periodic/tangent.py": ("tests/test_results_data.py", "tests/test_periodic.py"),
-    "flycas/periodic/solve.py": ("tests/test_solve_rules.py", "tests/test_solution_data.py", "tests/test_solve_bounds.py",
-                                 "tests/test_periodic.py", "tests/test_edges.py"),
+    "flycas/periodic/solve.py": ("tests/test_solve_rules.py", "tests/test_solution_data.py",
+                                 "tests/test_solve_bounds.py", "tests/test_periodic.py", "tests/test_edges.py"),
     # the chord functions, the unknowns' rebuild, the inputs, the Poincare section (test_system.py); the eigen and
     # Jordan extensions on the analytic Neimark-Sacker and fold curves, with and without state scales (node ids: two
     # tests of test_continuation.py, a few seconds)
