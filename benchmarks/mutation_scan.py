@@ -96,7 +96,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     # (a minute and more per surviving mutant)
     "flycas/control/closed_loop.py": ("tests/test_closed_loop.py",),
     "flycas/control/pause.py": ("tests/test_pause.py",),
-    "flycas/control/actuators.py": ("tests/test_control.py", "tests/test_control3d.py"),
+    "flycas/control/actuators.py": ("tests/test_actuators.py", "tests/test_control.py", "tests/test_control3d.py"),
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
     "flycas/kinematics_families.py": ("tests/test_kinematics_families.py",),
