@@ -96,6 +96,10 @@ OWNERS: dict[str, tuple[str, ...]] = {
     # (a minute and more per surviving mutant)
     "flycas/control/closed_loop.py": ("tests/test_closed_loop.py",),
     "flycas/control/pause.py": ("tests/test_pause.py",),
+    # the nonlinear closed loop's bookkeeping on a stand-in plant, its refusals and failures, against the closed-loop
+    # matrix and the orbit (seconds)
+    "flycas/control/simulation.py": ("tests/test_control_simulation.py",),
+    "flycas/control/simulation3d.py": ("tests/test_control_simulation.py",),
     "flycas/control/actuators.py": ("tests/test_actuators.py", "tests/test_control.py", "tests/test_control3d.py"),
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
