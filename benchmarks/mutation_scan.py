@@ -100,6 +100,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     # matrix and the orbit (seconds)
     "flycas/control/simulation.py": ("tests/test_control_simulation.py",),
     "flycas/control/simulation3d.py": ("tests/test_control_simulation.py",),
+    "flycas/control/plots.py": ("tests/test_control_plots.py",),  # the figures' artists against their inputs
     "flycas/control/actuators.py": ("tests/test_actuators.py", "tests/test_control.py", "tests/test_control3d.py"),
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
