@@ -152,6 +152,10 @@ def test_pause_inside_the_beat_boundaries_and_messages():
 
 
 def test_actuated_family_refuses_a_second_actuator_and_unknown_names():
+    """The base family is taken in any of kinematics_from's forms (a name, a dict) and stored as the family object;
+    an actuated family cannot be actuated again; unknown actuators are refused with the list of known ones."""
+    for spec in ("paper", {"family": "paper"}, None):
+        assert ActuatedKinematics(base=spec).base == PaperKinematics()
     fam = ActuatedKinematics(actuator="pause")
     assert fam.coefficient_names() == tuple(PaperKinematics().coefficient_names()) + (
         "actuator_previous", "actuator_current", "actuation_phase", "pause_phase", "pause_half_width")
