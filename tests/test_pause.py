@@ -176,6 +176,7 @@ def test_peak_finds_the_extremes_of_a_known_response():
     neg = dataclasses.replace(r, dtheta_deg_per_ms=-r.dtheta_deg_per_ms)
     assert abs(neg.peak(0)["relative_phase_deg"] - 40.0) < 0.3 and neg.peak(0)["dtheta_deg_per_ms"] < -2.49
     assert abs(neg.peak(+1)["relative_phase_deg"] - 220.0) < 0.3
+    assert neg.peak() == neg.peak(0)  # the default is the largest |.|
 
 
 def test_to_dict_holds_every_field_the_peaks_and_the_extras_as_json():
@@ -189,6 +190,9 @@ def test_to_dict_holds_every_field_the_peaks_and_the_extras_as_json():
     assert d["peak_abs"] == r.peak(0) and d["peak_positive"] == r.peak(+1) and d["peak_negative"] == r.peak(-1)
     assert d["peak_negative"]["dtheta_deg_per_ms"] < 0 < d["peak_positive"]["dtheta_deg_per_ms"]
     assert len(d) == 11
+    # the largest |.| where the response is negative: peak_abs is the negative extreme, not the positive one
+    neg = dataclasses.replace(r, dtheta_deg_per_ms=-r.dtheta_deg_per_ms).to_dict()
+    assert neg["peak_abs"] == neg["peak_negative"] != neg["peak_positive"]
 
 
 class _Failed:
@@ -221,3 +225,5 @@ def test_reversal_pause_defaults_to_the_front_reversal_and_30_deg(ascent, monkey
     out = reversal_pause_vs_phase_delay([ascent])
     assert calls == [(90.0, 30.0, pause.DEFAULT_STEPS, None)]
     assert out["relative_phase_deg"] == [30.0]
+    reversal_pause_vs_phase_delay([ascent], half_width_deg=12.0, pause_phase_deg=100.0, steps=50, backend="vm")
+    assert calls[-1] == (100.0, 12.0, 50, "vm")
