@@ -525,6 +525,11 @@ EQUIVALENT: dict[str, str] = {
                     "controlled_orbit without the backend: it defaults to the orbit's backend, which is the one "
                     "solve_orbit was given (resolve_backend: the name given, or default_backend() for None), so "
                     "backend or orbit.backend names the same backend"),
+    # flycas/control/pause.py
+    **dict.fromkeys(["flycas.control.pause.xǁPauseResponseǁto_dict__mutmut_27",
+                     "flycas.control.pause.xǁPauseResponseǁto_dict__mutmut_32"],
+                    "peak(+2) and peak(-2) for peak(+1) and peak(-1): the sign only scales the score whose argmax is "
+                    "taken, and the value returned is the interpolant's, unscaled"),
 }
 
 UNTESTED: dict[str, str] = {
@@ -770,6 +775,11 @@ UNTESTED: dict[str, str] = {
         "the k-fold cover's re-solve keeps a mesh the user gave (meant for k traversals) instead of the uniform one: "
         "only with a given mesh and a guess that converges to a cover, and it converges to the same orbit (a mesh "
         "only places the intervals)"),
+    # flycas/control/pause.py
+    **dict.fromkeys(["flycas.control.pause.xǁPauseResponseǁpeak__mutmut_15",
+                     "flycas.control.pause.xǁPauseResponseǁpeak__mutmut_16"],
+                    "the peak's refinement grid of 36000 phases made 36001, or spaced by 1/36001: the peak moves by "
+                    "at most one grid step (0.01 deg), far below the cubic interpolant's own accuracy"),
 }
 
 MUTMUT_CONFIG = """
