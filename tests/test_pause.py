@@ -9,6 +9,7 @@ samples; the peak finder against a sinusoid whose extremes are known.
 import dataclasses
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -20,6 +21,8 @@ from flycas.control.pause import (PauseResponse, body_phase_deg, pause_phase_res
                                   reversal_pause_vs_phase_delay)
 from flycas.control.simulation import beat_integrator
 from flycas.errors import FlycasError
+from flycas.kinematics_families import FourierKinematics
+from flycas.model import ModelOptions
 from flycas.states import poincare_to_long
 from tests.test_control import VM, ascent  # noqa: F401  (the module-scoped orbit fixture)
 
@@ -46,7 +49,7 @@ def test_body_phase_is_the_phase_of_the_first_harmonic_of_the_pitch(ascent):
 
 
 def test_body_phase_refuses_an_orbit_without_its_solution(ascent):
-    with pytest.raises(FlycasError, match="body_phase_deg needs a solved orbit"):
+    with pytest.raises(FlycasError, match="^body_phase_deg needs a solved orbit"):
         body_phase_deg(dataclasses.replace(ascent, solution=None))
 
 
@@ -121,10 +124,16 @@ def test_default_phases_are_every_10_deg_and_the_options_reach_every_beat(ascent
     assert {c[1:] for c in calls} == {(12.5, 77, "c")}
     # the pitch entry (index 2 of the Poincare state) in deg per ms
     assert np.allclose(r.dtheta_deg_per_ms, np.arange(0.0, 360.0, 10.0) / 100.0, rtol=1e-13, atol=0)
+    # chi wraps into [0, 360): arg Theta_1 = -8.1 deg puts the pause at 0 deg at chi = 351.9 deg
+    arg = body_phase_deg(ascent)
+    assert r.relative_phase_deg[0] == pytest.approx(360.0 + arg, abs=1e-12)
+    assert np.allclose(r.relative_phase_deg, np.mod(10.0 * np.arange(36) + arg, 360.0), rtol=0, atol=1e-12)
+    # phases given as integers are held as floats (deg)
+    assert pause_phase_response(ascent, [90, 270]).pause_phase_deg.dtype == np.float64
 
 
 def test_response_refuses_an_unsolved_orbit(ascent):
-    with pytest.raises(FlycasError, match="pause_phase_response needs a solved orbit"):
+    with pytest.raises(FlycasError, match="^pause_phase_response needs a solved orbit$"):
         pause_phase_response(dataclasses.replace(ascent, success=False), [90.0])
 
 
@@ -151,6 +160,12 @@ def test_the_beat_starts_half_a_beat_before_the_pause(ascent, monkeypatch):
     assert np.array_equal(seen["s0"], ascent.s0)
     pause._response(ascent, 270.0, 15.0, 33, "c")
     assert seen["actuation_phase"] == pytest.approx(0.25, abs=1e-15) and seen["backend"] == "c"
+    # the orbit's own kinematics family is the one actuated (here a Fourier family, not the paper's default)
+    fourier = FourierKinematics(orders=(1, 0, 1))
+    other = SimpleNamespace(model_options=ModelOptions(kinematics=fourier), s0=ascent.s0, params=ascent.params,
+                            backend="vm")
+    pause._response(other, 90.0, 15.0, 33, None)
+    assert seen["kin"].base == fourier and seen["backend"] == "vm"
 
 
 def _sinusoid_response(n=36, rotate=7):
