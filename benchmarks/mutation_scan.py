@@ -527,8 +527,8 @@ EQUIVALENT: dict[str, str] = {
                     "backend or orbit.backend names the same backend"),
     # flycas/control/pause.py
     **dict.fromkeys(["flycas.control.pause.x__response__mutmut_10", "flycas.control.pause.x__response__mutmut_13"],
-                    "tau_a = (x_p/360 + 0.5) mod 1 or (x_p/360 - 1.5) mod 1 for (x_p/360 - 0.5) mod 1: the same phase to "
-                    "round-off (the shifts differ by whole beats)"),
+                    "tau_a = (x_p/360 + 0.5) mod 1 or (x_p/360 - 1.5) mod 1 for (x_p/360 - 0.5) mod 1: the same "
+                    "phase to round-off (the shifts differ by whole beats)"),
     **dict.fromkeys(["flycas.control.pause.xǁPauseResponseǁto_dict__mutmut_27",
                      "flycas.control.pause.xǁPauseResponseǁto_dict__mutmut_32"],
                     "peak(+2) and peak(-2) for peak(+1) and peak(-1): the sign only scales the score whose argmax is "
