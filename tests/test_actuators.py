@@ -47,7 +47,8 @@ def test_pause_profile_is_the_documented_bump_minus_its_compensation():
     round-off); b vanishes at both ends of the beat, and across the bump it rises by 1 less the compensation."""
     xi_p, w = 2.0, 0.6
     f = ca.Function("b", [x := ca.SX.sym("x")], [pause_profile(x, xi_p, w)])
-    grid = np.concatenate([np.linspace(0, 2 * math.pi, 41), xi_p + w * np.array([-1.0, -0.7, -0.2, 0.0, 0.3, 0.9, 1.0])])
+    across = xi_p + w * np.array([-1.0, -0.7, -0.2, 0.0, 0.3, 0.9, 1.0])
+    grid = np.concatenate([np.linspace(0, 2 * math.pi, 41), across])
     got = np.array([float(f(x)) for x in grid])
     want = np.array([_b(x, xi_p, w) for x in grid])
     assert np.max(np.abs(got - want)) < 1e-14
@@ -142,7 +143,8 @@ def test_pause_inside_the_beat_boundaries_and_messages():
     check_pause_inside(w, w, 0.0)
     check_pause_inside(2 * math.pi - w, w, 0.0)
     check_pause_inside(math.radians(130.0), w, 0.25)  # xi_p = 130 - 90 = 40 deg
-    for x_p, tau_a in ((w * (1 - 1e-12), 0.0), (2 * math.pi - w * (1 - 1e-12), 0.0), (math.radians(100.0), 0.25)):  # the last: xi_p = 10 deg
+    # the last: xi_p = 100 - 90 = 10 deg
+    for x_p, tau_a in ((w * (1 - 1e-12), 0.0), (2 * math.pi - w * (1 - 1e-12), 0.0), (math.radians(100.0), 0.25)):
         with pytest.raises(FlycasError) as err:
             check_pause_inside(x_p, w, tau_a)
         msg = str(err.value)
@@ -164,4 +166,5 @@ def test_actuated_family_refuses_a_second_actuator_and_unknown_names():
         ActuatedKinematics(base=fam)
     with pytest.raises(FlycasError) as err:
         ActuatedKinematics(actuator="stroke_offset")
-    assert str(err.value) == "actuator 'stroke_offset': expected one of stroke_mean, wing_pitch_mean, stroke_amplitude, pause"
+    assert str(err.value) == ("actuator 'stroke_offset': expected one of stroke_mean, wing_pitch_mean, stroke_amplitude, "
+                              "pause")
