@@ -166,5 +166,5 @@ def test_actuated_family_refuses_a_second_actuator_and_unknown_names():
         ActuatedKinematics(base=fam)
     with pytest.raises(FlycasError) as err:
         ActuatedKinematics(actuator="stroke_offset")
-    assert str(err.value) == ("actuator 'stroke_offset': expected one of stroke_mean, wing_pitch_mean, stroke_amplitude, "
-                              "pause")
+    assert str(err.value) == ("actuator 'stroke_offset': expected one of stroke_mean, wing_pitch_mean, "
+                              "stroke_amplitude, pause")
