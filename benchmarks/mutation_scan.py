@@ -779,6 +779,9 @@ UNTESTED: dict[str, str] = {
         "only with a given mesh and a guess that converges to a cover, and it converges to the same orbit (a mesh "
         "only places the intervals)"),
     # flycas/control/pause.py
+    "flycas.control.pause.x__pitch_rate_at__mutmut_8": (
+        "the slice S[:, 3:5] for S[:, 3:4] differs only for an orbit with the wing-pitch state (6 Poincare columns); "
+        "the beat map of the pause's experiments is the 4-state longitudinal one"),
     **dict.fromkeys(["flycas.control.pause.xǁPauseResponseǁpeak__mutmut_15",
                      "flycas.control.pause.xǁPauseResponseǁpeak__mutmut_16"],
                     "the peak's refinement grid of 36000 phases made 36001, or spaced by 1/36001: the peak moves by "
