@@ -525,6 +525,11 @@ EQUIVALENT: dict[str, str] = {
                     "controlled_orbit without the backend: it defaults to the orbit's backend, which is the one "
                     "solve_orbit was given (resolve_backend: the name given, or default_backend() for None), so "
                     "backend or orbit.backend names the same backend"),
+    # flycas/control/plots.py
+    **dict.fromkeys(["flycas.control.plots.x_stability_regions_figure__mutmut_94",
+                     "flycas.control.plots.x_stability_regions_figure__mutmut_97"],
+                    "the contour labels' format '%.1f' dropped or written '%.1F': the labels of the fixed levels "
+                    "0.9, 1.0, 1.1 read the same"),
     # flycas/control/pause.py
     **dict.fromkeys(["flycas.control.pause.x__response__mutmut_10", "flycas.control.pause.x__response__mutmut_13"],
                     "tau_a = (x_p/360 + 0.5) mod 1 or (x_p/360 - 1.5) mod 1 for (x_p/360 - 0.5) mod 1: the same "
