@@ -100,7 +100,10 @@ OWNERS: dict[str, tuple[str, ...]] = {
     # matrix and the orbit (seconds)
     "flycas/control/simulation.py": ("tests/test_control_simulation.py",),
     "flycas/control/simulation3d.py": ("tests/test_control_simulation.py",),
-    "flycas/control/plots.py": ("tests/test_control_plots.py",),  # the figures' artists against their inputs
+    "flycas/control/plots.py": ("tests/test_control_plots.py",),
+    # the measures, maps, regions, optimiser and latency bisection on hand-made beat maps and objectives, and on the
+    # ascent fixture against eigenvalues, modal responses and brute-force grids (seconds)
+    "flycas/control/design.py": ("tests/test_control_design.py",),  # the figures' artists against their inputs
     "flycas/control/actuators.py": ("tests/test_actuators.py", "tests/test_control.py", "tests/test_control3d.py"),
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
@@ -525,6 +528,12 @@ EQUIVALENT: dict[str, str] = {
                     "controlled_orbit without the backend: it defaults to the orbit's backend, which is the one "
                     "solve_orbit was given (resolve_backend: the name given, or default_backend() for None), so "
                     "backend or orbit.backend names the same backend"),
+    # flycas/control/simulation.py
+    "flycas.control.simulation.x_prony_rate__mutmut_39":
+        "lstsq without rcond=None: since NumPy 2.0 the default rcond is None's (machine precision x max(M, N))",
+    "flycas.control.simulation.x_simulate_closed_loop__mutmut_238":
+        "the reference's x advanced by y_ref[0] + y0_ref[0] for y_ref[0] - y0_ref[0]: y0_ref is poincare_to_long of a "
+        "Poincare state, whose x and z are 0",
     # flycas/control/plots.py
     **dict.fromkeys(["flycas.control.plots.x_stability_regions_figure__mutmut_94",
                      "flycas.control.plots.x_stability_regions_figure__mutmut_97"],

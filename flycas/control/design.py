@@ -274,6 +274,8 @@ def optimise_gains(orbit, controller: Controller, names: Sequence[str], grids: S
     mesh = np.array(np.meshgrid(*[np.asarray(g, float) for g in grids], indexing="ij")).reshape(len(names), -1).T
     values = np.array([f(z) for z in mesh])
     extra = [np.asarray(z, float).ravel() for z in starts]
+    if len(mesh) == 0 and not extra:
+        raise FlycasError("optimise_gains needs a grid point or a start: every grid is empty and no starts are given")
     starts = np.vstack([mesh[np.argsort(values)[:n_starts]]] + [z[None, :] for z in extra])
     best, local = None, []
     for z0 in starts:
@@ -382,6 +384,8 @@ def linear_settling_beats(orbit, controller: Controller, fraction: float = 0.1, 
     if controller.three_d:
         raise FlycasError("linear_settling_beats is for longitudinal controllers (the pitch response); use the 3-D simulation "
                           "(flycas.control.simulation3d) for a 3-D controller")
+    if not 0.0 < fraction <= 1.0:
+        raise FlycasError(f"fraction = {fraction!r}: expected a fraction of the perturbation in (0, 1]")
     lin = orbit_linearisation(orbit, controller, backend=backend)
     M = closed_loop_matrix(lin, controller.law())
     z = np.zeros(M.shape[0])
