@@ -529,8 +529,6 @@ EQUIVALENT: dict[str, str] = {
                     "solve_orbit was given (resolve_backend: the name given, or default_backend() for None), so "
                     "backend or orbit.backend names the same backend"),
     # flycas/control/simulation.py
-    "flycas.control.simulation.x_prony_rate__mutmut_39":
-        "lstsq without rcond=None: since NumPy 2.0 the default rcond is None's (machine precision x max(M, N))",
     "flycas.control.simulation.x_simulate_closed_loop__mutmut_238":
         "the reference's x advanced by y_ref[0] + y0_ref[0] for y_ref[0] - y0_ref[0]: y0_ref is poincare_to_long of a "
         "Poincare state, whose x and z are 0",
@@ -792,6 +790,10 @@ UNTESTED: dict[str, str] = {
         "the k-fold cover's re-solve keeps a mesh the user gave (meant for k traversals) instead of the uniform one: "
         "only with a given mesh and a guess that converges to a cover, and it converges to the same orbit (a mesh "
         "only places the intervals)"),
+    # flycas/control/simulation.py
+    "flycas.control.simulation.x_prony_rate__mutmut_39": (
+        "lstsq without rcond=None: the same fit under NumPy >= 2.0, whose default is None's cutoff; under NumPy 1.x "
+        "(pyproject allows >= 1.24) a FutureWarning and the old cutoff, which differ only for a rank-deficient fit"),
     # flycas/control/pause.py
     "flycas.control.pause.x__pitch_rate_at__mutmut_8": (
         "the slice S[:, 3:5] for S[:, 3:4] differs only for an orbit with the wing-pitch state (6 Poincare columns); "
