@@ -762,6 +762,16 @@ def _assert_brackets(t, dev, rec, band):
     i = int(np.flatnonzero(~after)[-1])
     assert dev[i] >= band > dev[i + 1] and np.all(dev[after] < band)
 
+
+def _predicted(M, names, dev, angle_index, angle_deg, beats=8):
+    """x_k = M^k x_0, k = 0..beats, of a linear closed loop (state ``names``) from the plant deviation ``dev`` with
+    ``angle_deg`` added to its entry ``angle_index`` (the pitch or the roll perturbation), the rest at rest."""
+    x = np.zeros(len(names))
+    x[:len(dev)] = dev
+    x[angle_index] += math.radians(angle_deg)
+    return _iterates(M, x, beats)
+
+
 @pytest.fixture(scope="module")
 def linear_runs(ascent):
     """+- a small perturbation (pitch 0.01 deg and a Poincare deviation of 1e-4) of the L = 1.25 loop with every gain
@@ -782,12 +792,8 @@ def test_small_perturbations_follow_the_closed_loop_matrix(ascent, linear_runs):
     c, dev, pitch, (plus, minus) = linear_runs
     law = c.law()
     assert plus.success and minus.success
-    M = closed_loop_matrix(orbit_linearisation(ascent, c, backend=VM), law)
     names = closed_loop_state_names(law)
-    x = np.zeros(len(names))
-    x[:4] = dev
-    x[2] += math.radians(pitch)
-    X = _iterates(M, x, 8)
+    X = _predicted(closed_loop_matrix(orbit_linearisation(ascent, c, backend=VM), law), names, dev, 2, pitch)
     y1 = names.index("theta_b[k-1]")
     _assert_linear(plus, minus, dict(section=X[:, :4], commands=X[1:, names.index("u[k-1]")],
                                      measurements=X[1:, y1:y1 + 3]), "")
@@ -831,12 +837,8 @@ def test_small_3d_perturbations_follow_the_3d_closed_loop_matrix(descent, linear
     c, dev, roll, (plus, minus) = linear_runs_3d
     law = c.law_3d()
     assert plus.success and minus.success
-    M = closed_loop_matrix_3d(orbit_linearisation_3d(descent, c, backend=VM), law)
     names = closed_loop_state_names_3d(law)
-    x = np.zeros(len(names))
-    x[:9] = dev
-    x[3] += math.radians(roll)
-    X = _iterates(M, x, 8)
+    X = _predicted(closed_loop_matrix_3d(orbit_linearisation_3d(descent, c, backend=VM), law), names, dev, 3, roll)
     y1, u1 = names.index("theta_b[k-1]"), names.index("u_pitch[k-1]")
     _assert_linear(plus, minus, dict(section=X[:, :9], commands=X[1:, u1:u1 + 3], measurements=X[1:, y1:y1 + 7]),
                    "3-D ")
