@@ -265,6 +265,15 @@ def _fake_simulation(monkeypatch, module, name, sim):
     return calls
 
 
+def _assert_hand_made_recovery(r):
+    """The recovery of the hand-made series (both kinds): a -5 deg perturbation held as a float, the band 1 deg, the
+    recovery at 3.125 ms (by hand), the response d T = 2 x 4 ms."""
+    assert type(r.perturbation_deg) is float and r.perturbation_deg == -5.0
+    assert r.threshold_deg == pytest.approx(1.0, rel=1e-15)
+    assert r.recovery_time_ms == pytest.approx(3.125, abs=1e-12)
+    assert r.response_time_ms == 8.0
+
+
 def test_recovery_reads_band_response_and_peak_from_the_simulation(monkeypatch):
     """recovery on a hand-made simulation (pitch deviation PITCH_SERIES at T_SERIES, period 4 ms): the band is
     |pitch_deg| x threshold_fraction (5 x 0.2 = 1 deg), the recovery time that of the hand computation, 3.125 ms;
@@ -281,10 +290,7 @@ def test_recovery_reads_band_response_and_peak_from_the_simulation(monkeypatch):
     r = recovery(orbit, c, pitch_deg=-5, threshold_fraction=0.2, beats=5, samples_per_beat=3, backend="x",
                  rtol=1e-6, atol=1e-8)
     assert calls == [(orbit, c, dict(beats=5, pitch_deg=-5, samples_per_beat=3, backend="x", rtol=1e-6, atol=1e-8))]
-    assert type(r.perturbation_deg) is float and r.perturbation_deg == -5.0
-    assert r.threshold_deg == pytest.approx(1.0, rel=1e-15)
-    assert r.recovery_time_ms == pytest.approx(3.125, abs=1e-12)
-    assert r.response_time_ms == 8.0
+    _assert_hand_made_recovery(r)
     assert r.peak_command == pytest.approx(math.degrees(0.03), rel=1e-14)
     assert r.simulation is sim
     pause = recovery(orbit, Controller(actuator="pause", latency_beats=3), pitch_deg=4.0)
@@ -332,10 +338,7 @@ def test_roll_recovery_reads_band_response_and_peaks_from_the_simulation(monkeyp
     r = roll_recovery(orbit, c, roll_deg=-5, threshold_fraction=0.2, beats=5, samples_per_beat=3, backend="x",
                       rtol=1e-6, atol=1e-8)
     assert calls == [(orbit, c, dict(beats=5, roll_deg=-5, samples_per_beat=3, backend="x", rtol=1e-6, atol=1e-8))]
-    assert type(r.perturbation_deg) is float and r.perturbation_deg == -5.0
-    assert r.threshold_deg == pytest.approx(1.0, rel=1e-15)
-    assert r.recovery_time_ms == pytest.approx(3.125, abs=1e-12)
-    assert r.response_time_ms == 8.0
+    _assert_hand_made_recovery(r)
     assert r.peak_roll_deg == pytest.approx(5.0, rel=1e-14)
     assert r.peak_commands_deg == pytest.approx((math.degrees(0.02), math.degrees(0.04), math.degrees(0.002)),
                                                 rel=1e-14)
