@@ -187,6 +187,9 @@ def linearise_beat_3d(s0, params: FlyParams, model: ModelOptions, kinematics: Ac
             break
         z = z.copy()
         z[S] -= np.linalg.solve(J_end[np.ix_(S, S)] - np.eye(len(S)), r[S])
+    else:  # not converged: the map, its Jacobians and the residual at the state returned (as linearise_beat does)
+        end, mid, J_end, J_mid = (np.asarray(v) for v in F(z, pb, zero, actuation_phase, pause, taus, hs))
+        residual = float(np.max(np.abs(end.ravel() - z)))
     check_pitch([z[4], end.ravel()[4], mid.ravel()[4]], "the 3-D beat map: ")
     C = np.zeros((7, 9))
     C[range(7), SENSED_INDEX_3D] = 1.0
