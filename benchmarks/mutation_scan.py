@@ -798,6 +798,10 @@ UNTESTED: dict[str, str] = {
     "flycas.control.simulation.x_prony_rate__mutmut_39": (
         "lstsq without rcond=None: the same fit under NumPy >= 2.0, whose default is None's cutoff; under NumPy 1.x "
         "(pyproject allows >= 1.24) a FutureWarning and the old cutoff, which differ only for a rank-deficient fit"),
+    # flycas/control/simulation3d.py
+    "flycas.control.simulation3d.x_simulate_closed_loop_3d__mutmut_184": (
+        "the pause's lower limit (exclusive, pause_limits_ms) made inclusive: differs only for a command exactly at "
+        "the limit, which a law's floating-point sum does not produce on purpose"),
     # flycas/control/pause.py
     "flycas.control.pause.x__pitch_rate_at__mutmut_8": (
         "the slice S[:, 3:5] for S[:, 3:4] differs only for an orbit with the wing-pitch state (6 Poincare columns); "
