@@ -925,6 +925,23 @@ MUTANTS = [
            "if abs(lin.actuation_phase - law.actuation_phase) > 1e-12 or abs(",
            "if abs(lin.actuation_phase - law.actuation_phase) > 1e-12 and abs(",
            ("tests/test_closed_loop.py::test_closed_loop_matrix_refuses_a_linearisation_at_other_timing_and_names_both",)),
+    # issue 32, the scans of the rest of flycas/control/
+    Mutant("the pause hurries the wing instead of holding it back (t_w = t + u b) [scancontrol]",
+           "flycas/control/actuators.py", "tw = t - u * pause_profile(2 * math.pi * s, xi_p, w)",
+           "tw = t + u * pause_profile(2 * math.pi * s, xi_p, w)",
+           ("tests/test_actuators.py::test_pause_is_the_base_family_at_the_warped_time",)),
+    Mutant("the body phase of the pause's experiments from the pitch rate, not the pitch [scancontrol]",
+           "flycas/control/pause.py", "th1 = np.sum(weights * S[:, 2] * np.exp(-2j * np.pi * tau))",
+           "th1 = np.sum(weights * S[:, 3] * np.exp(-2j * np.pi * tau))",
+           ("tests/test_pause.py::test_body_phase_is_the_phase_of_the_first_harmonic_of_the_pitch",)),
+    Mutant("an unconverged 3-D Newton reports the residual of the state before its last step (the bug the scan "
+           "found) [scancontrol]", "flycas/control/beat_map3d.py",
+           "        residual = float(np.max(np.abs(end.ravel() - z)))\n    check_pitch(",
+           "        pass\n    check_pitch(",
+           ("tests/test_control3d_units.py::test_unconverged_newton_reports_the_map_at_the_state_it_returns",)),
+    Mutant("a settling fraction above 1 accepted (an IndexError before the scan) [scancontrol]",
+           "flycas/control/design.py", "if not 0.0 < fraction <= 1.0:", "if not 0.0 < fraction:",
+           ("tests/test_control_design.py::test_settling_beats_of_a_halving_pitch_response",)),
 ]
 EQUIVALENT: dict[str, str] = {
     "trivial multiplier not deflated": (
