@@ -536,6 +536,8 @@ EQUIVALENT: dict[str, str] = {
     "flycas.control.simulation.x_simulate_closed_loop__mutmut_238":
         "the reference's x advanced by y_ref[0] + y0_ref[0] for y_ref[0] - y0_ref[0]: y0_ref is poincare_to_long of a "
         "Poincare state, whose x and z are 0",
+    # flycas/control/design.py
+    "flycas.control.design.x_linear_pitch_itae__mutmut_28": "float('INF') is inf: Python parses it case-insensitively",
     # flycas/control/plots.py
     **dict.fromkeys(["flycas.control.plots.x_stability_regions_figure__mutmut_94",
                      "flycas.control.plots.x_stability_regions_figure__mutmut_97"],
