@@ -536,6 +536,10 @@ EQUIVALENT: dict[str, str] = {
     "flycas.control.simulation.x_simulate_closed_loop__mutmut_238":
         "the reference's x advanced by y_ref[0] + y0_ref[0] for y_ref[0] - y0_ref[0]: y0_ref is poincare_to_long of a "
         "Poincare state, whose x and z are 0",
+    # flycas/control/actuators3d.py
+    "flycas.control.actuators3d.xǁActuatedKinematics3Dǁside_angles__mutmut_5":
+        "u_prev = v[0:4] for v[0:3]: the fourth entry (the current pitch command) is never read, zip stops at u_cur's "
+        "three",
     # flycas/control/design.py
     "flycas.control.design.x_linear_pitch_itae__mutmut_28": "float('INF') is inf: Python parses it case-insensitively",
     # flycas/control/plots.py
