@@ -100,14 +100,14 @@ OWNERS: dict[str, tuple[str, ...]] = {
     # matrix and the orbit (seconds)
     "flycas/control/simulation.py": ("tests/test_control_simulation.py",),
     "flycas/control/simulation3d.py": ("tests/test_control_simulation.py",),
-    "flycas/control/plots.py": ("tests/test_control_plots.py",),
+    "flycas/control/plots.py": ("tests/test_control_plots.py",),  # the figures' artists against their inputs
     # the 3-D actuators, beat map and closed loop on hand-made inputs and against the longitudinal ones and laws
     # stepped by hand (test_control3d_units.py); the physics cross-checks are test_control3d.py's
     **dict.fromkeys(["flycas/control/actuators3d.py", "flycas/control/beat_map3d.py", "flycas/control/closed_loop3d.py"],
                     ("tests/test_control3d_units.py", "tests/test_control3d.py")),
     # the measures, maps, regions, optimiser and latency bisection on hand-made beat maps and objectives, and on the
     # ascent fixture against eigenvalues, modal responses and brute-force grids (seconds)
-    "flycas/control/design.py": ("tests/test_control_design.py",),  # the figures' artists against their inputs
+    "flycas/control/design.py": ("tests/test_control_design.py",),
     "flycas/control/actuators.py": ("tests/test_actuators.py", "tests/test_control.py", "tests/test_control3d.py"),
     "flycas/energetics.py": ("tests/test_energetics.py",),
     "flycas/measured_kinematics.py": ("tests/test_measured_kinematics.py",),
