@@ -540,6 +540,9 @@ EQUIVALENT: dict[str, str] = {
     "flycas.control.actuators3d.xǁActuatedKinematics3Dǁside_angles__mutmut_5":
         "u_prev = v[0:4] for v[0:3]: the fourth entry (the current pitch command) is never read, zip stops at u_cur's "
         "three",
+    # flycas/control/beat_map3d.py
+    "flycas.control.beat_map3d.x_linearise_beat_3d__mutmut_205":
+        "G1 = C J_mid[:, 12:16] for J_mid[:, 12:15]: J_mid has 15 columns (9 states, 6 commands), the slice ends there",
     # flycas/control/design.py
     "flycas.control.design.x_linear_pitch_itae__mutmut_28": "float('INF') is inf: Python parses it case-insensitively",
     # flycas/control/plots.py
