@@ -378,8 +378,8 @@ def largest_stabilising_latency(orbit, controller: Controller, names: Sequence[s
 def linear_settling_beats(orbit, controller: Controller, fraction: float = 0.1, beats: int = 200,
                           backend=None) -> float:
     """Beats until the *linearised* closed loop's pitch deviation, after a pitch perturbation at the start of a beat,
-    stays below ``fraction`` of it for good (sampled once per beat, at the actuation phase; inf if not within
-    ``beats``).  A cheap screen for fast-recovering gains; :func:`flycas.control.simulation.recovery` times the
+    stays below ``fraction`` (in (0, 1]) of it for good (sampled once per beat, at the actuation phase; inf if not
+    within ``beats``).  A cheap screen for fast-recovering gains; :func:`flycas.control.simulation.recovery` times the
     nonlinear recovery."""
     if controller.three_d:
         raise FlycasError("linear_settling_beats is for longitudinal controllers (the pitch response); use the 3-D simulation "
